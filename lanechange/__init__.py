@@ -1,0 +1,1 @@
+"""lanechange package (see README)."""

@@ -1,0 +1,83 @@
+"""R2 / R3 multi-robot navigation on the shared core (unicycle robots, no physics engine).
+
+================  ==========================================================
+Import            ``import robotnav``
+Agents            R2: ``left``, ``right``; R3: ``left``, ``right``, ``bottom``
+Action space      ``Box(-1, 1, (2,))``: normalised acceleration, angular acceleration
+Observation       ``Box(-inf, inf, (10 + 7 K,))``: own (6), goal (4), others (7 per slot),
+                  see :mod:`simcore.observation`
+Arguments         every field of :class:`robotnav.scenario.RobotNavConfig`, nested tables
+                  as dicts (e.g. ``reward={"scale": 3}``); unknown keys raise
+Gymnasium ids     ``robotnav/R2-solo-v0``, ``robotnav/R3-solo-v0`` (one agent, solo;
+                  pass ``agent="left"`` etc.)
+Version           v0: first release
+================  ==========================================================
+
+Entry points:
+
+* :func:`parallel_env` – the PettingZoo ``ParallelEnv``;
+* :func:`batched_env` – the :class:`~simcore.batched_env.BatchedMultiAgentEnv` for training;
+* :func:`make_scenario` – the scenario object itself.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+
+from robotnav.scenario import AGENT_COLOURS, RobotNavConfig, RobotNavScenario
+from simcore.batched_env import BatchedMultiAgentEnv
+from simcore.config import from_dict
+
+__all__ = [
+    "AGENT_COLOURS",
+    "RobotNavConfig",
+    "RobotNavScenario",
+    "batched_env",
+    "make_scenario",
+    "parallel_env",
+    "single_agent_env",
+]
+
+
+def make_scenario(variant: str = "R3", **config: Any) -> RobotNavScenario:
+    """The R2 / R3 scenario with ``config`` overrides (validated; unknown keys raise)."""
+    return RobotNavScenario.from_config(from_dict(RobotNavConfig, {"variant": variant, **config}))
+
+
+def _render(env: BatchedMultiAgentEnv, trails: list[Any]) -> Any:
+    from robotnav.render import render_frame
+
+    return render_frame(env, trails)
+
+
+def parallel_env(variant: str = "R3", render_mode: str | None = None, **config: Any) -> Any:
+    """PettingZoo ``ParallelEnv`` of R2 or R3."""
+    from simcore.adapters import ParallelView
+
+    return ParallelView(
+        make_scenario(variant, **config), render_mode=render_mode, render_fn=_render, name=f"robotnav_{variant}_v0"
+    )
+
+
+def single_agent_env(
+    variant: str = "R3", agent: str | int = 0, render_mode: str | None = None, **config: Any
+) -> Any:
+    """Gymnasium env: one robot alone (solo mode), observing own state and goal."""
+    from simcore.adapters import SingleAgentView
+
+    return SingleAgentView(make_scenario(variant, **config), agent, render_mode=render_mode, render_fn=_render)
+
+
+def batched_env(
+    variant: str = "R3", num_envs: int = 1, *, solo: bool = False, seed: int | None = None, **config: Any
+) -> BatchedMultiAgentEnv:
+    """Batched training env of R2 or R3."""
+    return BatchedMultiAgentEnv(make_scenario(variant, **config), num_envs, solo=solo, seed=seed)
+
+
+for _variant in ("R2", "R3"):
+    _id = f"robotnav/{_variant}-solo-v0"
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point="robotnav:single_agent_env", kwargs={"variant": _variant})

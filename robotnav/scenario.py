@@ -1,0 +1,116 @@
+"""R2 and R3 multi-robot navigation: the config and the scenario (starts, goals, course).
+
+The paper fixes three goals (top, left, right) and three start regions (left robot goes
+right, right robot goes left, bottom robot goes up; R2 has no bottom robot), unicycle
+kinematics and walls around the course. What it leaves open is decided here and is
+config (every field of :class:`RobotNavConfig`):
+
+* the course is the square ``[-half_size, half_size]^2`` (default 2, so 4 x 4 paper units);
+  touching a wall is a collision with the environment;
+* robots are discs of radius 0.15; goals sit ``goal_offset`` (1.6) from the centre on the
+  top, left and right axes;
+* start regions are boxes ``start_depth`` deep (from ``start_inset`` off the wall inward)
+  and ``2 * start_spread`` wide, centred on the left, right and bottom axes;
+* a robot starts at rest (v = w = 0) heading towards the course centre, plus uniform
+  noise of ``start_heading_noise`` radians;
+* dt = 0.1 and episodes are truncated after ``max_steps`` = 150 steps (15 time units;
+  a straight crossing at full speed takes about 3.5);
+* a robot that reaches its goal or collides is frozen and leaves the world.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simcore.config import bounded, choice, nested
+from simcore.geometry import ShapeConfig
+from simcore.kinematics import STATE_DIM, HEADING, X, Y, KinematicsConfig
+from simcore.rules import NoiseConfig, RewardConfig
+from simcore.scenario import Scenario
+
+VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom")}
+AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
+
+
+@dataclass(frozen=True)
+class RobotNavConfig:
+    """Every knob of the robot navigation course (paper units)."""
+
+    variant: str = choice("R3", tuple(VARIANT_AGENTS), doc="R2 (left, right) or R3 (+ bottom)")
+    half_size: float = bounded(2.0, 0.5, None, doc="course is [-half_size, half_size]^2")
+    goal_offset: float = bounded(1.6, 0.0, None, lo_open=True, doc="goal distance from the centre")
+    start_inset: float = bounded(0.25, 0.0, None, doc="start box distance from the wall")
+    start_depth: float = bounded(0.5, 0.0, None, doc="start box depth (towards the centre)")
+    start_spread: float = bounded(0.8, 0.0, None, doc="start box half-width (across)")
+    start_heading_noise: float = bounded(0.785, 0.0, 3.1416, doc="uniform heading noise at start (rad)")
+    max_steps: int = bounded(150, 1, None, doc="episode truncation length")
+    num_observed_others: int | None = field(default=None, metadata={"doc": "K (None: N - 1)"})
+    solo_goals: str = choice("goal_set", ("own", "goal_set"), doc="goal draw in the solo stage")
+    kinematics: KinematicsConfig = nested(KinematicsConfig, doc="unicycle limits")
+    shape: ShapeConfig = nested(ShapeConfig, doc="robot footprint (disc)")
+    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")
+    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")
+
+    def __post_init__(self) -> None:
+        if self.kinematics.model != "unicycle":
+            raise ValueError("config field 'RobotNavConfig.kinematics.model' must be 'unicycle' for robots")
+        if self.start_inset + self.start_depth >= self.half_size:
+            raise ValueError(
+                "config fields 'start_inset' + 'start_depth' must be < 'half_size' "
+                f"({self.start_inset} + {self.start_depth} >= {self.half_size})"
+            )
+        if self.goal_offset >= self.half_size:
+            raise ValueError(f"config field 'goal_offset' = {self.goal_offset} must be < half_size = {self.half_size}")
+
+
+@dataclass(frozen=True)
+class RobotNavScenario(Scenario):
+    """R2 / R3 as a :class:`~simcore.scenario.Scenario`."""
+
+    config: RobotNavConfig = field(default_factory=RobotNavConfig)
+
+    @classmethod
+    def from_config(cls, config: RobotNavConfig) -> RobotNavScenario:
+        g, h = config.goal_offset, config.half_size
+        goal_set = np.array([[0.0, g], [-g, 0.0], [g, 0.0]])  # top, left, right
+        return cls(
+            name=config.variant,
+            agent_names=VARIANT_AGENTS[config.variant],
+            kinematics=config.kinematics,
+            shape=config.shape,
+            bounds=(-h, h, -h, h),
+            goal_set=goal_set,
+            reward=config.reward,
+            noise=config.noise,
+            max_steps=config.max_steps,
+            num_observed_others=config.num_observed_others,
+            solo_goals=config.solo_goals,
+            config=config,
+        )
+
+    def agent_goals(self) -> np.ndarray:
+        """``[N, 2]`` each robot's fixed goal (left -> right goal, right -> left, bottom -> top)."""
+        top, left, right = self.goal_set
+        by_role = {"left": right, "right": left, "bottom": top}
+        return np.stack([by_role[a] for a in self.agent_names])
+
+    def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config
+        n = self.num_agents
+        # depth along the inward axis, offset across it
+        depth = -c.half_size + c.start_inset + rng.uniform(0.0, c.start_depth, size=(count, n))
+        across = rng.uniform(-c.start_spread, c.start_spread, size=(count, n))
+        heading_noise = rng.uniform(-c.start_heading_noise, c.start_heading_noise, size=(count, n))
+        state = np.zeros((count, n, STATE_DIM))
+        for i, agent in enumerate(self.agent_names):  # loop over at most 3 fixed roles, not envs
+            if agent == "left":
+                state[:, i, X], state[:, i, Y], base = depth[:, i], across[:, i], 0.0
+            elif agent == "right":
+                state[:, i, X], state[:, i, Y], base = -depth[:, i], across[:, i], np.pi
+            else:
+                state[:, i, X], state[:, i, Y], base = across[:, i], depth[:, i], 0.5 * np.pi
+            state[:, i, HEADING] = base + heading_noise[:, i]
+        goals = np.broadcast_to(self.agent_goals(), (count, n, 2)).copy()
+        return state, goals

@@ -1,0 +1,240 @@
+"""The batched multi-agent env base: many copies of one scenario stepped as arrays.
+
+``BatchedMultiAgentEnv(scenario, num_envs)`` keeps every quantity in preallocated arrays
+shaped ``[num_envs, num_agents, ...]`` and steps them with numpy, with no Python loop over
+environments or agents.
+
+Step contract (``step(actions[E, N, 2])``):
+
+* Actions must be finite and shaped ``[E, N, 2]`` (a ``ValueError`` names the problem).
+  They are clipped to the action box ``[-1, 1]`` (documented, like Gymnasium's
+  ``ClipAction``; ``info["clipped_actions"]`` counts clipped entries), then action noise
+  ``U(-noise.action, noise.action)`` is added.
+* Only *active* agents move. An agent stops being active when it reaches its goal or
+  breaks (see :mod:`simcore.rules`); it is frozen and no longer an obstacle.
+* Returns ``obs [E, N, D]``, ``rewards [E, N]``, ``terminated [E, N]`` (True on the step an
+  agent reaches or breaks), ``truncated [E, N]`` (True for agents still active when the
+  episode hits ``max_steps``) and ``info``, a dict of arrays. ``info["active"]`` says which
+  agents were active at the start of the step; rows where it is False carry no
+  transition (reward 0) and a trainer should mask them out.
+* An episode ends when no agent is active or ``max_steps`` is reached.
+  ``info["done"][e]`` is True on that step.
+
+Autoreset rule (same-step, as Gymnasium's ``AutoresetMode.SAME_STEP``): with
+``autoreset=True`` an env whose episode ended is reset inside the same ``step`` call; the
+returned ``obs`` row is the first observation of the new episode and the last observation
+of the old one is in ``info["final_obs"]``. The episode summary (``success``,
+``episode_length``, ``episode_return``, ``reach_step``, ``broken_course``, ``broken_agent``,
+``reached``) is valid in the rows where ``info["done"]`` is True. With ``autoreset=False``
+(the PettingZoo and Gymnasium views) a finished env stays finished until ``reset``.
+
+Returned arrays are views of internal buffers that the next call overwrites: copy what
+you keep.
+
+Random draws come from one ``numpy.random.Generator`` per env batch, in a fixed order
+(the parity contract between hosts): at reset, the scenario's start sampling then the
+observation noise; at each step, action noise ``[E, N, 2]``, then observation noise for
+every env, then (autoreset) start sampling for the finished envs and their observation
+noise.
+
+Solo mode (``solo=True``) is the curriculum's first stage: every agent is alone in its
+own copy of the world, so there are no agent-agent collisions and the others part of
+every observation is zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from simcore.geometry import outside_bounds, pairwise_overlap
+from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
+from simcore.observation import ObservationLayout, write_observations
+from simcore.rules import step_rewards
+from simcore.scenario import Scenario
+
+ACTION_DIM = 2
+
+
+class BatchedMultiAgentEnv:
+    """``num_envs`` copies of ``scenario`` stepped together (see module docstring)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        num_envs: int = 1,
+        *,
+        solo: bool = False,
+        seed: int | None = None,
+        autoreset: bool = True,
+        agent_indices: Sequence[int] | None = None,
+    ) -> None:
+        if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        all_agents = scenario.num_agents
+        indices = tuple(range(all_agents)) if agent_indices is None else tuple(agent_indices)
+        if not indices or len(set(indices)) != len(indices) or not all(0 <= i < all_agents for i in indices):
+            raise ValueError(
+                f"agent_indices must be distinct indices in [0, {all_agents - 1}], got {agent_indices!r}"
+            )
+        self.scenario = scenario
+        self.num_envs = num_envs
+        self.solo = solo
+        self.autoreset = autoreset
+        self.agent_indices = indices
+        self.agent_names = tuple(scenario.agent_names[i] for i in indices)
+        self.num_agents = n = len(indices)
+        k = n - 1 if scenario.num_observed_others is None else scenario.num_observed_others
+        if not 0 <= k <= n - 1:
+            raise ValueError(f"num_observed_others must be in [0, {n - 1}] for {n} agents, got {k}")
+        self.layout = ObservationLayout(k)
+        self.rng = np.random.default_rng(seed)
+        e = num_envs
+        self.state = np.zeros((e, n, STATE_DIM))
+        self.goals = np.zeros((e, n, 2))
+        self.active = np.zeros((e, n), dtype=bool)
+        self.reached = np.zeros((e, n), dtype=bool)
+        self.broken_course = np.zeros((e, n), dtype=bool)
+        self.broken_agent = np.zeros((e, n), dtype=bool)
+        self.steps = np.zeros(e, dtype=np.int64)
+        self.episode_return = np.zeros((e, n))
+        self.reach_step = np.full((e, n), -1, dtype=np.int64)
+        self.obs = np.zeros((e, n, self.layout.size))
+        self._final_obs = np.zeros_like(self.obs)
+        self._summary = {
+            "success": np.zeros(e, dtype=bool),
+            "episode_length": np.zeros(e, dtype=np.int64),
+            "episode_return": np.zeros((e, n)),
+            "reach_step": np.full((e, n), -1, dtype=np.int64),
+            "reached": np.zeros((e, n), dtype=bool),
+            "broken_course": np.zeros((e, n), dtype=bool),
+            "broken_agent": np.zeros((e, n), dtype=bool),
+        }
+        self._all_envs = np.ones(e, dtype=bool)
+
+    # ------------------------------------------------------------------ helpers
+    def _visible(self) -> np.ndarray:
+        """``[E, N, N]`` which agents each agent observes (active others; none in solo)."""
+        if self.solo:
+            return np.zeros((self.num_envs, self.num_agents, self.num_agents), dtype=bool)
+        vis = self.active[:, None, :] & self.active[:, :, None]
+        vis &= ~np.eye(self.num_agents, dtype=bool)
+        return vis
+
+    def _observe(self, rows: np.ndarray | None = None) -> None:
+        noise = self.scenario.noise
+        if rows is None:
+            write_observations(
+                self.obs, self.state, self.goals, self._visible(), self.layout,
+                noise.own_observation, noise.others_observation, self.rng,
+            )
+            return
+        out = np.empty((len(rows),) + self.obs.shape[1:])
+        write_observations(
+            out, self.state[rows], self.goals[rows], self._visible()[rows], self.layout,
+            noise.own_observation, noise.others_observation, self.rng,
+        )
+        self.obs[rows] = out
+
+    def _start_episodes(self, rows: np.ndarray) -> None:
+        state, goals = self.scenario.sample(self.rng, len(rows), self.solo)
+        cols = list(self.agent_indices)
+        self.state[rows] = state[:, cols]
+        self.goals[rows] = goals[:, cols]
+        self.active[rows] = True
+        self.reached[rows] = False
+        self.broken_course[rows] = False
+        self.broken_agent[rows] = False
+        self.steps[rows] = 0
+        self.episode_return[rows] = 0.0
+        self.reach_step[rows] = -1
+
+    def distance_to_goal(self) -> np.ndarray:
+        """``[E, N]`` Euclidean distance of every agent's centre to its goal."""
+        return np.hypot(self.goals[..., 0] - self.state[..., X], self.goals[..., 1] - self.state[..., Y])
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start a new episode in every env; ``seed`` re-seeds the generator."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        rows = np.arange(self.num_envs)
+        self._start_episodes(rows)
+        self._observe()
+        return self.obs, {"active": self.active.copy()}
+
+    def check_actions(self, actions: Any) -> np.ndarray:
+        """Validate an action batch; returns it as a float array (not yet clipped)."""
+        arr = np.asarray(actions, dtype=np.float64)
+        expected = (self.num_envs, self.num_agents, ACTION_DIM)
+        if arr.shape != expected:
+            raise ValueError(f"actions must have shape {expected} (num_envs, num_agents, 2), got {arr.shape}")
+        if not np.isfinite(arr).all():
+            bad = np.argwhere(~np.isfinite(arr))[0]
+            raise ValueError(f"actions must be finite; got {arr[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
+        return arr
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Advance every env by one step (see the module docstring for the contract)."""
+        arr = self.check_actions(actions)
+        clipped = np.clip(arr, -1.0, 1.0)
+        num_clipped = int(np.count_nonzero(clipped != arr))
+        scenario = self.scenario
+        moving = self.active.copy()
+        a = scenario.noise.action
+        controls = clipped + self.rng.uniform(-a, a, size=clipped.shape)
+        advance(self.state, controls, scenario.kinematics, moving)
+        self.steps += 1
+
+        x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
+        hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
+        if self.solo or self.num_agents == 1:
+            hit_agent = np.zeros_like(hit_course)
+        else:
+            pairs = pairwise_overlap(x, y, heading, scenario.shape)
+            pairs &= moving[:, :, None] & moving[:, None, :]
+            hit_agent = pairs.any(axis=-1)
+        rewards, reached, broke = step_rewards(
+            self.distance_to_goal(), hit_course, hit_agent, moving, scenario.reward
+        )
+        self.reached |= reached
+        self.broken_course |= broke & hit_course
+        self.broken_agent |= broke & ~hit_course
+        terminated = reached | broke
+        self.active &= ~terminated
+        self.reach_step[reached] = self.steps[:, None].repeat(self.num_agents, 1)[reached]
+        self.episode_return += rewards
+        timeout = self.steps >= scenario.max_steps
+        truncated = self.active & timeout[:, None]
+        done = timeout | ~self.active.any(axis=1)
+
+        self._observe()
+        info: dict[str, Any] = {"active": moving, "done": done, "clipped_actions": num_clipped}
+        if done.any():
+            rows = np.flatnonzero(done)
+            self._final_obs[rows] = self.obs[rows]
+            summary = self._summary
+            summary["success"][rows] = self.reached[rows].all(axis=1)
+            summary["episode_length"][rows] = self.steps[rows]
+            summary["episode_return"][rows] = self.episode_return[rows]
+            summary["reach_step"][rows] = self.reach_step[rows]
+            summary["reached"][rows] = self.reached[rows]
+            summary["broken_course"][rows] = self.broken_course[rows]
+            summary["broken_agent"][rows] = self.broken_agent[rows]
+            if self.autoreset:
+                self._start_episodes(rows)
+                self._observe(rows)
+            else:
+                self.active[rows] = False
+        info["final_obs"] = self._final_obs
+        info.update(self._summary)
+        return self.obs, rewards, terminated, truncated, info
+
+    @property
+    def finished(self) -> np.ndarray:
+        """``[E]`` True where the episode is over and (without autoreset) awaits ``reset``."""
+        return ~self.active.any(axis=1)

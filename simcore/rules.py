@@ -1,0 +1,79 @@
+"""The paper's reward, conflict and success rules, batched.
+
+Per agent and step, first match wins (paper, Section IV; everything times ``scale``):
+
+=============================  ==============================================
+case                           reward
+=============================  ==============================================
+collision with the course      ``-collision_penalty``            (agent breaks)
+collision with another agent   ``-conflict_penalty`` (multi-agent only; both break)
+``d(s, g) < goal_radius``      ``+goal_reward``                  (agent reached)
+otherwise                      ``-d / distance_divisor`` (``distance_sign="negative"``)
+                               or ``+d / distance_divisor`` as printed
+                               (``distance_sign="paper_literal"``)
+=============================  ==============================================
+
+The printed paper rewards distance (``+d/1000``), which would pay an agent for staying
+away; DESIGN.md treats that as a typo, so ``negative`` is the default and the literal
+reading stays selectable. A broken or reached agent is frozen and leaves the world: it is
+no longer an obstacle, it gets no further reward, and its later steps are masked out.
+An episode succeeds when every agent reached its goal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from simcore.config import bounded, choice
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward constants (paper defaults)."""
+
+    scale: float = bounded(3.0, 0.0, None, lo_open=True, doc="multiplies every reward")
+    goal_radius: float = bounded(0.4, 0.0, None, lo_open=True, doc="reached when d < goal_radius")
+    goal_reward: float = bounded(1.0, 0.0, None, doc="reward on reaching the goal")
+    collision_penalty: float = bounded(1.0, 0.0, None, doc="penalty for hitting the course")
+    conflict_penalty: float = bounded(1.0, 0.0, None, doc="penalty C for hitting another agent")
+    distance_divisor: float = bounded(1000.0, 0.0, None, lo_open=True, doc="distance term is d / divisor")
+    distance_sign: str = choice(
+        "negative", ("negative", "paper_literal"), doc="sign of the distance term: -d or the printed +d"
+    )
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Uniform noise half-widths (paper defaults)."""
+
+    action: float = bounded(0.1, 0.0, None, doc="action noise U(-a, a) on both controls")
+    own_observation: float = bounded(0.01, 0.0, None, doc="own-state observation noise")
+    others_observation: float = bounded(0.1, 0.0, None, doc="others' observation noise")
+
+
+def step_rewards(
+    distance: np.ndarray,
+    hit_course: np.ndarray,
+    hit_agent: np.ndarray,
+    active: np.ndarray,
+    config: RewardConfig,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rewards, newly reached and newly broken masks for agents active this step.
+
+    Args:
+        distance: distance to goal after the move.
+        hit_course: collided with the course bounds.
+        hit_agent: collided with another active agent (all False in solo mode).
+        active: agents that moved this step; the others get reward 0 and no events.
+    """
+    broke_course = hit_course & active
+    broke_agent = hit_agent & active & ~broke_course
+    reached = (distance < config.goal_radius) & active & ~broke_course & ~broke_agent
+    sign = -1.0 if config.distance_sign == "negative" else 1.0
+    reward = np.where(active, sign * distance / config.distance_divisor, 0.0)
+    reward = np.where(reached, config.goal_reward, reward)
+    reward = np.where(broke_agent, -config.conflict_penalty, reward)
+    reward = np.where(broke_course, -config.collision_penalty, reward)
+    return reward * config.scale, reached, broke_course | broke_agent

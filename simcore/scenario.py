@@ -1,0 +1,70 @@
+"""The scenario description every domain fills in, and what the batched env needs of it.
+
+A :class:`Scenario` says who the agents are, how they move (kinematics and footprint),
+where the course ends, which goals exist, the reward and noise constants, the episode
+length, and how episodes start (:meth:`Scenario.sample_starts`). The batched env, the
+PettingZoo and Gymnasium views and every host read nothing else, so a new domain is one
+subclass.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simcore.geometry import ShapeConfig
+from simcore.kinematics import KinematicsConfig
+from simcore.rules import NoiseConfig, RewardConfig
+
+
+@dataclass(frozen=True)
+class Scenario(ABC):
+    """Static description of a multi-agent goal-reaching task.
+
+    Attributes:
+        name: short id, e.g. ``"R3"`` or ``"C2-fixed"``.
+        agent_names: one name per agent, in index order.
+        kinematics: motion model shared by all agents.
+        shape: footprint shared by all agents.
+        bounds: the course rectangle ``(xmin, xmax, ymin, ymax)``; leaving it is a collision.
+        goal_set: ``[G, 2]`` every goal position of the task.
+        reward, noise: the paper's constants.
+        max_steps: episode truncation length.
+        num_observed_others: K of the others part (None: every other agent, N - 1).
+        solo_goals: in solo mode, ``"own"`` keeps each agent's own goal distribution,
+            ``"goal_set"`` draws each agent's goal uniformly from ``goal_set``.
+    """
+
+    name: str
+    agent_names: tuple[str, ...]
+    kinematics: KinematicsConfig
+    shape: ShapeConfig
+    bounds: tuple[float, float, float, float]
+    goal_set: np.ndarray = field(repr=False)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    max_steps: int = 200
+    num_observed_others: int | None = None
+    solo_goals: str = "goal_set"
+
+    @property
+    def num_agents(self) -> int:
+        return len(self.agent_names)
+
+    @abstractmethod
+    def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ``count`` episode starts: states ``[count, N, 5]`` and goals ``[count, N, 2]``."""
+
+    def sample(self, rng: np.random.Generator, count: int, solo: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Episode starts for the multi-agent task or, with ``solo``, the single-agent stage.
+
+        Draw order (part of the parity contract): :meth:`sample_starts`, then, in solo mode
+        with ``solo_goals="goal_set"``, one integer per agent choosing its goal.
+        """
+        state, goals = self.sample_starts(rng, count)
+        if solo and self.solo_goals == "goal_set":
+            choice = rng.integers(len(self.goal_set), size=(count, self.num_agents))
+            goals = self.goal_set[choice]
+        return state, goals
