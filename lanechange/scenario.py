@@ -1,0 +1,152 @@
+"""The double lane change (C2, C2-fixed): config and scenario on the shared core.
+
+Paper rules (Section IV-B): two cars; each episode picks a pair of non-adjacent goal
+lanes at the right end; the bottom car starts in the bottom-left quarter and goes to the
+upper goal, the top car starts in the top-left quarter and goes to the lower goal; both
+start with v = w = heading = 0. C2-fixed fixes the goals to lanes 1 and 3 (indices 0 and
+2 from the bottom) and randomises the starts only along +x. Cars use the kinematic
+bicycle (see :mod:`simcore.kinematics`: ``w`` is the normalised steering command).
+
+Decisions the paper leaves open (all config, fields of :class:`LaneChangeConfig`):
+
+* road: ``lanes`` = 4 straight lanes of ``lane_width`` = 1 (a goal radius of 0.4 fits a
+  lane), ``road_length`` = 12; the road is the rectangle ``[0, road_length] x [0, lanes *
+  lane_width]`` and touching its edges or ends is a collision with the environment;
+* cars are 0.6 x 0.3 boxes (oriented-box collision test), wheelbase 0.4 (lf = lr = 0.2),
+  steering up to 0.6 rad;
+* goals sit on the lane centres at ``x = road_length - goal_inset`` (goal_inset = 1);
+* C2 starts: uniform in the quarter with ``start_margin`` (0.25) kept from the road edge
+  and the centre line, x in ``[start_x_min, road_length / 2]``;
+* C2-fixed starts: the bottom car on the centre of the lower goal lane, the top car on the
+  centre of the upper goal lane (so they swap lanes), x = ``start_x_min`` + U(0,
+  ``start_x_range``);
+* dt = 0.1, episodes truncated after ``max_steps`` = 200 steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from simcore.config import bounded, choice, nested
+from simcore.geometry import ShapeConfig
+from simcore.kinematics import STATE_DIM, X, Y, KinematicsConfig
+from simcore.rules import NoiseConfig, RewardConfig
+from simcore.scenario import Scenario
+
+VARIANTS = ("C2", "C2-fixed")
+AGENT_NAMES = ("bottom", "top")
+AGENT_COLOURS = {"bottom": "tab:orange", "top": "tab:blue"}
+
+
+def _bicycle() -> KinematicsConfig:
+    return KinematicsConfig(model="bicycle")
+
+
+def _car() -> ShapeConfig:
+    return ShapeConfig(kind="box", length=0.6, width=0.3)
+
+
+@dataclass(frozen=True)
+class LaneChangeConfig:
+    """Every knob of the double lane change (paper units)."""
+
+    variant: str = choice("C2", VARIANTS, doc="C2 (random goal pair and starts) or C2-fixed")
+    lanes: int = bounded(4, 3, 12, doc="number of lanes (non-adjacent goal pairs need >= 3)")
+    lane_width: float = bounded(1.0, 0.0, None, lo_open=True, doc="lane width")
+    road_length: float = bounded(12.0, 1.0, None, doc="road length")
+    goal_inset: float = bounded(1.0, 0.0, None, lo_open=True, doc="goal distance from the road's right end")
+    start_margin: float = bounded(0.25, 0.0, None, doc="start clearance from road edge and centre line")
+    start_x_min: float = bounded(0.5, 0.0, None, doc="smallest start x")
+    start_x_range: float = bounded(1.0, 0.0, None, doc="C2-fixed: start x spread along +x")
+    fixed_goal_lanes: tuple[int, int] = bounded((0, 2), 0, None, doc="C2-fixed goal lanes (0 = bottom)")
+    max_steps: int = bounded(200, 1, None, doc="episode truncation length")
+    num_observed_others: int | None = field(default=None, metadata={"doc": "K (None: N - 1)"})
+    solo_goals: str = choice("goal_set", ("own", "goal_set"), doc="goal draw in the solo stage")
+    kinematics: KinematicsConfig = nested(_bicycle, doc="bicycle limits")
+    shape: ShapeConfig = nested(_car, doc="car footprint (box)")
+    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")
+    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")
+
+    def __post_init__(self) -> None:
+        if self.kinematics.model != "bicycle":
+            raise ValueError("config field 'LaneChangeConfig.kinematics.model' must be 'bicycle' for cars")
+        low, high = self.fixed_goal_lanes
+        if not (0 <= low < high < self.lanes and high - low >= 2):
+            raise ValueError(
+                f"config field 'fixed_goal_lanes' = {self.fixed_goal_lanes} must be two non-adjacent lanes "
+                f"in [0, {self.lanes - 1}], lower first"
+            )
+        if self.goal_inset >= self.road_length:
+            raise ValueError(f"config field 'goal_inset' = {self.goal_inset} must be < road_length")
+        if self.start_x_min >= 0.5 * self.road_length:
+            raise ValueError(f"config field 'start_x_min' = {self.start_x_min} must be < road_length / 2")
+        half_road = 0.5 * self.lanes * self.lane_width
+        if 2 * self.start_margin >= half_road:
+            raise ValueError(f"config field 'start_margin' = {self.start_margin} leaves no room in a half road")
+
+    @property
+    def road_width(self) -> float:
+        return self.lanes * self.lane_width
+
+    def lane_centre(self, lane: np.ndarray | int) -> np.ndarray:
+        return (np.asarray(lane) + 0.5) * self.lane_width
+
+
+def goal_pairs(lanes: int) -> np.ndarray:
+    """``[P, 2]`` every (lower, upper) pair of non-adjacent lanes."""
+    return np.array([(i, j) for i in range(lanes) for j in range(i + 2, lanes)])
+
+
+@dataclass(frozen=True)
+class LaneChangeScenario(Scenario):
+    """C2 / C2-fixed as a :class:`~simcore.scenario.Scenario` (agents: bottom, top)."""
+
+    config: LaneChangeConfig = field(default_factory=LaneChangeConfig)
+
+    @classmethod
+    def from_config(cls, config: LaneChangeConfig) -> LaneChangeScenario:
+        goal_x = config.road_length - config.goal_inset
+        lanes = np.arange(config.lanes)
+        goal_set = np.stack([np.full(config.lanes, goal_x), config.lane_centre(lanes)], axis=1)
+        return cls(
+            name=config.variant,
+            agent_names=AGENT_NAMES,
+            kinematics=config.kinematics,
+            shape=config.shape,
+            bounds=(0.0, config.road_length, 0.0, config.road_width),
+            goal_set=goal_set,
+            reward=config.reward,
+            noise=config.noise,
+            max_steps=config.max_steps,
+            num_observed_others=config.num_observed_others,
+            solo_goals=config.solo_goals,
+            config=config,
+        )
+
+    def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Draw order: C2 -> goal pair index, then x [count, 2], then y [count, 2];
+        C2-fixed -> x offsets [count, 2]."""
+        c = self.config
+        state = np.zeros((count, 2, STATE_DIM))
+        goals = np.zeros((count, 2, 2))
+        goals[..., X] = self.goal_set[0, X]
+        if c.variant == "C2-fixed":
+            low, high = c.fixed_goal_lanes
+            state[..., X] = c.start_x_min + rng.uniform(0.0, c.start_x_range, size=(count, 2))
+            state[:, 0, Y] = c.lane_centre(low)
+            state[:, 1, Y] = c.lane_centre(high)
+            goals[:, 0, Y] = c.lane_centre(high)
+            goals[:, 1, Y] = c.lane_centre(low)
+            return state, goals
+        pairs = goal_pairs(c.lanes)[rng.integers(len(goal_pairs(c.lanes)), size=count)]
+        half_length = 0.5 * c.shape.length
+        state[..., X] = rng.uniform(max(c.start_x_min, half_length), 0.5 * c.road_length - half_length, size=(count, 2))
+        half_road = 0.5 * c.road_width
+        y = rng.uniform(c.start_margin, half_road - c.start_margin, size=(count, 2))
+        state[:, 0, Y] = y[:, 0]
+        state[:, 1, Y] = half_road + y[:, 1]
+        goals[:, 0, Y] = c.lane_centre(pairs[:, 1])
+        goals[:, 1, Y] = c.lane_centre(pairs[:, 0])
+        return state, goals
