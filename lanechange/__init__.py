@@ -1,21 +1,68 @@
-"""The double lane change (C2, C2-fixed).
+"""The double lane change (C2, C2-fixed): a highway-env scenario and its batched twin.
 
-This package will hold the highway-env scenario and its registered Gymnasium ids (see
-the lane-change issue); today it holds the scenario on the shared core.
+Two cars cross each other's lanes to reach goals at the right end of a straight road
+(paper, Section IV-B; rules and open decisions in :mod:`lanechange.scenario`).
 
-* :func:`make_scenario` – the scenario object;
-* :func:`batched_env` – the batched twin for training.
+=====================  ==============================================================
+Import                 ``import lanechange`` (registers the Gymnasium ids below)
+Variants               ``C2`` (random non-adjacent goal pair, random starts in the
+                       left quarters), ``C2-fixed`` (goals on lanes 1 and 3, start
+                       randomness only along +x)
+Agents                 ``bottom`` (orange), ``top`` (blue)
+Action space           ``Box(-1, 1, (2,))`` per car: normalised acceleration and angular
+                       acceleration; ``w`` is the steering command of the kinematic
+                       bicycle (:mod:`simcore.kinematics`)
+Observation space      ``Box(-b, b, (17,))`` per car (b = 25 by default): own (6), goal (4), other car (7),
+                       see :mod:`simcore.observation`
+Reward                 the paper's, times 3 (:mod:`simcore.rules`)
+Arguments              every field of :class:`~lanechange.scenario.LaneChangeConfig`
+                       (nested tables as dicts, e.g. ``reward={"scale": 1}``) and, for
+                       rendering, of :class:`~lanechange.road.HostConfig`; unknown keys
+                       and out-of-range values raise
+highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``
+                       (``gymnasium.make(id, config={...}, render_mode=...)``; tuple
+                       actions and observations, per-car rewards in
+                       ``info["agents_rewards"]``; see :mod:`lanechange.highway_host`)
+Single-agent ids       ``lanechange/C2-solo-v0``, ``lanechange/C2-fixed-solo-v0`` (one car
+                       alone, own state and goal only; ``agent="bottom"`` or ``"top"``)
+Render modes           highway-env ids: ``"rgb_array"``, ``"human"``; views: ``"rgb_array"``
+                       (all drawn by highway-env's viewer; headless with
+                       ``SDL_VIDEODRIVER=dummy``)
+Version                v0: first release
+=====================  ==============================================================
+
+Entry points:
+
+* :func:`parallel_env` – the PettingZoo ``ParallelEnv``;
+* :func:`single_agent_env` – one car alone as a Gymnasium env (the curriculum's solo stage);
+* :func:`batched_env` – the :class:`~simcore.batched_env.BatchedMultiAgentEnv` for training
+  (the same kernel, rules and noise streams as the highway-env host);
+* :func:`make_scenario` – the scenario object itself;
+* :class:`lanechange.highway_host.LaneChangeEnv` – the highway-env environment class.
+
+Pictures of an episode (GIF and five-frame filmstrip): ``python -m lanechange.pictures``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from lanechange.scenario import AGENT_COLOURS, LaneChangeConfig, LaneChangeScenario
+import gymnasium
+
+from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import from_dict
 
-__all__ = ["AGENT_COLOURS", "LaneChangeConfig", "LaneChangeScenario", "batched_env", "make_scenario"]
+__all__ = [
+    "AGENT_COLOURS",
+    "VARIANTS",
+    "LaneChangeConfig",
+    "LaneChangeScenario",
+    "batched_env",
+    "make_scenario",
+    "parallel_env",
+    "single_agent_env",
+]
 
 
 def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario:
@@ -23,8 +70,42 @@ def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario:
     return LaneChangeScenario.from_config(from_dict(LaneChangeConfig, {"variant": variant, **config}))
 
 
+def _scenario_and_renderer(variant: str, config: dict[str, Any]) -> tuple[LaneChangeScenario, Any]:
+    from lanechange.render import WorldRenderer
+    from lanechange.road import HostConfig, split_config
+
+    task, host = split_config(config)
+    from_dict(HostConfig, host)  # validate now, not at the first render
+    return make_scenario(variant, **task), WorldRenderer(host)
+
+
+def parallel_env(variant: str = "C2", render_mode: str | None = None, **config: Any) -> Any:
+    """PettingZoo ``ParallelEnv`` of C2 or C2-fixed (``config``: task and host fields)."""
+    from simcore.adapters import ParallelView
+
+    scenario, renderer = _scenario_and_renderer(variant, config)
+    return ParallelView(scenario, render_mode=render_mode, render_fn=renderer, name=f"lanechange_{variant}_v0")
+
+
+def single_agent_env(variant: str = "C2", agent: str | int = 0, render_mode: str | None = None, **config: Any) -> Any:
+    """Gymnasium env: one car alone (solo mode), observing its own state and goal."""
+    from simcore.adapters import SingleAgentView
+
+    scenario, renderer = _scenario_and_renderer(variant, config)
+    return SingleAgentView(scenario, agent, render_mode=render_mode, render_fn=renderer)
+
+
 def batched_env(
     variant: str = "C2", num_envs: int = 1, *, solo: bool = False, seed: int | None = None, **config: Any
 ) -> BatchedMultiAgentEnv:
     """Batched training env of C2 or C2-fixed."""
     return BatchedMultiAgentEnv(make_scenario(variant, **config), num_envs, solo=solo, seed=seed)
+
+
+for _variant in VARIANTS:
+    _id = f"lanechange/{_variant}-v0"
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point="lanechange.highway_host:LaneChangeEnv", kwargs={"variant": _variant})
+    _solo_id = f"lanechange/{_variant}-solo-v0"
+    if _solo_id not in gymnasium.registry:
+        gymnasium.register(id=_solo_id, entry_point="lanechange:single_agent_env", kwargs={"variant": _variant})

@@ -31,7 +31,7 @@ import numpy as np
 
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
-from simcore.kinematics import STATE_DIM, X, Y, KinematicsConfig
+from simcore.kinematics import STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario
 
@@ -64,10 +64,11 @@ class LaneChangeConfig:
     max_steps: int = bounded(200, 1, None, doc="episode truncation length")
     num_observed_others: int | None = field(default=None, metadata={"doc": "K (None: N - 1)"})
     solo_goals: str = choice("goal_set", ("own", "goal_set"), doc="goal draw in the solo stage")
-    kinematics: KinematicsConfig = nested(_bicycle, doc="bicycle limits")
-    shape: ShapeConfig = nested(_car, doc="car footprint (box)")
-    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")
-    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")
+    # RUF009 below: nested() returns a dataclasses.field with a default_factory; ruff cannot see that
+    kinematics: KinematicsConfig = nested(_bicycle, doc="bicycle limits")  # type: ignore[arg-type]  # noqa: RUF009
+    shape: ShapeConfig = nested(_car, doc="car footprint (box)")  # type: ignore[arg-type]  # noqa: RUF009
+    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")  # noqa: RUF009
+    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")  # noqa: RUF009
 
     def __post_init__(self) -> None:
         if self.kinematics.model != "bicycle":

@@ -1,0 +1,345 @@
+"""The double lane change as a highway-env environment (``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``).
+
+:class:`LaneChangeEnv` subclasses highway-env's :class:`~highway_env.envs.common.abstract.AbstractEnv`:
+a road of straight lanes (:func:`lanechange.road.make_road`), two controlled
+:class:`~lanechange.vehicle.KernelVehicle` cars (bottom, top) and one
+:class:`~lanechange.vehicle.GoalLandmark` per car in the car's colour, rendered by
+highway-env's viewer (:class:`lanechange.viewer.LaneChangeViewer`).
+
+World state. The env owns a one-env :class:`~simcore.batched_env.BatchedMultiAgentEnv`
+(``self.world``, ``autoreset=False``) of the same :class:`~lanechange.scenario.LaneChangeScenario`
+the trainers use. Each car's state is a row of ``world.state`` (the vehicle's position,
+heading and speed are views of it, in metres), each goal a row of ``world.goals``, and
+each car's ``act`` writes into the action batch the world steps. A step is one call of
+``world.step``: clip, action noise, the bicycle kernel, road-edge and car-car collisions,
+the paper's reward, observations with noise. So this host and the batched twin
+(``lanechange.batched_env``) draw the same random numbers in the same order and give the
+same trajectories from the same seed and actions (``tests/lanechange/test_parity.py``).
+
+highway-env multi-agent conventions:
+
+* ``action``: a tuple with one ``(acceleration, angular acceleration)`` in ``[-1, 1]^2``
+  per car (values outside are clipped, as in the batched env), or an array ``[2, 2]``;
+* ``observation``: a tuple with one float32 vector per car in the shared layout
+  (:mod:`simcore.observation`: own 6, goal 4, other car 7); the float64 buffer is
+  ``env.unwrapped.world.obs``;
+* ``reward``: the mean of the cars' rewards (as highway-env's multi-agent intersection);
+  each car's own reward is ``info["agents_rewards"]``, its termination
+  ``info["agents_terminated"]`` (highway-env's ``MultiAgentWrapper`` reads both);
+* ``terminated``: no car is still driving (each reached its goal or broke); ``truncated``:
+  ``max_steps`` reached with a car still driving. A car that reached or broke is frozen
+  and no longer an obstacle; its later rewards are 0 and ``info["agents_active"]`` is False.
+
+Seeding: ``reset(seed=s)`` re-seeds the world's generator with ``s`` exactly like
+``BatchedMultiAgentEnv.reset(seed=s)``; ``reset()`` continues the stream.
+
+Configuration: ``config`` is a flat dict of :class:`~lanechange.scenario.LaneChangeConfig`
+fields (the task; nested tables such as ``reward`` as dicts, deep-merged) and
+:class:`~lanechange.road.HostConfig` fields (units and rendering); ``configure`` and
+``reset(options={"config": ...})`` merge into the current config, validated, and unknown
+keys raise. ``variant`` comes from the Gymnasium id.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from highway_env.envs.common.abstract import AbstractEnv
+from highway_env.envs.common.action import ActionType
+from highway_env.envs.common.observation import ObservationType
+from highway_env.vehicle.graphics import VehicleGraphics
+
+from lanechange.road import HostConfig, MetreFrame, make_road, split_config
+from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
+from lanechange.vehicle import GoalLandmark, KernelVehicle
+from simcore.adapters import TrailRecorder, action_space, observation_space
+from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from simcore.config import ConfigError, from_dict
+
+
+def rgb(colour: str) -> tuple[int, int, int]:
+    """An 8-bit RGB triple of a matplotlib colour name (e.g. ``"tab:orange"``)."""
+    from matplotlib.colors import to_rgb
+
+    r, g, b = to_rgb(colour)
+    return round(255 * r), round(255 * g), round(255 * b)
+
+
+class KernelActions(ActionType):  # type: ignore[misc]
+    """One continuous ``(acceleration, angular acceleration)`` box per car, as a tuple."""
+
+    def __init__(self, env: LaneChangeEnv) -> None:
+        super().__init__(env)
+        self._space = spaces.Tuple([action_space() for _ in range(env.world.num_agents)])
+
+    def space(self) -> spaces.Tuple:
+        return self._space
+
+    @property
+    def vehicle_class(self) -> type:
+        return KernelVehicle
+
+    def act(self, action: Any) -> None:
+        vehicles = self.env.controlled_vehicles
+        if isinstance(action, np.ndarray):
+            if action.shape != (len(vehicles), ACTION_DIM):
+                raise ValueError(f"an action array must have shape {(len(vehicles), ACTION_DIM)}, got {action.shape}")
+        elif not isinstance(action, (tuple, list)) or len(action) != len(vehicles):
+            raise ValueError(
+                f"the action must be a tuple of {len(vehicles)} (acceleration, angular acceleration) pairs, "
+                f"one per car {list(self.env.world.agent_names)}; got {action!r}"
+            )
+        for vehicle, agent_action in zip(vehicles, action, strict=True):
+            vehicle.act(agent_action)
+
+
+class KernelObservations(ObservationType):  # type: ignore[misc]
+    """The shared observation layout, one float32 vector per car, as a tuple."""
+
+    def __init__(self, env: LaneChangeEnv) -> None:
+        super().__init__(env)
+        box = observation_space(env.world.layout.size, env.scenario)
+        self._space = spaces.Tuple([box for _ in range(env.world.num_agents)])
+
+    def space(self) -> spaces.Tuple:
+        return self._space
+
+    def observe(self) -> tuple[np.ndarray, ...]:
+        obs = self.env.world.obs[0].astype(np.float32)
+        return tuple(obs)
+
+
+class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
+    """C2 / C2-fixed hosted by highway-env (see the module docstring)."""
+
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012 (gymnasium)
+    viewer: Any
+    action_type: Any
+    observation_type: Any
+
+    def __init__(
+        self, config: dict[str, Any] | None = None, render_mode: str | None = None, variant: str | None = None
+    ) -> None:
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
+        if variant is not None and variant not in VARIANTS:
+            raise ConfigError(f"variant {variant!r} is not allowed; choose one of {list(VARIANTS)}")
+        self._id_variant = variant
+        self.lane_config = from_dict(LaneChangeConfig, {"variant": variant or "C2"})
+        self.host_config = HostConfig()
+        self.world: BatchedMultiAgentEnv = None  # type: ignore[assignment]  # set by configure
+        self._scene_world: BatchedMultiAgentEnv | None = None
+        self._reset_seed: int | None = None
+        self.trails = TrailRecorder()
+        super().__init__(config, render_mode)
+
+    # ------------------------------------------------------------------ configuration
+    @classmethod
+    def default_config(cls) -> dict[str, Any]:
+        config: dict[str, Any] = super().default_config()
+        config.update(
+            {
+                "observation": {"type": "KernelObservations"},
+                "action": {"type": "KernelActions"},
+                "manual_control": False,
+            }
+        )
+        return config
+
+    def configure(self, config: dict[str, Any] | None) -> None:
+        """Merge validated overrides (LaneChangeConfig and HostConfig keys) into the config."""
+        lane, host = split_config(config)
+        if self._id_variant is not None and lane.get("variant", self._id_variant) != self._id_variant:
+            raise ConfigError(
+                f"config field 'variant' = {lane['variant']!r} conflicts with this environment's variant "
+                f"{self._id_variant!r}; make 'lanechange/{lane['variant']}-v0' instead"
+            )
+        self.lane_config = from_dict(LaneChangeConfig, lane, base=self.lane_config)
+        self.host_config = from_dict(HostConfig, host, base=self.host_config)
+        self.scenario = LaneChangeScenario.from_config(self.lane_config)
+        self.frame = MetreFrame(self.host_config.metres_per_unit, self.lane_config.road_width)
+        previous = self.world
+        self.world = BatchedMultiAgentEnv(self.scenario, 1, autoreset=False)
+        if previous is not None:
+            self.world.rng = previous.rng  # keep the random stream across a reconfiguration
+        hz = 1.0 / self.lane_config.kinematics.dt
+        h = self.host_config
+        self.config.update(
+            {
+                "simulation_frequency": hz,
+                "policy_frequency": hz,
+                "screen_width": h.screen_width,
+                "screen_height": h.screen_height,
+                "show_trajectories": h.show_trajectories,
+                "real_time_rendering": h.real_time_rendering,
+                "offscreen_rendering": self.render_mode != "human",
+                "lanechange": {"task": self.lane_config, "host": self.host_config},
+            }
+        )
+        if self.viewer is not None:
+            self.viewer.close()
+            self.viewer = None
+
+    def update_metadata(self, video_real_time_ratio: int = 1) -> None:
+        # per instance (highway-env writes into the class-level dict)
+        self.metadata = {**self.metadata, "render_fps": video_real_time_ratio * self.config["policy_frequency"]}
+
+    def define_spaces(self) -> None:
+        if self.action_type is None or self.action_type.env is not self or self._spaces_world is not self.world:
+            self.action_type = KernelActions(self)
+            self.observation_type = KernelObservations(self)
+            self._spaces_world = self.world
+        self.action_space = self.action_type.space()
+        self.observation_space = self.observation_type.space()
+
+    _spaces_world: BatchedMultiAgentEnv | None = None
+
+    # ------------------------------------------------------------------ scene
+    @property
+    def road_size_m(self) -> tuple[float, float]:
+        """Road length and width in highway-env metres."""
+        s = self.frame.metres_per_unit
+        return self.lane_config.road_length * s, self.lane_config.road_width * s
+
+    def _build_scene(self) -> None:
+        """Road, cars and goal landmarks viewing the rows of ``self.world``."""
+        world, c = self.world, self.lane_config
+        self.road = make_road(c, self.frame)
+        self._actions = np.zeros((1, world.num_agents, ACTION_DIM))
+        self.agent_colours = [rgb(AGENT_COLOURS[name]) for name in world.agent_names]
+        vehicles = [
+            KernelVehicle(
+                self.road,
+                world.state[0, i],
+                world.scenario.kinematics,
+                self.frame,
+                controls=self._actions[0, i],
+                length=world.scenario.shape.length,
+                width=world.scenario.shape.width,
+                color=colour,
+            )
+            for i, colour in enumerate(self.agent_colours)
+        ]
+        goals = [
+            GoalLandmark(self.road, world.goals[0, i], self.frame, world.scenario.reward.goal_radius, colour)
+            for i, colour in enumerate(self.agent_colours)
+        ]
+        self.road.vehicles = vehicles
+        self.road.objects = goals
+        self.controlled_vehicles = vehicles
+        self._scene_world = world
+        self._last: tuple[np.ndarray, ...] | None = None
+
+    def _sync_flags(self) -> None:
+        """Crashed cars in highway-env's crash colour, reached goals marked hit."""
+        world = self.world
+        broken = (world.broken_course[0] | world.broken_agent[0]).tolist()
+        for vehicle, goal, colour, crashed, hit in zip(
+            self.road.vehicles, self.road.objects, self.agent_colours, broken, world.reached[0].tolist(), strict=True
+        ):
+            vehicle.crashed = crashed
+            vehicle.color = VehicleGraphics.RED if crashed else colour
+            goal.hit = hit
+
+    def show_world(self, world: BatchedMultiAgentEnv, trails: list[np.ndarray]) -> None:
+        """Point the scene at another one-env world (for rendering the PettingZoo and
+        Gymnasium views of the same scenario); this env is then a viewer only."""
+        if world.num_envs != 1:
+            raise ValueError(f"can only show a one-env world, got num_envs = {world.num_envs}")
+        if self.world is not world:
+            self.world = world
+            self._build_scene()
+            self.define_spaces()
+        self.trails.points = trails
+        self._sync_flags()
+
+    # ------------------------------------------------------------------ gymnasium / highway-env API
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[tuple[np.ndarray, ...], dict[str, Any]]:
+        self._reset_seed = seed
+        obs: tuple[np.ndarray, ...]
+        obs, info = super().reset(seed=seed, options=options)
+        return obs, info
+
+    def _reset(self) -> None:
+        if self._scene_world is not self.world:
+            self._build_scene()
+        self.world.reset(seed=self._reset_seed)
+        self._reset_seed = None
+        self._actions[:] = 0.0
+        self._last = None
+        self._sync_flags()
+        self.trails.reset(self.world)
+
+    def _simulate(self, action: Any = None) -> None:
+        if action is not None:
+            self.action_type.act(action)
+        _, rewards, terminated, truncated, info = self.world.step(self._actions)
+        self._last = (rewards[0].copy(), terminated[0].copy(), truncated[0].copy(), info["active"][0].copy())
+        self._done = bool(info["done"][0])
+        self._clipped = int(info["clipped_actions"])
+        self.steps += 1
+        self._sync_flags()
+        self.trails.record(self.world)
+
+    def _reward(self, action: Any) -> float:
+        return 0.0 if self._last is None else float(self._last[0].mean())
+
+    def _is_terminated(self) -> bool:
+        return self._last is not None and self._done and not bool(self._last[2].any())
+
+    def _is_truncated(self) -> bool:
+        return self._last is not None and bool(self._last[2].any())
+
+    def _info(self, obs: Any, action: Any = None) -> dict[str, Any]:
+        world = self.world
+        n = world.num_agents
+        if self._last is None:
+            rewards, terminated, truncated, active = np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), world.active[0]
+        else:
+            rewards, terminated, truncated, active = self._last
+        broken = world.broken_course[0] | world.broken_agent[0]
+        info: dict[str, Any] = {
+            "speed": self.vehicle.speed,
+            "crashed": bool(broken.any()),
+            "action": action,
+            "agents_rewards": tuple(rewards.tolist()),
+            "agents_terminated": tuple(terminated.tolist()),
+            "agents_truncated": tuple(truncated.tolist()),
+            "agents_active": tuple(active.tolist()),
+            "agents_reached": tuple(world.reached[0].tolist()),
+            "agents_broken": tuple(broken.tolist()),
+        }
+        if self._last is not None:
+            info["clipped_actions"] = self._clipped
+            if self._done:
+                info["success"] = bool(world.reached[0].all())
+                info["episode_length"] = int(world.steps[0])
+                info["episode_return"] = tuple(world.episode_return[0].tolist())
+        return info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' when making the env"
+            )
+            return None
+        if self.viewer is None:
+            from lanechange.viewer import LaneChangeViewer
+
+            self.viewer = LaneChangeViewer(self)
+        frame: np.ndarray | None = super().render()
+        return frame
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> LaneChangeEnv:
+        result: LaneChangeEnv = AbstractEnv.__deepcopy__(self, memo)
+        actions, last = result._actions, result._last
+        result._build_scene()  # copied vehicles would no longer view the copied world's rows
+        result._actions[:] = actions
+        result._last = last
+        result._sync_flags()
+        return result

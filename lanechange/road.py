@@ -1,0 +1,112 @@
+"""The highway-env side of the lane change: host config, paper-to-metre frame, the road.
+
+highway-env works in metres on a screen whose y axis points down: its viewer draws 1 m
+tyres, 0.72 m headlights and 4.33 m lane stripes whatever the car size, so cars of the
+paper's size (0.6 x 0.3 units) would be unreadable at a 1 unit = 1 m scale. The host
+therefore keeps the paper's units for every rule (the world state is the batched env's
+arrays) and maps them into highway-env metres only for highway-env's objects:
+
+* ``x_m = x * metres_per_unit``, ``y_m = (road_width - y) * metres_per_unit`` and
+  ``heading_m = -heading``: a mirror image, so that the bottom car (lane 0, small y) is
+  drawn at the bottom of the screen as in the paper's Figure 1;
+* speeds are reported in m/s (``v * metres_per_unit``; the time step is in seconds);
+* highway-env's lane ids count from the top of the screen, so paper lane ``k`` (from the
+  bottom) is highway-env lane ``lanes - 1 - k`` of the edge ``("0", "1")``.
+
+:class:`HostConfig` holds these host-only knobs; everything that changes the task lives in
+:class:`lanechange.scenario.LaneChangeConfig`. :func:`split_config` separates a flat
+mapping of overrides into the two, so ``gymnasium.make("lanechange/C2-v0",
+config={"lanes": 5, "metres_per_unit": 6})`` works and an unknown key is an error that
+lists both tables' keys.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.road import Road, RoadNetwork
+
+from lanechange.scenario import LaneChangeConfig
+from simcore.config import ConfigError, bounded
+
+ROAD_NODES = ("0", "1")
+
+
+@dataclass(frozen=True)
+class HostConfig:
+    """Rendering and unit knobs of the highway-env host (they never change the task)."""
+
+    metres_per_unit: float = bounded(8.0, 0.0, None, lo_open=True, doc="highway-env metres per paper unit")
+    screen_width: int = bounded(900, 64, 4096, doc="viewer width (px)")
+    screen_height: int = bounded(320, 64, 4096, doc="viewer height (px)")
+    show_trajectories: bool = dataclasses.field(default=True, metadata={"doc": "draw each car's path so far"})
+    real_time_rendering: bool = dataclasses.field(
+        default=False, metadata={"doc": "human mode: wait so that one step lasts dt seconds"}
+    )
+
+
+LANE_KEYS = frozenset(f.name for f in dataclasses.fields(LaneChangeConfig))
+HOST_KEYS = frozenset(f.name for f in dataclasses.fields(HostConfig))
+
+
+def split_config(overrides: Mapping[str, Any] | None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Split flat overrides into (LaneChangeConfig keys, HostConfig keys); unknown keys raise."""
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - LANE_KEYS - HOST_KEYS)
+    if unknown:
+        raise ConfigError(
+            f"unknown config key(s) {unknown} for the lane change; allowed keys: "
+            f"{sorted(LANE_KEYS)} (task) and {sorted(HOST_KEYS)} (highway-env host)"
+        )
+    lane = {k: v for k, v in overrides.items() if k in LANE_KEYS}
+    host = {k: v for k, v in overrides.items() if k in HOST_KEYS}
+    return lane, host
+
+
+@dataclass(frozen=True)
+class MetreFrame:
+    """The map between paper units (y up) and highway-env metres (y down)."""
+
+    metres_per_unit: float
+    road_width: float
+
+    def position(self, x: Any, y: Any) -> np.ndarray:
+        """highway-env position ``[..., 2]`` of paper coordinates ``x, y``."""
+        s = self.metres_per_unit
+        return np.stack([np.asarray(x) * s, (self.road_width - np.asarray(y)) * s], axis=-1)
+
+    def paper_position(self, position: Any) -> tuple[Any, Any]:
+        """Paper ``(x, y)`` of a highway-env position ``[..., 2]``."""
+        p = np.asarray(position, dtype=np.float64)
+        s = self.metres_per_unit
+        return p[..., 0] / s, self.road_width - p[..., 1] / s
+
+
+def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
+    """A straight highway-env road of ``config.lanes`` lanes spanning ``[0, road_length]``.
+
+    Lanes are listed from the top of the screen (highway-env's convention); the outer
+    lines are continuous (leaving the road is a collision), the others striped.
+    """
+    net = RoadNetwork()
+    s = frame.metres_per_unit
+    width = config.lane_width * s
+    length = config.road_length * s
+    for lane in range(config.lanes):
+        y = (lane + 0.5) * width  # top of the screen first
+        top = LineType.CONTINUOUS_LINE if lane == 0 else LineType.STRIPED
+        bottom = LineType.CONTINUOUS_LINE if lane == config.lanes - 1 else LineType.NONE
+        net.add_lane(*ROAD_NODES, StraightLane([0.0, y], [length, y], width=width, line_types=(top, bottom)))
+    return Road(network=net, np_random=np.random.RandomState(0), record_history=False)
+
+
+def highway_lane_index(config: LaneChangeConfig, paper_lane: int) -> tuple[str, str, int]:
+    """highway-env lane index of the paper's lane ``paper_lane`` (0 = bottom)."""
+    if not 0 <= paper_lane < config.lanes:
+        raise ValueError(f"lane must be in [0, {config.lanes - 1}], got {paper_lane}")
+    return (*ROAD_NODES, config.lanes - 1 - paper_lane)
