@@ -1,0 +1,206 @@
+"""Actor-critic models of the three algorithms, all agents stacked in one module.
+
+One class, :class:`ActorCritic`, covers every algorithm through its :class:`ModelSpec`:
+
+==================  ====================  =========================================
+model               actor input           critic input
+==================  ====================  =========================================
+independent         full observation      full observation
+matrpo              full observation      own obs + others' obs + others' actions
+iatrpo stage 1 (SA) own + goal            own + goal
+iatrpo stage 2      own + others (MA)     own + others (MA)
+  (+ frozen SA)     mean = SA + MA        value = SA + MA
+==================  ====================  =========================================
+
+A Gaussian policy with a state-independent log-std per agent. Stage 2 holds the stage-1
+model as ``base`` (parameters frozen, normaliser frozen); its MA output layers start at
+zero and its log-std starts at the SA log-std, so the stage-2 policy and value equal the
+stage-1 ones exactly at the start. In the centralised (MATRPO) critic an inactive other's
+action is zeroed (the others part of the observation already says who is present).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+from simcore.observation import ObservationLayout
+from trainers.networks import RunningNorm, StackedMLP
+
+ACTION_DIM = 2
+ALGORITHMS = ("iatrpo", "matrpo", "independent")
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Everything needed to rebuild an :class:`ActorCritic` (stored in checkpoints)."""
+
+    num_agents: int
+    obs_dim: int
+    actor_cols: tuple[int, ...]
+    critic_cols: tuple[int, ...]
+    central_critic: bool = False
+    central_extra: int = 0  # centralised critic: width of the others' observations and actions
+    hidden: tuple[int, ...] = (128, 128)
+    init_log_std: float = 0.0
+    obs_clip: float = 10.0
+    normalize: bool = True
+    residual: bool = False  # heads start at zero (the IATRPO MA module)
+    base: ModelSpec | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ModelSpec:
+        data = dict(data)
+        base = data.pop("base", None)
+        for key in ("actor_cols", "critic_cols", "hidden"):
+            data[key] = tuple(data[key])
+        return cls(**data, base=None if base is None else cls.from_dict(base))
+
+
+class _Identity(nn.Module):
+    def update(self, x: Tensor, mask: Tensor | None = None) -> None:
+        return None
+
+    def forward(self, x: Tensor) -> Tensor:
+        return x
+
+
+class ActorCritic(nn.Module):
+    """N agents' Gaussian actors and critics (see the module docstring)."""
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__()
+        self.spec = spec
+        n = spec.num_agents
+        self.register_buffer("actor_cols", torch.tensor(spec.actor_cols, dtype=torch.long), persistent=False)
+        self.register_buffer("critic_cols", torch.tensor(spec.critic_cols, dtype=torch.long), persistent=False)
+        others = [[j for j in range(n) if j != i] for i in range(n)]
+        self.register_buffer("others_idx", torch.tensor(others, dtype=torch.long).reshape(n, n - 1), persistent=False)
+        actor_in = len(spec.actor_cols)
+        critic_in = len(spec.critic_cols)
+        critic_in += spec.central_extra
+        head_gain = 0.0 if spec.residual else 0.01
+        value_gain = 0.0 if spec.residual else 1.0
+        self.actor_norm: nn.Module = RunningNorm(n, actor_in, spec.obs_clip) if spec.normalize else _Identity()
+        self.critic_norm: nn.Module = RunningNorm(n, critic_in, spec.obs_clip) if spec.normalize else _Identity()
+        self.actor = StackedMLP(n, actor_in, ACTION_DIM, spec.hidden, out_gain=head_gain)
+        self.critic = StackedMLP(n, critic_in, 1, spec.hidden, out_gain=value_gain)
+        self.log_std = nn.Parameter(torch.full((n, 1, ACTION_DIM), float(spec.init_log_std)))
+        self.base: ActorCritic | None = None
+        if spec.base is not None:
+            self.base = ActorCritic(spec.base)
+            self.base.freeze()
+
+    # ------------------------------------------------------------------ parameters
+    def freeze(self) -> None:
+        """Stop every parameter and normaliser of this module from changing."""
+        for p in self.parameters():
+            p.requires_grad_(False)
+        for m in self.modules():
+            if isinstance(m, RunningNorm):
+                m.frozen = True
+
+    def actor_parameters(self) -> list[nn.Parameter]:
+        """Trainable actor parameters (the frozen base excluded), each ``[N, ...]``."""
+        return [*self.actor.parameters(), self.log_std]
+
+    def critic_parameters(self) -> list[nn.Parameter]:
+        return list(self.critic.parameters())
+
+    # ------------------------------------------------------------------ inputs
+    def critic_features(self, obs: Tensor, actions: Tensor | None, active: Tensor | None) -> Tensor:
+        """Critic input ``[N, B, C]`` from agent-major ``obs [N, B, D]``; the centralised critic
+        appends every other agent's observation and (masked) action ``[N, B, 2]``."""
+        own = obs[..., self.critic_cols]
+        if not self.spec.central_critic:
+            return own
+        if actions is None or active is None:
+            raise ValueError("the centralised critic needs the agents' actions and active masks")
+        n, b = obs.shape[0], obs.shape[1]
+        idx = self.others_idx
+        acts = actions * active.unsqueeze(-1).to(actions.dtype)
+        other_obs = obs[idx].permute(0, 2, 1, 3).reshape(n, b, -1)
+        other_act = acts[idx].permute(0, 2, 1, 3).reshape(n, b, -1)
+        return torch.cat([own, other_obs, other_act], dim=-1)
+
+    def update_normalizers(self, obs: Tensor, actions: Tensor | None, active: Tensor) -> None:
+        """Fold a batch (agent-major, rows where ``active``) into the running statistics."""
+        self.actor_norm.update(obs[..., self.actor_cols], active)
+        self.critic_norm.update(self.critic_features(obs, actions, active), active)
+
+    # ------------------------------------------------------------------ heads
+    def mean_log_std(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Action mean ``[N, B, 2]`` and log-std ``[N, 1, 2]`` for agent-major ``obs [N, B, D]``."""
+        mean = self.actor(self.actor_norm(obs[..., self.actor_cols]))
+        if self.base is not None:
+            with torch.no_grad():
+                base_mean, _ = self.base.mean_log_std(obs)
+            mean = mean + base_mean
+        return mean, self.log_std
+
+    def value(self, obs: Tensor, actions: Tensor | None = None, active: Tensor | None = None) -> Tensor:
+        """State value ``[N, B]`` (plus the frozen SA value in stage 2)."""
+        v = self.critic(self.critic_norm(self.critic_features(obs, actions, active))).squeeze(-1)
+        if self.base is not None:
+            with torch.no_grad():
+                v = v + self.base.value(obs, actions, active)
+        return v
+
+
+def build_spec(
+    algo: str,
+    stage: int,
+    layout: ObservationLayout,
+    num_agents: int,
+    *,
+    hidden: tuple[int, ...],
+    init_log_std: float,
+    obs_clip: float,
+    normalize: bool,
+    base: ModelSpec | None = None,
+) -> ModelSpec:
+    """The model of ``algo`` (and IATRPO ``stage``) on observations of ``layout``."""
+    if algo not in ALGORITHMS:
+        raise ValueError(f"algo must be one of {list(ALGORITHMS)}, got {algo!r}")
+    full = tuple(range(layout.size))
+    own = tuple(range(layout.own.start, layout.own.stop))
+    own_goal = tuple(range(layout.own_and_goal.start, layout.own_and_goal.stop))
+    others = tuple(range(layout.others.start, layout.others.stop))
+    common: dict[str, Any] = {
+        "num_agents": num_agents,
+        "obs_dim": layout.size,
+        "hidden": hidden,
+        "init_log_std": init_log_std,
+        "obs_clip": obs_clip,
+        "normalize": normalize,
+    }
+    if algo == "independent":
+        return ModelSpec(actor_cols=full, critic_cols=full, **common)
+    if algo == "matrpo":
+        extra = (num_agents - 1) * (layout.size + ACTION_DIM)
+        return ModelSpec(
+            actor_cols=full, critic_cols=full, central_critic=num_agents > 1, central_extra=extra, **common
+        )
+    if stage == 1:
+        return ModelSpec(actor_cols=own_goal, critic_cols=own_goal, **common)
+    if base is None:
+        raise ValueError("IATRPO stage 2 needs the stage-1 model spec as base")
+    return ModelSpec(actor_cols=own + others, critic_cols=own + others, residual=True, base=base, **common)
+
+
+def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec) -> ActorCritic:
+    """The stage-2 model around a copy of the trained stage-1 model (frozen), starting at its policy."""
+    model = ActorCritic(spec)
+    assert model.base is not None
+    model.base.load_state_dict(stage1.state_dict())
+    model.base.freeze()
+    with torch.no_grad():
+        model.log_std.copy_(stage1.log_std)
+    return model

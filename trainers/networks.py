@@ -1,0 +1,102 @@
+"""Agent-stacked networks: N independent MLPs evaluated in one batched matrix product.
+
+No parameter sharing: every weight has a leading agent axis (``[N, in, out]``) and a
+layer is one ``torch.baddbmm`` over inputs ``[N, B, in]``, so the rollout evaluates every
+agent of every env in a single forward pass. Slicing the agent axis of every parameter
+and buffer (:func:`slice_agents`) yields an ordinary single-agent copy.
+
+* :class:`StackedLinear`, :class:`StackedMLP` - the layers (ReLU hidden layers, orthogonal
+  init per agent as in OpenAI baselines' ``ortho_init``; the output gain is a parameter so
+  the IATRPO multi-agent heads can start at exactly zero);
+* :class:`RunningNorm` - per-agent running mean / variance of the inputs (Chan's parallel
+  update, masked so inactive-agent rows do not count), clipped normalisation.
+
+torch has no stacked-weights module (``torch.func.stack_module_state`` + ``vmap`` works
+but makes second-order autograd for the Fisher-vector product slower and harder to read).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor, nn
+
+
+class StackedLinear(nn.Module):
+    """``N`` independent affine maps: ``[N, B, in] -> [N, B, out]``."""
+
+    def __init__(self, num_agents: int, in_dim: int, out_dim: int, gain: float = math.sqrt(2.0)) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(num_agents, in_dim, out_dim))
+        self.bias = nn.Parameter(torch.zeros(num_agents, 1, out_dim))
+        with torch.no_grad():
+            for i in range(num_agents):  # init only, never in a hot path
+                if gain == 0.0:
+                    self.weight[i].zero_()
+                else:
+                    nn.init.orthogonal_(self.weight[i], gain=gain)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class StackedMLP(nn.Module):
+    """ReLU MLP per agent with hidden sizes ``hidden``; the last layer has ``out_gain``."""
+
+    def __init__(
+        self, num_agents: int, in_dim: int, out_dim: int, hidden: Sequence[int] = (128, 128), out_gain: float = 1.0
+    ) -> None:
+        super().__init__()
+        sizes = [in_dim, *hidden]
+        self.hidden = nn.ModuleList(StackedLinear(num_agents, a, b) for a, b in itertools.pairwise(sizes))
+        self.out = StackedLinear(num_agents, sizes[-1], out_dim, gain=out_gain)
+
+    def forward(self, x: Tensor) -> Tensor:
+        for layer in self.hidden:
+            x = torch.relu(layer(x))
+        out: Tensor = self.out(x)
+        return out
+
+
+class RunningNorm(nn.Module):
+    """Per-agent running mean and variance of ``dim`` inputs; ``forward`` normalises and clips."""
+
+    def __init__(self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8) -> None:
+        super().__init__()
+        self.clip = clip
+        self.eps = eps
+        self.register_buffer("mean", torch.zeros(num_agents, 1, dim))
+        self.register_buffer("var", torch.ones(num_agents, 1, dim))
+        self.register_buffer("count", torch.full((num_agents, 1, 1), 1e-4))
+        self.frozen = False
+
+    def update(self, x: Tensor, mask: Tensor | None = None) -> None:
+        """Fold the rows of ``x [N, B, dim]`` where ``mask [N, B]`` is True into the statistics."""
+        if self.frozen:
+            return
+        w = torch.ones(x.shape[:2], dtype=x.dtype) if mask is None else mask.to(x.dtype)
+        w = w.unsqueeze(-1)
+        n = w.sum(dim=1, keepdim=True)  # [N, 1, 1]
+        safe = n.clamp(min=1.0)
+        batch_mean = (x * w).sum(dim=1, keepdim=True) / safe
+        batch_var = (((x - batch_mean) ** 2) * w).sum(dim=1, keepdim=True) / safe
+        total = self.count + n
+        delta = batch_mean - self.mean
+        new_mean = self.mean + delta * n / total
+        m2 = self.var * self.count + batch_var * n + delta**2 * self.count * n / total
+        has = n > 0
+        self.mean.copy_(torch.where(has, new_mean, self.mean))
+        self.var.copy_(torch.where(has, m2 / total, self.var))
+        self.count.copy_(total)
+
+    def forward(self, x: Tensor) -> Tensor:
+        z = (x - self.mean) / torch.sqrt(self.var + self.eps)
+        return z.clamp(-self.clip, self.clip)
+
+
+def slice_agents(state: dict[str, Tensor], index: int) -> dict[str, Tensor]:
+    """The state dict of agent ``index`` alone (every tensor keeps a leading axis of 1)."""
+    return {k: v[index : index + 1].clone() for k, v in state.items()}
