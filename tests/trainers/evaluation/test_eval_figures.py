@@ -1,0 +1,85 @@
+"""Figures: each PNG is written with its data as CSV, and the CSV holds what was drawn."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+from evaluation_fakes import GoalSeeker, write_metrics_csv
+
+from simcore.registry import make_scenario
+from trainers.evaluation.compromise import trajectory_change
+from trainers.evaluation.figures import (
+    agent_colours,
+    plot_compromise,
+    plot_first_arrival,
+    plot_training_curves,
+    plot_trajectories,
+)
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with path.open() as f:
+        return list(csv.DictReader(f))
+
+
+def is_png(path: Path) -> bool:
+    return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_colours_come_from_the_domain() -> None:
+    assert agent_colours("R3", ("left", "right", "bottom")) == {
+        "left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
+    assert agent_colours("C2", ("bottom", "top")) == {"bottom": "tab:orange", "top": "tab:blue"}
+
+
+def test_training_curves_average_seeds_and_mark_stage_two(tmp_path: Path) -> None:
+    agents = ("bottom", "top")
+    iatrpo = [write_metrics_csv(tmp_path / f"i{s}.csv", agents, iterations=10, seed=s, stages=True) for s in (0, 1)]
+    matrpo = [write_metrics_csv(tmp_path / "m0.csv", agents, iterations=6, seed=2)]
+    png, data = plot_training_curves({"iatrpo": iatrpo, "matrpo": matrpo}, agents,
+                                     agent_colours("C2-fixed", agents), tmp_path / "curves.png", "C2-fixed")
+    assert is_png(png)
+    table = rows(data)
+    assert len(table) == 2 * 10 + 2 * 6
+    first = next(r for r in table if r["algo"] == "iatrpo" and r["agent"] == "top" and r["iteration"] == "3")
+    want = [float(rows(p)[3]["ep_len_top"]) for p in iatrpo]
+    assert float(first["mean_ep_len"]) == pytest.approx(np.mean(want), rel=1e-5)
+    assert float(first["std_ep_len"]) == pytest.approx(np.std(want), rel=1e-4, abs=1e-4)
+    assert first["seeds"] == "2"
+
+
+def test_missing_column_is_named(tmp_path: Path) -> None:
+    path = write_metrics_csv(tmp_path / "m.csv", ("a",))
+    with pytest.raises(ValueError, match="no column 'ep_len_b'"):
+        plot_training_curves({"x": [path]}, ("a", "b"), {"a": "r", "b": "g"}, tmp_path / "c.png", "t")
+
+
+def test_bars_write_percentages(tmp_path: Path) -> None:
+    colours = agent_colours("R2", ("left", "right"))
+    data = {"iatrpo": {"left": (0.5, 0.1), "right": (0.5, 0.1)}, "matrpo": {"left": (0.9, 0.05), "right": (0.1, 0.05)}}
+    png, table = plot_first_arrival(data, colours, tmp_path / "first.png", "R2")
+    assert is_png(png)
+    got = {(r["group"], r["agent"]): float(r["first_arrival_mean_pct"]) for r in rows(table)}
+    assert got[("matrpo", "left")] == pytest.approx(90.0)
+    png, table = plot_compromise({"iatrpo": {"left": (0.3, 0.0), "right": (0.7, 0.0)}}, colours,
+                                 tmp_path / "share.png", "R2")
+    assert is_png(png) and len(rows(table)) == 2
+
+
+def test_trajectory_plot_holds_both_policies(tmp_path: Path) -> None:
+    policies = [GoalSeeker(a) for a in ("left", "right", "bottom")]
+    change = trajectory_change("R3", {}, policies, 8, seed=0)
+    e = change.showcase_episode()
+    assert change.full.trajectories is not None and change.single.trajectories is not None
+    full = [change.full.trajectories.path(e, a) for a in range(3)]
+    single = [change.single.trajectories.path(e, a) for a in range(3)]
+    scenario = make_scenario("R3")
+    png, table = plot_trajectories(scenario, full, single, change.full.goals[e],
+                                   agent_colours("R3", scenario.agent_names), tmp_path / "traj.png", "R3")
+    assert is_png(png)
+    table_rows = rows(table)
+    assert len(table_rows) == sum(len(p) for p in full + single)
+    assert {r["policy"] for r in table_rows} == {"multi-agent", "single-agent"}
