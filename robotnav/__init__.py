@@ -4,8 +4,10 @@
 Import            ``import robotnav``
 Agents            R2: ``left``, ``right``; R3: ``left``, ``right``, ``bottom``
 Action space      ``Box(-1, 1, (2,))``: normalised acceleration, angular acceleration
-Observation       ``Box(-inf, inf, (10 + 7 K,))``: own (6), goal (4), others (7 per slot),
-                  see :mod:`simcore.observation`
+Observation       ``Box(-b, b, (10 + 7 K,), float32)`` with ``b = 2 half_size + 1``: own (6),
+                  goal (4), others (7 per slot), see :mod:`simcore.observation`; the
+                  single-agent views observe own and goal only, ``(10,)``
+Render modes      ``"rgb_array"``: matplotlib (Agg) frames, see :mod:`robotnav.render`
 Arguments         every field of :class:`robotnav.scenario.RobotNavConfig`, nested tables
                   as dicts (e.g. ``reward={"scale": 3}``); unknown keys raise
 Gymnasium ids     ``robotnav/R2-solo-v0``, ``robotnav/R3-solo-v0`` (one agent, solo;

@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from simcore.config import bounded, choice, nested
+from simcore.config import ConfigError, bounded, choice, nested
 from simcore.geometry import ShapeConfig
-from simcore.kinematics import STATE_DIM, HEADING, X, Y, KinematicsConfig
+from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario
 
@@ -48,21 +48,31 @@ class RobotNavConfig:
     max_steps: int = bounded(150, 1, None, doc="episode truncation length")
     num_observed_others: int | None = field(default=None, metadata={"doc": "K (None: N - 1)"})
     solo_goals: str = choice("goal_set", ("own", "goal_set"), doc="goal draw in the solo stage")
-    kinematics: KinematicsConfig = nested(KinematicsConfig, doc="unicycle limits")
-    shape: ShapeConfig = nested(ShapeConfig, doc="robot footprint (disc)")
-    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")
-    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")
+    # RUF009 below: nested() returns a dataclasses.field with a default_factory; ruff cannot see that
+    kinematics: KinematicsConfig = nested(KinematicsConfig, doc="unicycle limits")  # noqa: RUF009
+    shape: ShapeConfig = nested(ShapeConfig, doc="robot footprint (disc)")  # noqa: RUF009
+    reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")  # noqa: RUF009
+    noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")  # noqa: RUF009
 
     def __post_init__(self) -> None:
         if self.kinematics.model != "unicycle":
-            raise ValueError("config field 'RobotNavConfig.kinematics.model' must be 'unicycle' for robots")
+            raise ConfigError("config field 'RobotNavConfig.kinematics.model' must be 'unicycle' for robots")
         if self.start_inset + self.start_depth >= self.half_size:
-            raise ValueError(
-                "config fields 'start_inset' + 'start_depth' must be < 'half_size' "
+            raise ConfigError(
+                "config fields 'RobotNavConfig.start_inset' + 'start_depth' must be < 'half_size' "
                 f"({self.start_inset} + {self.start_depth} >= {self.half_size})"
             )
         if self.goal_offset >= self.half_size:
-            raise ValueError(f"config field 'goal_offset' = {self.goal_offset} must be < half_size = {self.half_size}")
+            raise ConfigError(
+                f"config field 'RobotNavConfig.goal_offset' = {self.goal_offset} must be < half_size = {self.half_size}"
+            )
+        radius = self.shape.radius
+        if self.start_inset < radius or self.start_spread + radius >= self.half_size:
+            raise ConfigError(
+                "config fields 'RobotNavConfig.start_inset' must be >= shape.radius and 'start_spread' + shape.radius "
+                f"< half_size so robots start inside the walls (got start_inset={self.start_inset}, "
+                f"start_spread={self.start_spread}, radius={radius}, half_size={self.half_size})"
+            )
 
 
 @dataclass(frozen=True)

@@ -56,7 +56,8 @@ class TrailRecorder:
 class ParallelView(ParallelEnv):  # type: ignore[misc]
     """A PettingZoo ``ParallelEnv`` over one env of a scenario (see module docstring)."""
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "name": "iamarl", "is_parallelizable": True}
+    # a class attribute, as PettingZoo's and Gymnasium's base classes declare it
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "name": "iamarl", "is_parallelizable": True}  # noqa: RUF012
 
     def __init__(
         self,
@@ -152,7 +153,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
 class SingleAgentView(gymnasium.Env):  # type: ignore[misc]
     """One agent alone (solo mode) as a ``gymnasium.Env`` (see module docstring)."""
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self,

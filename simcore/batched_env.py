@@ -131,7 +131,7 @@ class BatchedMultiAgentEnv:
                 noise.own_observation, noise.others_observation, self.rng,
             )
             return
-        out = np.empty((len(rows),) + self.obs.shape[1:])
+        out = np.empty((len(rows), *self.obs.shape[1:]))
         write_observations(
             out, self.state[rows], self.goals[rows], self._visible()[rows], self.layout,
             noise.own_observation, noise.others_observation, self.rng,

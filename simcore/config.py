@@ -153,6 +153,8 @@ def from_dict(cls: type[T], overrides: Mapping[str, Any] | None = None, base: T 
             changes[key] = from_dict(type(current), value, current)
         else:
             changes[key] = _coerce(owner, key, hints[key], value)
+            # range-check before the class's own cross-field checks (__post_init__) run
+            check_field(owner, fields[key], changes[key])
     result = dataclasses.replace(instance, **changes)  # type: ignore[type-var]
     validate(result)
     return result

@@ -113,7 +113,8 @@ def advance(
         dh = np.where(moving, dh, 0.0)
     state[..., X] += dx
     state[..., Y] += dy
-    state[..., HEADING] = wrap_angle(state[..., HEADING] + dh)
+    heading = wrap_angle(state[..., HEADING] + dh)
+    state[..., HEADING] = heading if moving is None else np.where(moving, heading, state[..., HEADING])
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:

@@ -73,7 +73,7 @@ def select_others(
         # every other agent has a fixed slot: j < i -> slot j, j > i -> slot j - 1
         base = np.arange(n - 1)
         idx = base[None, :] + (base[None, :] >= np.arange(n)[:, None])
-        idx = np.broadcast_to(idx, state.shape[:-2] + (n, n - 1))
+        idx = np.broadcast_to(idx, (*state.shape[:-2], n, n - 1))
         present = np.take_along_axis(visible, idx, axis=-1)
         return idx, present
     dx = state[..., None, :, X] - state[..., :, None, X]
@@ -102,7 +102,7 @@ def write_observations(
     """
     lead = state.shape[:-1]
     k = layout.num_others
-    noisy = state + rng.uniform(-own_noise, own_noise, size=lead + (STATE_DIM,))
+    noisy = state + rng.uniform(-own_noise, own_noise, size=(*lead, STATE_DIM))
     out[..., 0] = noisy[..., X]
     out[..., 1] = noisy[..., Y]
     out[..., 2] = noisy[..., V]
@@ -116,8 +116,8 @@ def write_observations(
         return
     idx, present = select_others(state, visible, k)
     seen = np.take_along_axis(state[..., None, :, :], idx[..., None], axis=-2)  # [E,N,K,5]
-    seen = seen + rng.uniform(-others_noise, others_noise, size=lead + (k, STATE_DIM))
-    others = out[..., OWN_DIM + GOAL_DIM :].reshape(lead + (k, OTHER_DIM))
+    seen = seen + rng.uniform(-others_noise, others_noise, size=(*lead, k, STATE_DIM))
+    others = out[..., OWN_DIM + GOAL_DIM :].reshape((*lead, k, OTHER_DIM))
     others[..., 0] = seen[..., X] - noisy[..., None, X]
     others[..., 1] = seen[..., Y] - noisy[..., None, Y]
     others[..., 2] = seen[..., V]

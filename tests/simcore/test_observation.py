@@ -1,0 +1,112 @@
+"""The observation layout: named parts, exact values without noise, noise ranges, K nearest."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from simcore.kinematics import STATE_DIM
+from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, ObservationLayout, select_others, write_observations
+
+
+def test_layout_parts_tile_the_vector() -> None:
+    layout = ObservationLayout(num_others=2)
+    assert (OWN_DIM, GOAL_DIM, OTHER_DIM) == (6, 4, 7)
+    assert layout.size == 6 + 4 + 14
+    parts = layout.parts()
+    assert list(parts) == ["own", "goal", "others"]
+    assert parts["own"] == slice(0, 6) and parts["goal"] == slice(6, 10) and parts["others"] == slice(10, 24)
+    assert layout.own_and_goal == slice(0, 10)
+    assert ObservationLayout(0).size == 10 and ObservationLayout(0).others == slice(10, 10)
+
+
+def _state() -> tuple[np.ndarray, np.ndarray]:
+    state = np.array([[[0.0, 0.0, 0.5, 0.1, 0.0], [1.0, 2.0, -0.5, 0.2, np.pi / 2], [-3.0, 1.0, 0.3, -0.1, np.pi]]])
+    goals = np.array([[[2.0, 0.0], [1.0, -1.0], [0.0, 3.0]]])
+    return state, goals
+
+
+def test_exact_values_without_noise() -> None:
+    state, goals = _state()
+    layout = ObservationLayout(2)
+    out = np.full((1, 3, layout.size), np.nan)
+    visible = ~np.eye(3, dtype=bool)[None]
+    write_observations(out, state, goals, visible, layout, 0.0, 0.0, np.random.default_rng(0))
+    o = out[0, 1]  # agent 1 at (1, 2) heading +y
+    np.testing.assert_allclose(o[layout.own], [1.0, 2.0, -0.5, 0.2, 0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(o[layout.goal], [1.0, -1.0, 0.0, -3.0])
+    others = o[layout.others].reshape(2, OTHER_DIM)
+    # slots in agent-index order: agent 0 then agent 2
+    np.testing.assert_allclose(others[0], [-1.0, -2.0, 0.5, 0.1, 1.0, 0.0, 1.0], atol=1e-15)
+    np.testing.assert_allclose(others[1], [-4.0, -1.0, 0.3, -0.1, -1.0, 0.0, 1.0], atol=1e-15)
+    # agent 0's slots are agents 1 and 2
+    np.testing.assert_allclose(out[0, 0, layout.others].reshape(2, 7)[:, :2], [[1.0, 2.0], [-3.0, 1.0]])
+
+
+def test_invisible_others_are_zero_with_present_flag_zero() -> None:
+    state, goals = _state()
+    layout = ObservationLayout(2)
+    out = np.full((1, 3, layout.size), np.nan)
+    visible = ~np.eye(3, dtype=bool)[None]
+    visible[0, :, 2] = False  # nobody sees agent 2
+    write_observations(out, state, goals, visible, layout, 0.0, 0.1, np.random.default_rng(0))
+    others = out[0, 0, layout.others].reshape(2, 7)
+    assert others[0, 6] == 1.0
+    np.testing.assert_array_equal(others[1], np.zeros(7))
+    assert np.isfinite(out).all()
+
+
+def test_noise_stays_within_its_half_widths() -> None:
+    rng = np.random.default_rng(1)
+    state = rng.uniform(-1, 1, size=(200, 3, STATE_DIM))
+    goals = rng.uniform(-1, 1, size=(200, 3, 2))
+    layout = ObservationLayout(2)
+    visible = np.broadcast_to(~np.eye(3, dtype=bool), (200, 3, 3))
+    clean = np.zeros((200, 3, layout.size))
+    noisy = np.zeros_like(clean)
+    write_observations(clean, state, goals, visible, layout, 0.0, 0.0, rng)
+    write_observations(noisy, state, goals, visible, layout, 0.01, 0.1, rng)
+    own_err = np.abs(noisy[..., :4] - clean[..., :4])
+    assert own_err.max() <= 0.01 and own_err.max() > 0.009
+    assert np.abs(noisy[..., 6:8] - clean[..., 6:8]).max() == 0.0  # the goal itself is exact
+    assert np.abs(noisy[..., 8:10] - clean[..., 8:10]).max() <= 0.01 + 1e-12
+    oth_n = noisy[..., 10:].reshape(200, 3, 2, 7)
+    oth_c = clean[..., 10:].reshape(200, 3, 2, 7)
+    # v, w of the others carry only the others' noise
+    err = np.abs(oth_n[..., 2:4] - oth_c[..., 2:4])
+    assert err.max() <= 0.1 and err.max() > 0.09
+    # dx, dy mix the observer's own noise and the others' noise
+    assert np.abs(oth_n[..., :2] - oth_c[..., :2]).max() <= 0.11 + 1e-12
+    np.testing.assert_allclose(oth_n[..., 4] ** 2 + oth_n[..., 5] ** 2, 1.0)
+
+
+def test_k_nearest_visible_in_index_order() -> None:
+    state = np.zeros((1, 4, STATE_DIM))
+    state[0, :, 0] = [0.0, 3.0, 1.0, 2.0]
+    visible = ~np.eye(4, dtype=bool)[None]
+    idx, present = select_others(state, visible, 2)
+    # agent 0's nearest are agents 2 (d=1) and 3 (d=2), listed in index order
+    np.testing.assert_array_equal(idx[0, 0], [2, 3])
+    np.testing.assert_array_equal(idx[0, 1], [2, 3])
+    assert present.all()
+    visible[0, 0, 2] = False
+    idx, present = select_others(state, visible, 2)
+    np.testing.assert_array_equal(idx[0, 0], [1, 3])
+    visible[0, 0, :] = False
+    visible[0, 0, 3] = True
+    idx, present = select_others(state, visible, 2)
+    assert present[0, 0].tolist().count(True) == 1
+    assert 3 in idx[0, 0][present[0, 0]]
+
+
+def test_k_smaller_than_n_minus_one_in_write_observations() -> None:
+    state = np.zeros((1, 4, STATE_DIM))
+    state[0, :, 0] = [0.0, 3.0, 1.0, 2.0]
+    goals = np.zeros((1, 4, 2))
+    layout = ObservationLayout(1)
+    out = np.zeros((1, 4, layout.size))
+    visible = ~np.eye(4, dtype=bool)[None]
+    write_observations(out, state, goals, visible, layout, 0.0, 0.0, np.random.default_rng(0))
+    # the single slot holds the nearest other: agent 0 -> agent 2 (dx = 1); agent 1 -> agent 3 (dx = -1)
+    assert out[0, 0, 10] == pytest.approx(1.0)
+    assert out[0, 1, 10] == pytest.approx(-1.0)
