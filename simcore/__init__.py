@@ -13,9 +13,11 @@ Modules:
     scenario     the scenario description every domain fills in
     batched_env  the batched multi-agent env base (autoreset, preallocated arrays)
     adapters     PettingZoo ParallelEnv and Gymnasium single-agent views
+    pictures     record an episode's frames, save GIFs and filmstrips (Pillow)
 
 Nothing here imports torch, gymnasium or pettingzoo at module import time except
-``adapters``, which is imported lazily by the domain packages.
+``adapters``, which is imported lazily by the domain packages; ``pictures`` needs Pillow
+and is imported only by whoever draws.
 """
 
 from simcore.config import ConfigError, from_dict

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgb
+from PIL import Image
 
 import robotnav
 from robotnav.render import BROKEN_MARK, render_frame, renderer_for
 from robotnav.scenario import AGENT_COLOURS
 from simcore.kinematics import HEADING, X, Y
+from simcore.pictures import record_episode, save_filmstrip, save_gif
 
 
 def rgb(name: str) -> np.ndarray:
@@ -101,3 +105,15 @@ def test_render_frame_checks_env_index() -> None:
     assert render_frame(env, [], env_index=1, size=200).shape == (200, 200, 3)
     with pytest.raises(ValueError, match=r"env_index must be in \[0, 1\]"):
         render_frame(env, [], env_index=2)
+
+
+def test_record_an_episode_to_gif_and_filmstrip(tmp_path: Path) -> None:
+    env = robotnav.parallel_env("R3", render_mode="rgb_array", max_steps=12)
+    rng = np.random.default_rng(0)
+    frames = record_episode(env, lambda obs: {a: rng.uniform(-1, 1, 2) for a in obs}, seed=4)
+    assert 2 <= len(frames) <= 13 and all(f.shape == (400, 400, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[-1])
+    with Image.open(save_gif(frames, tmp_path / "r3.gif", fps=10)) as gif:
+        assert gif.n_frames == len(frames)
+    with Image.open(save_filmstrip(frames, tmp_path / "r3.png")) as png:
+        assert png.size == (5 * 400 + 4 * 6, 400)
