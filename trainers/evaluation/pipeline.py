@@ -33,6 +33,7 @@ from trainers.evaluation.figures import (
     plot_trajectories,
 )
 from trainers.evaluation.files import write_csv, write_json
+from trainers.evaluation.films import save_episode_pictures
 from trainers.evaluation.metrics import aggregate, mean_std, place_shares, run_metrics
 from trainers.evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed
 from trainers.evaluation.protocols import Run
@@ -72,6 +73,7 @@ class GroupResult:
     mixed: list[tuple[tuple[int, ...], float]] = field(default_factory=list)  # (team seeds, success)
     mixed_note: str = ""
     showcase: Rollout | TrajectoryChange | None = None  # the first seed's rollout, for the figures
+    showcase_policies: list[Any] = field(default_factory=list, repr=False)  # the first seed's, for the films
 
     @property
     def label(self) -> str:
@@ -189,6 +191,7 @@ def evaluate_runs(
                 result.frechet_mean, result.frechet_share = change.mean_distance, change.shares
             if not group.runs:
                 group.showcase = change if change is not None else rollout
+                group.showcase_policies = list(run.policies)
             group.runs.append(result)
             group.metrics_csvs.append(Path(run.metrics_csv))
             log(f"evaluated {group.label} seed {run.seed}: success {100 * result.metrics['success']:.1f}% "
@@ -213,16 +216,31 @@ def _slug(group: GroupResult) -> str:
     return f"{group.env_name}-{group.algo}"
 
 
-def write_outputs(evaluation: Evaluation, out: Path, *, figures: bool = True) -> dict[str, list[Path]]:
-    """Write the CSVs, ``evaluation.json`` and (optionally) the figures under ``out``.
+def write_outputs(
+    evaluation: Evaluation, out: Path, *, figures: bool = True, films: bool = True, gifs: bool = True,
+    log: Logger = _stderr,
+) -> dict[str, list[Path]]:
+    """Write the CSVs, ``evaluation.json`` and (optionally) the figures and films under ``out``.
 
-    Returns ``{"tables": [...], "figures": [...]}`` paths (figures as PNG, CSV pairs).
+    Returns ``{"tables": [...], "figures": [...]}`` paths (figures as PNG, CSV pairs;
+    films as filmstrip PNG and GIF of the first seed of every group).
     """
     out.mkdir(parents=True, exist_ok=True)
     written = {"tables": [*_write_tables(evaluation, out), write_json(out / "evaluation.json", to_json(evaluation))],
                "figures": []}
     if figures:
         written["figures"] = write_figures(evaluation, out / "figures")
+    if films:
+        for g in evaluation.groups:
+            if not g.showcase_policies:
+                continue
+            tic = time.perf_counter()
+            paths, seed, success = save_episode_pictures(g.env_name, g.env_config, g.showcase_policies,
+                                                         out / "figures" / f"{_slug(g)}-episode",
+                                                         seed=evaluation.seed, gif=gifs)
+            written["figures"] += paths
+            log(f"pictures {g.label} seed {g.runs[0].seed}: episode seed {seed} "
+                f"({'success' if success else 'no success in 10 tries'}, {time.perf_counter() - tic:.1f} s)")
     return written
 
 

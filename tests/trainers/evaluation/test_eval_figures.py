@@ -83,3 +83,18 @@ def test_trajectory_plot_holds_both_policies(tmp_path: Path) -> None:
     table_rows = rows(table)
     assert len(table_rows) == sum(len(p) for p in full + single)
     assert {r["policy"] for r in table_rows} == {"multi-agent", "single-agent"}
+
+
+def test_filmstrip_and_gif_of_a_successful_episode(tmp_path: Path) -> None:
+    from PIL import Image
+
+    from trainers.evaluation.films import save_episode_pictures
+
+    policies = [GoalSeeker("left", cruise=0.7), GoalSeeker("right", cruise=0.9)]
+    paths, seed, success = save_episode_pictures("R2", {"max_steps": 80}, policies, tmp_path / "R2-iatrpo",
+                                                 seed=0, tries=10)
+    assert success and 0 <= seed < 10
+    strip, gif = paths
+    assert strip.name == "R2-iatrpo-filmstrip.png" and is_png(strip)
+    with Image.open(gif) as image:
+        assert image.format == "GIF" and image.n_frames > 5

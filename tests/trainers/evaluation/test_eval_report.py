@@ -61,7 +61,7 @@ def test_iatrpo_groups_get_the_trajectory_change_and_all_get_mixed_teams(evaluat
 
 
 def test_outputs_and_report(evaluation, tmp_path: Path) -> None:
-    written = write_outputs(evaluation, tmp_path)
+    written = write_outputs(evaluation, tmp_path, films=False)
     names = {p.name for p in written["tables"]}
     assert {"success.csv", "per_run.csv", "summary.csv", "places.csv", "frechet.csv", "mixed.csv",
             "evaluation.json"} <= names
@@ -91,3 +91,10 @@ def test_outputs_and_report(evaluation, tmp_path: Path) -> None:
         if "](" in line and "http" not in line:
             target = line.split("](", 1)[1].split(")", 1)[0]
             assert (tmp_path / target).exists(), target
+
+
+def test_films_of_the_first_seed_of_each_group(tmp_path: Path) -> None:
+    runs = fake_runs(tmp_path, "R2", ("left", "right"), "matrpo", range(2))
+    evaluation = evaluate_runs(runs, episodes=10, seed=0, frechet=False, mixed=False, log=lambda _: None)
+    written = write_outputs(evaluation, tmp_path / "out", figures=False, gifs=False, log=lambda _: None)
+    assert [p.name for p in written["figures"]] == ["R2-matrpo-episode-filmstrip.png"]

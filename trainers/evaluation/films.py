@@ -1,0 +1,81 @@
+"""Filmstrips and GIFs of final policies, drawn by each domain's own renderer.
+
+:func:`save_episode_pictures` plays one episode of the domain's PettingZoo view
+(``robotnav.parallel_env`` / ``lanechange.parallel_env`` with ``render_mode="rgb_array"``)
+with the given policies and writes it with :mod:`simcore.pictures` as a five-frame
+filmstrip (the paper's Figures 2 and 3) and a GIF. The episode is the first of seeds
+``seed, seed + 1, ...`` (at most ``tries``) in which every agent reaches its goal, found
+first without rendering; if none succeeds the last one tried is drawn and the caller is
+told so. The view's one-env batch draws its own random numbers, so this episode is not
+one of the batched evaluation's episodes.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from simcore.pictures import record_episode, save_filmstrip, save_gif
+from simcore.registry import ENVIRONMENTS
+from trainers.evaluation.protocols import Policy
+
+
+def _view(env_name: str, env_config: Mapping[str, Any], render_mode: str | None) -> Any:
+    module = importlib.import_module(ENVIRONMENTS[env_name])
+    return module.parallel_env(env_name, render_mode=render_mode, **dict(env_config))
+
+
+def _policy_fn(policies: Sequence[Policy], agents: Sequence[str]) -> Any:
+    by_name = dict(zip(agents, policies, strict=True))
+
+    def act(live: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {a: by_name[a].act(np.asarray(o, dtype=np.float64)[None])[0] for a, o in live.items()}
+
+    return act
+
+
+def _succeeds(view: Any, act: Any, seed: int) -> bool:
+    obs, _ = view.reset(seed=seed)
+    success = False
+    while view.agents:
+        obs, _, _, _, infos = view.step(act({a: obs[a] for a in view.agents}))
+        success = any(bool(i.get("success", False)) for i in infos.values()) or success
+    return success
+
+
+def save_episode_pictures(
+    env_name: str,
+    env_config: Mapping[str, Any],
+    policies: Sequence[Policy],
+    stem: Path,
+    *,
+    seed: int = 0,
+    tries: int = 10,
+    gif: bool = True,
+    gif_stride: int = 2,
+) -> tuple[list[Path], int, bool]:
+    """Write ``<stem>-filmstrip.png`` and (``gif``) ``<stem>.gif``; returns (paths, seed, success)."""
+    if tries < 1 or gif_stride < 1:
+        raise ValueError(f"tries and gif_stride must be >= 1, got {tries} and {gif_stride}")
+    probe = _view(env_name, env_config, None)
+    act = _policy_fn(policies, probe.possible_agents)
+    chosen, success = seed + tries - 1, False
+    for s in range(seed, seed + tries):
+        if _succeeds(probe, act, s):
+            chosen, success = s, True
+            break
+    frames = record_episode(_view(env_name, env_config, "rgb_array"), act, seed=chosen)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"))]
+    if gif:
+        # every stride-th frame (and the last) at 1 / (stride dt) fps: real time, a smaller file
+        keep = list(range(0, len(frames), gif_stride))
+        if keep[-1] != len(frames) - 1:
+            keep.append(len(frames) - 1)
+        fps = 1.0 / (gif_stride * probe.scenario.kinematics.dt)
+        paths.append(save_gif([frames[i] for i in keep], stem.with_suffix(".gif"), fps=fps))
+    return paths, chosen, success
