@@ -1,0 +1,150 @@
+"""Scenario files: the shipped ones, every validation error, overrides, identity."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lanechange
+from lanechange.scenario import LaneChangeConfig
+from sumo_scenarios import TRAFFIC_LEVELS, ScenarioFileError, load_scenario, shipped_scenarios
+from sumo_scenarios.scenario_file import SCENARIO_DIR, parse_scenario, read_scenario_table
+
+
+def test_shipped_scenarios_define_the_four_levels_and_the_lane_change_defaults() -> None:
+    assert shipped_scenarios() == ("C2", "C2-fixed")
+    for name in shipped_scenarios():
+        sf = load_scenario(name)
+        assert sf.name == name
+        assert sf.level_names == TRAFFIC_LEVELS
+        # the file spells out the lane change exactly as the lanechange package defines it
+        assert sf.lane_change == LaneChangeConfig(variant=name)
+        assert sf.traffic.default == "medium"
+        assert sf.inflow("none") == (0.0,) * 4
+        light, medium, heavy = (sum(sf.inflow(level)) for level in ("light", "medium", "heavy"))
+        assert 0 < light < medium < heavy
+
+
+def test_the_same_file_builds_the_lane_change_of_the_other_hosts() -> None:
+    sf = load_scenario("C2", {"max_steps": 50, "road": {"lanes": 5}})
+    twin = sf.batched_env(1, seed=3)
+    reference = lanechange.batched_env("C2", 1, seed=3, **sf.lanechange_overrides())
+    assert twin.scenario.config == reference.scenario.config
+    assert twin.scenario.config.lanes == 5 and twin.scenario.max_steps == 50
+    np.testing.assert_array_equal(twin.reset()[0], reference.reset()[0])
+    host = sf.highway_env()
+    assert host.unwrapped.lane_config == sf.lane_change
+    host.close()
+
+
+def test_every_bad_field_is_named_with_its_path() -> None:
+    overrides = {
+        "road": {"lanes": 2, "speed_limit": -1.0, "bogus": 1},
+        "agents": {"kinematics": {"dt": 0.0}, "max_steps": "long"},
+        "reward": {"scale": "three"},
+        "noise": {"action": -0.1},
+        "units": {"metres_per_unit": 0},
+        "traffic": {
+            "default": "rush-hour",
+            "levels": {"medium": {"density": [1.0, 2.0]}, "light": {"insertion": "burst"}},
+        },
+        "sumo": {"lateral_resolution": -1},
+        "extra": True,
+    }
+    with pytest.raises(ScenarioFileError) as info:
+        load_scenario("C2", overrides)
+    errors = info.value.errors
+    paths = [e.split(":")[0] for e in errors]
+    expected = [
+        "road.lanes",
+        "road.speed_limit",
+        "road.bogus",
+        "agents.kinematics.dt",
+        "agents.max_steps",
+        "reward.scale",
+        "noise.action",
+        "units.metres_per_unit",
+        "traffic.default",
+        "traffic.levels.medium.density",
+        "traffic.levels.light.insertion",
+        "sumo.lateral_resolution",
+        "extra",
+    ]
+    assert sorted(paths) == sorted(expected), errors
+    text = str(info.value)
+    assert "allowed [3, 12]" in text  # lanes: the range
+    assert "choose one of ['poisson', 'uniform']" in text
+    assert "one value or one per lane (4)" in text
+    assert "'rush-hour' is not a defined level" in text
+    assert f"{len(expected)} problem(s) in scenario file" in text
+
+
+def test_cross_field_rules_are_reported() -> None:
+    with pytest.raises(ScenarioFileError, match=r"agents: .*fixed_goal_lanes.*non-adjacent"):
+        load_scenario("C2-fixed", {"fixed_goal_lanes": [0, 1]})
+    with pytest.raises(ScenarioFileError, match=r"lane_change_model: = 'SL2015' needs the sublane model"):
+        load_scenario("C2", {"traffic": {"vehicle_types": [{"id": "car", "lane_change_model": "SL2015"}]}})
+    with pytest.raises(ScenarioFileError, match=r"vehicle_types\[1\].id: = 'car' is used twice"):
+        load_scenario("C2", {"traffic": {"vehicle_types": [{"id": "car"}, {"id": "car"}]}})
+    with pytest.raises(ScenarioFileError, match=r"agents\.shape\.kind: = 'circle'"):
+        load_scenario("C2", {"shape": {"kind": "circle"}})
+    with pytest.raises(ScenarioFileError, match=r"has traffic but traffic\.vehicle_types is empty"):
+        load_scenario("C2", {"traffic": {"vehicle_types": []}})
+
+
+def test_flat_lane_change_keys_go_where_the_file_keeps_them() -> None:
+    sf = load_scenario("C2", {"road_length": 14.0, "lanes": 5, "variant": "C2-fixed", "reward": {"scale": 1.0}})
+    assert sf.lane_change.road_length == 14.0 and sf.lane_change.lanes == 5
+    assert sf.lane_change.variant == "C2-fixed" and sf.lane_change.reward.scale == 1.0
+    assert sf.lane_change.reward.goal_radius == 0.4  # nested tables merge, not replace
+    assert sf.lane_change.kinematics.model == "bicycle"
+
+
+def test_a_user_file_with_only_some_keys_gets_the_defaults(tmp_path: Path) -> None:
+    path = tmp_path / "mine.toml"
+    path.write_text(
+        'name = "mine"\n'
+        "[road]\nlanes = 3\n"
+        '[agents]\nvariant = "C2-fixed"\n'
+        '[[traffic.vehicle_types]]\nid = "car"\n'
+        "[traffic.levels.medium]\ndensity = [10.0, 20.0, 30.0]\n"
+    )
+    sf = load_scenario(path)
+    assert sf.source == str(path)
+    assert sf.lane_change.lanes == 3 and sf.lane_change.fixed_goal_lanes == (0, 2)
+    assert sf.level_names == ("medium",) and sf.per_lane(sf.level("medium").density) == (10.0, 20.0, 30.0)
+    assert sf.units.metres_per_unit == 3.5
+
+
+def test_syntax_errors_and_unknown_names_are_clear(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text("name = \n")
+    with pytest.raises(ScenarioFileError, match="TOML syntax"):
+        load_scenario(bad)
+    with pytest.raises(ValueError, match=r"unknown scenario 'C3'.*\['C2', 'C2-fixed'\]"):
+        load_scenario("C3")
+    with pytest.raises(FileNotFoundError):
+        load_scenario(tmp_path / "missing.toml")
+    sf = load_scenario("C2")
+    with pytest.raises(ValueError, match=r"unknown traffic level 'rush'.*\['none', 'light', 'medium', 'heavy'\]"):
+        sf.level("rush")
+
+
+def test_content_hash_follows_content_not_formatting(tmp_path: Path) -> None:
+    table, _ = read_scenario_table("C2")
+    text = (SCENARIO_DIR / "C2.toml").read_text()
+    recommented = tmp_path / "C2.toml"
+    recommented.write_text("# another comment\n" + text.replace("# the course", "#  the road"))
+    base = load_scenario("C2").content_hash()
+    assert load_scenario(recommented).content_hash() == base
+    assert parse_scenario(table).content_hash() == base
+    assert load_scenario("C2", {"road": {"speed_limit": 2.5}}).content_hash() != base
+    assert load_scenario("C2-fixed").content_hash() != base
+
+
+def test_to_dict_round_trips() -> None:
+    sf = load_scenario("C2", {"traffic": {"observe": True}})
+    again = parse_scenario(sf.to_dict())
+    assert again == sf
