@@ -78,14 +78,21 @@ def boxes_overlap(
 
 
 def pairwise_overlap(x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig) -> np.ndarray:
-    """``[..., N, N]`` overlap matrix of N same-shaped footprints (diagonal False)."""
-    xa, ya, ha = x[..., :, None], y[..., :, None], heading[..., :, None]
-    xb, yb, hb = x[..., None, :], y[..., None, :], heading[..., None, :]
+    """``[..., N, N]`` overlap matrix of N same-shaped footprints (diagonal False).
+
+    Tests each unordered pair once (the tests are exactly symmetric) and mirrors it.
+    """
+    n = x.shape[-1]
+    hit = np.zeros((*x.shape, n), dtype=bool)
+    if n < 2:
+        return hit
+    i, j = np.triu_indices(n, 1)
     if shape.kind == "circle":
-        hit = circles_overlap(xa, ya, xb, yb, 2.0 * shape.radius)
+        pair = circles_overlap(x[..., i], y[..., i], x[..., j], y[..., j], 2.0 * shape.radius)
     else:
         hl, hw = 0.5 * shape.length, 0.5 * shape.width
-        hit = boxes_overlap(xa, ya, ha, xb, yb, hb, hl, hw, hl, hw)
-    n = x.shape[-1]
-    hit &= ~np.eye(n, dtype=bool)
+        xi, yi, hi = x[..., i], y[..., i], heading[..., i]
+        pair = boxes_overlap(xi, yi, hi, x[..., j], y[..., j], heading[..., j], hl, hw, hl, hw)
+    hit[..., i, j] = pair
+    hit[..., j, i] = pair
     return hit

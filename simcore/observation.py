@@ -60,6 +60,13 @@ class ObservationLayout:
         return {"own": self.own, "goal": self.goal, "others": self.others}
 
 
+def fixed_slots(n: int) -> np.ndarray:
+    """``[N, N - 1]``: with K = N - 1 every other agent has a fixed slot (j < i -> slot j,
+    j > i -> slot j - 1)."""
+    base = np.arange(n - 1)
+    return base[None, :] + (base[None, :] >= np.arange(n)[:, None])
+
+
 def select_others(
     state: np.ndarray, visible: np.ndarray, num_others: int
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -70,12 +77,9 @@ def select_others(
     """
     n = state.shape[-2]
     if num_others == n - 1:
-        # every other agent has a fixed slot: j < i -> slot j, j > i -> slot j - 1
-        base = np.arange(n - 1)
-        idx = base[None, :] + (base[None, :] >= np.arange(n)[:, None])
-        idx = np.broadcast_to(idx, (*state.shape[:-2], n, n - 1))
-        present = np.take_along_axis(visible, idx, axis=-1)
-        return idx, present
+        slots = fixed_slots(n)
+        present = visible[..., np.arange(n)[:, None], slots]
+        return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
     dx = state[..., None, :, X] - state[..., :, None, X]
     dy = state[..., None, :, Y] - state[..., :, None, Y]
     dist = np.where(visible, dx * dx + dy * dy, np.inf)
@@ -114,8 +118,14 @@ def write_observations(
     out[..., 9] = goals[..., 1] - noisy[..., Y]
     if k == 0:
         return
-    idx, present = select_others(state, visible, k)
-    seen = np.take_along_axis(state[..., None, :, :], idx[..., None], axis=-2)  # [E,N,K,5]
+    n = state.shape[-2]
+    if k == n - 1:  # fixed slots: plain indexing, several times faster than take_along_axis
+        slots = fixed_slots(n)
+        seen = state[..., slots, :]  # [E,N,K,5]
+        present = visible[..., np.arange(n)[:, None], slots]
+    else:
+        idx, present = select_others(state, visible, k)
+        seen = np.take_along_axis(state[..., None, :, :], idx[..., None], axis=-2)  # [E,N,K,5]
     seen = seen + rng.uniform(-others_noise, others_noise, size=(*lead, k, STATE_DIM))
     others = out[..., OWN_DIM + GOAL_DIM :].reshape((*lead, k, OTHER_DIM))
     others[..., 0] = seen[..., X] - noisy[..., None, X]
@@ -125,4 +135,4 @@ def write_observations(
     others[..., 4] = np.cos(seen[..., HEADING])
     others[..., 5] = np.sin(seen[..., HEADING])
     others[..., 6] = 1.0
-    others *= present[..., None]
+    others[~present] = 0.0  # empty slots (faster than multiplying the strided view by the mask)
