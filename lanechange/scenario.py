@@ -25,6 +25,7 @@ Decisions the paper leaves open (all config, fields of :class:`LaneChangeConfig`
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,9 +96,12 @@ class LaneChangeConfig:
         return (np.asarray(lane) + 0.5) * self.lane_width
 
 
+@functools.lru_cache(maxsize=16)
 def goal_pairs(lanes: int) -> np.ndarray:
-    """``[P, 2]`` every (lower, upper) pair of non-adjacent lanes."""
-    return np.array([(i, j) for i in range(lanes) for j in range(i + 2, lanes)])
+    """``[P, 2]`` every (lower, upper) pair of non-adjacent lanes (cached, read-only)."""
+    pairs = np.array([(i, j) for i in range(lanes) for j in range(i + 2, lanes)])
+    pairs.flags.writeable = False
+    return pairs
 
 
 @dataclass(frozen=True)
@@ -141,7 +145,8 @@ class LaneChangeScenario(Scenario):
             goals[:, 0, Y] = c.lane_centre(high)
             goals[:, 1, Y] = c.lane_centre(low)
             return state, goals
-        pairs = goal_pairs(c.lanes)[rng.integers(len(goal_pairs(c.lanes)), size=count)]
+        all_pairs = goal_pairs(c.lanes)
+        pairs = all_pairs[rng.integers(len(all_pairs), size=count)]
         half_length = 0.5 * c.shape.length
         state[..., X] = rng.uniform(max(c.start_x_min, half_length), 0.5 * c.road_length - half_length, size=(count, 2))
         half_road = 0.5 * c.road_width
