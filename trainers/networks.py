@@ -60,6 +60,59 @@ class StackedMLP(nn.Module):
         out: Tensor = self.out(x)
         return out
 
+    def linearize(self, x: Tensor) -> Linearization:
+        """The network's Jacobian with respect to its parameters at the inputs ``x`` (no grad)."""
+        with torch.no_grad():
+            inputs, masks = [], []
+            for layer in self.hidden:
+                inputs.append(x)
+                h = layer(x)
+                masks.append(h > 0)
+                x = torch.relu(h)
+            inputs.append(x)
+        return Linearization([*self.hidden, self.out], inputs, masks)
+
+
+class Linearization:
+    """Jacobian-vector products of a :class:`StackedMLP` at fixed inputs, by hand.
+
+    ``jvp(tangents)`` is forward-mode differentiation (``J v``) and ``vjp(u)`` reverse mode
+    (``J^T u``), both written out with ``bmm`` from the cached activations and ReLU masks:
+    about two big matrix products each, where ``torch.func.jvp`` plus a retained autograd
+    graph cost about twice that. Tangents and gradients follow ``parameters()`` order.
+    """
+
+    def __init__(self, layers: list[StackedLinear], inputs: list[Tensor], masks: list[Tensor]) -> None:
+        self.layers = layers
+        self.inputs = inputs
+        self.masks = masks
+
+    @torch.no_grad()
+    def jvp(self, tangents: Sequence[Tensor]) -> Tensor:
+        out = torch.zeros(0)
+        for k, layer in enumerate(self.layers):
+            dw, db = tangents[2 * k], tangents[2 * k + 1]
+            d = torch.baddbmm(db, self.inputs[k], dw)
+            if k > 0:
+                d = torch.baddbmm(d, out, layer.weight)
+            if k < len(self.masks):
+                d = d * self.masks[k]
+            out = d
+        return out
+
+    @torch.no_grad()
+    def vjp(self, cotangent: Tensor) -> list[Tensor]:
+        grads: list[Tensor] = []
+        g = cotangent
+        for k in range(len(self.layers) - 1, -1, -1):
+            if k < len(self.masks):
+                g = g * self.masks[k]
+            grads.append(g.sum(dim=1, keepdim=True))  # bias
+            grads.append(torch.bmm(self.inputs[k].transpose(1, 2), g))  # weight
+            if k > 0:
+                g = torch.bmm(g, self.layers[k].weight.detach().transpose(1, 2))
+        return grads[::-1]
+
 
 class RunningNorm(nn.Module):
     """Per-agent running mean and variance of ``dim`` inputs; ``forward`` normalises and clips."""

@@ -125,6 +125,41 @@ def fisher_vector_product(
     return matvec
 
 
+def gaussian_fisher_vector_product(
+    jvp: Callable[[Sequence[Tensor]], Tensor],
+    vjp: Callable[[Tensor], Sequence[Tensor]],
+    mean_params: Sequence[Tensor],
+    log_std: Tensor,
+    weights: Tensor,
+    damping: float,
+) -> Callable[[Tensor], Tensor]:
+    """The same product as :func:`fisher_vector_product` at the old policy, in closed form.
+
+    For a diagonal Gaussian with state-independent log-std the KL Hessian at the old
+    parameters is the Fisher matrix: ``J^T diag(1 / std^2) J`` (averaged over samples with
+    ``weights [N, B]``, each row summing to 1 or 0) for the mean parameters, ``2 I`` for the
+    log-std and no cross terms. ``J v`` is one forward-mode pass (``torch.func.jvp``) and
+    ``J^T u`` one reverse pass (``jvp(tangents like mean_params) -> [N, B, A]`` and
+    ``vjp([N, B, A]) -> grads like mean_params``, e.g. from
+    :meth:`trainers.networks.StackedMLP.linearize`), cheaper than double backprop.
+    Vectors are ``[N, P]`` with the log-std entries last.
+    """
+    inv_var = torch.exp(-2.0 * log_std.detach())
+    w = weights.unsqueeze(-1) * inv_var
+    has_rows = (weights.sum(-1, keepdim=True) > 0).to(weights.dtype)
+    sizes = [p[0].numel() for p in mean_params]
+    n = weights.shape[0]
+
+    def matvec(v: Tensor) -> Tensor:
+        parts = torch.split(v, [*sizes, v.shape[1] - sum(sizes)], dim=1)
+        tangents = tuple(t.reshape(p.shape) for t, p in zip(parts[:-1], mean_params, strict=True))
+        grads = vjp(jvp(tangents) * w)
+        mean_part = torch.cat([g.reshape(n, -1) for g in grads], dim=1)
+        return torch.cat([mean_part, 2.0 * has_rows * parts[-1]], dim=1) + damping * v
+
+    return matvec
+
+
 @dataclass(frozen=True)
 class LineSearchResult:
     """Per-agent outcome of :func:`line_search` (all ``[N]``)."""

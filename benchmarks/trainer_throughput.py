@@ -1,0 +1,98 @@
+"""Training throughput of our TRPO against sb3-contrib's TRPO on the same single-agent env.
+
+Both train a ReLU 2 x 128 Gaussian actor and 2 x 128 critic on one R2 robot alone (the
+curriculum's stage 1, observation = own state + goal): sb3-contrib through the Gymnasium
+view ``robotnav/R2-solo-v0``, ours through the batched twin of the same scenario
+(``agent_indices=(0,)``, solo) with the trainer's own rollout + update code. Samples/s =
+env steps of training (rollout and update) per wall second, measured side by side in one
+process, alternating, with the same torch thread count. sb3-contrib is benchmark-only
+(``pip install -e ".[bench]"``).
+
+    nice .venv/bin/python benchmarks/trainer_throughput.py [--threads 1] [--repeats 2]
+
+sb3 runs twice: with its defaults (n_steps 2048, critic minibatch 128, 10 critic epochs,
+15 CG steps, no Fisher subsampling) and "matched" to our hyper-parameters (10 CG steps,
+5 critic epochs in 8 minibatches, Fisher on every 5th sample, lambda 0.98).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import torch
+
+import robotnav  # noqa: F401  (registers the Gymnasium ids)
+from simcore.batched_env import BatchedMultiAgentEnv
+from simcore.registry import make_scenario
+from trainers.models import ActorCritic, build_spec
+from trainers.rollout import Collector
+from trainers.update import UpdateSettings, update
+
+ENV_ID = "robotnav/R2-solo-v0"
+
+
+def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> float:
+    env = BatchedMultiAgentEnv(make_scenario("R2"), num_envs, solo=True, seed=seed, agent_indices=(0,))
+    torch.manual_seed(seed)
+    spec = build_spec("iatrpo", 1, env.layout, 1, hidden=(128, 128), init_log_std=0.0, obs_clip=10.0, normalize=True)
+    model = ActorCritic(spec)
+    opt = torch.optim.Adam(model.critic_parameters(), lr=1e-3)
+    collector = Collector(env, steps, torch.Generator().manual_seed(seed))
+    settings = UpdateSettings(max_kl=0.01, cg_iters=10, cg_damping=0.1, fvp_subsample=5, backtracks=10, gamma=0.99,
+                              lam=0.98, entropy_coef=0.0, normalize_advantages=True, vf_iters=5, vf_minibatches=8)
+    rng = np.random.default_rng(seed)
+    update(model, opt, collector.collect(model), settings, rng)  # warm-up
+    start = time.perf_counter()
+    samples = 0
+    for _ in range(iterations):
+        stats = update(model, opt, collector.collect(model), settings, rng)
+        samples += int(stats["samples"].sum())
+    return samples / (time.perf_counter() - start)
+
+
+def sb3(total: int, matched: bool, seed: int = 0) -> float:
+    import gymnasium as gym
+    from sb3_contrib import TRPO
+
+    env = gym.make(ENV_ID)
+    kwargs: dict[str, object] = {}
+    if matched:
+        kwargs = {"n_steps": 2048, "batch_size": 256, "n_critic_updates": 5, "cg_max_steps": 10, "cg_damping": 0.1,
+                  "target_kl": 0.01, "gae_lambda": 0.98, "sub_sampling_factor": 5, "learning_rate": 1e-3}
+    model = TRPO(
+        "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+        policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": torch.nn.ReLU}, **kwargs,
+    )
+    model.learn(2048)  # warm-up
+    start = time.perf_counter()
+    model.learn(total, reset_num_timesteps=False)
+    return total / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--sb3-steps", type=int, default=6144)
+    parser.add_argument("--num-envs", type=int, default=256)
+    parser.add_argument("--rollout-steps", type=int, default=64)
+    parser.add_argument("--iterations", type=int, default=6)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    results: dict[str, list[float]] = {"sb3 default": [], "sb3 matched": [], "ours": []}
+    for _ in range(args.repeats):
+        results["sb3 default"].append(sb3(args.sb3_steps, matched=False))
+        results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations))
+        results["sb3 matched"].append(sb3(args.sb3_steps, matched=True))
+    mean = {k: float(np.mean(v)) for k, v in results.items()}
+    print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps}")
+    for key, values in results.items():
+        print(f"{key:12s} {mean[key]:10.0f} samples/s   runs: {', '.join(f'{v:.0f}' for v in values)}")
+    print(f"ratio ours / sb3 default: {mean['ours'] / mean['sb3 default']:.1f}x")
+    print(f"ratio ours / sb3 matched: {mean['ours'] / mean['sb3 matched']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

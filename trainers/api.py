@@ -1,0 +1,98 @@
+"""The Python entry point of training: :func:`train` (used by ``iamarl train`` and ``iamarl reproduce``).
+
+``train(env_name, algo, seed, run_dir, overrides)`` builds the config (the env x algo file
+from ``configs/`` if there is one, then ``overrides``), and trains into ``run_dir``. A
+finished run (``run_dir/DONE``) returns at once; a partial one resumes from its last
+checkpoint with the config stored in the folder (overrides may change only the runtime
+fields :data:`RUNTIME_FIELDS`). Safe to call from several processes on different folders.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from simcore.config import ConfigError
+from trainers.config import TrainConfig, build_config, deep_merge, load_toml
+from trainers.run import DONE_FILE, RunError, run_training
+
+RUNTIME_FIELDS = ("threads", "checkpoint_every", "tensorboard")
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+def default_config_file(env_name: str, algo: str) -> Path | None:
+    """``configs/<env>-<algo>.toml`` if it exists (the tuned defaults)."""
+    path = CONFIG_DIR / f"{env_name}-{algo}.toml"
+    return path if path.is_file() else None
+
+
+def resolve_config(
+    env_name: str,
+    algo: str,
+    seed: int,
+    overrides: Mapping[str, Any] | None = None,
+    config_file: str | Path | None = None,
+) -> TrainConfig:
+    """Defaults <- config file (given, else ``configs/<env>-<algo>.toml``) <- overrides <- env/algo/seed."""
+    file = Path(config_file) if config_file is not None else default_config_file(env_name, algo)
+    data = load_toml(file) if file is not None else {}
+    return build_config(data, overrides, {"env": env_name, "algo": algo, "seed": seed})
+
+
+def _stored_config(run_dir: Path, overrides: Mapping[str, Any] | None) -> TrainConfig:
+    stored = build_config(load_toml(run_dir / "config.toml"))
+    if not overrides:
+        return stored
+    merged = build_config(deep_merge(load_toml(run_dir / "config.toml"), overrides))
+    changed = [
+        f.name for f in dataclasses.fields(TrainConfig)
+        if getattr(merged, f.name) != getattr(stored, f.name) and f.name not in RUNTIME_FIELDS
+    ]
+    if changed:
+        raise ConfigError(
+            f"cannot change {changed} when resuming {str(run_dir)!r} (only {list(RUNTIME_FIELDS)} may change); "
+            "start a new run folder instead"
+        )
+    return merged
+
+
+def train(
+    env_name: str,
+    algo: str,
+    seed: int,
+    run_dir: str | Path,
+    overrides: dict[str, Any] | None = None,
+    *,
+    progress: bool = True,
+    config_file: str | Path | None = None,
+    resume: bool = True,
+    stop_after: int | None = None,
+    on_iteration: Callable[[dict[str, Any]], None] | None = None,
+) -> Path:
+    """Train ``algo`` on ``env_name`` with ``seed`` into ``run_dir``; returns ``run_dir``.
+
+    A complete run folder is returned untouched. An incomplete one is resumed if
+    ``resume`` (else :class:`~trainers.run.RunError`); its env, algo and seed must match.
+    ``stop_after`` caps the iterations of this call (the run stays resumable).
+    """
+    root = Path(run_dir)
+    if (root / "config.toml").is_file():
+        if not resume and not (root / DONE_FILE).is_file():
+            raise RunError(f"run folder {str(root)!r} already holds a run; pass --resume to continue it")
+        cfg = _stored_config(root, overrides)
+        if (cfg.env, cfg.algo, cfg.seed) != (env_name, algo, seed):
+            raise RunError(
+                f"run folder {str(root)!r} holds env={cfg.env} algo={cfg.algo} seed={cfg.seed}, "
+                f"not env={env_name} algo={algo} seed={seed}"
+            )
+    else:
+        cfg = resolve_config(env_name, algo, seed, overrides, config_file)
+    run_training(cfg, root, progress=progress, stop_after=stop_after, on_iteration=on_iteration)
+    return root
+
+
+def is_complete(run_dir: str | Path) -> bool:
+    """Whether ``run_dir`` holds a finished run."""
+    return (Path(run_dir) / DONE_FILE).is_file()

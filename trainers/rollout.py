@@ -1,0 +1,147 @@
+"""Rollout collection on a batched env: every agent of every env in one forward pass.
+
+:class:`Collector` steps a :class:`~simcore.batched_env.BatchedMultiAgentEnv` for
+``steps`` steps and fills a preallocated :class:`Rollout` (time-major ``[T, E, N, ...]``).
+Episodes run across iterations (the env is never reset between them); the update
+bootstraps where a rollout cuts an episode. Actions are sampled from the Gaussian; the
+unclipped sample is stored (its log-probability is what TRPO's ratio needs) and the
+clipped one is sent to the env. Per-agent episode lengths count the steps an agent was
+active, so a car that reached its goal at step 80 of a 120-step episode has length 80.
+
+The collector's own state (current observation, per-agent step counters) and the env's
+arrays and generator are what a checkpoint stores (:meth:`Collector.state_dict`), so a
+resumed run draws exactly the same future.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from simcore.batched_env import BatchedMultiAgentEnv
+from trainers.models import ACTION_DIM, ActorCritic
+
+
+@dataclass
+class Rollout:
+    """Preallocated time-major buffers of one iteration."""
+
+    obs: Tensor  # [T + 1, E, N, D] (the last row is the observation after the last step)
+    actions: Tensor  # [T, E, N, 2] unclipped samples
+    rewards: Tensor  # [T, E, N]
+    terminated: Tensor  # [T, E, N] bool
+    truncated: Tensor  # [T, E, N] bool
+    active: Tensor  # [T + 1, E, N] bool (the last row: active after the last step)
+    done: Tensor  # [T, E] bool
+    final_obs: Tensor  # [T, E, N, D] valid where done
+    episodes: dict[str, np.ndarray] = field(default_factory=dict)  # summaries of episodes ended this iteration
+
+    @classmethod
+    def empty(cls, steps: int, envs: int, agents: int, obs_dim: int) -> Rollout:
+        t, e, n, d = steps, envs, agents, obs_dim
+        return cls(
+            obs=torch.zeros(t + 1, e, n, d),
+            actions=torch.zeros(t, e, n, ACTION_DIM),
+            rewards=torch.zeros(t, e, n),
+            terminated=torch.zeros(t, e, n, dtype=torch.bool),
+            truncated=torch.zeros(t, e, n, dtype=torch.bool),
+            active=torch.zeros(t + 1, e, n, dtype=torch.bool),
+            done=torch.zeros(t, e, dtype=torch.bool),
+            final_obs=torch.zeros(t, e, n, d),
+        )
+
+
+def env_state_dict(env: BatchedMultiAgentEnv) -> dict[str, Any]:
+    """Copies (as tensors) of every array of ``env`` plus its generator state (enough to continue it exactly)."""
+    arrays = {k: torch.from_numpy(v.copy()) for k, v in vars(env).items() if isinstance(v, np.ndarray)}
+    summary = {k: torch.from_numpy(v.copy()) for k, v in env._summary.items()}
+    return {"arrays": arrays, "summary": summary, "rng": env.rng.bit_generator.state}
+
+
+def load_env_state(env: BatchedMultiAgentEnv, state: dict[str, Any]) -> None:
+    for key, value in state["arrays"].items():
+        value = np.asarray(value)
+        current = getattr(env, key)
+        if current.shape != value.shape:
+            raise ValueError(f"checkpoint env array {key!r} has shape {value.shape}, env has {current.shape}")
+        current[...] = value
+    for key, value in state["summary"].items():
+        env._summary[key][...] = np.asarray(value)
+    env.rng.bit_generator.state = state["rng"]
+
+
+class Collector:
+    """Steps ``env`` with ``model``'s stochastic policy (see the module docstring)."""
+
+    def __init__(self, env: BatchedMultiAgentEnv, steps: int, generator: torch.Generator) -> None:
+        self.env = env
+        self.steps = steps
+        self.generator = generator
+        e, n = env.num_envs, env.num_agents
+        self.buffer = Rollout.empty(steps, e, n, env.layout.size)
+        obs, info = env.reset()
+        self.obs = torch.from_numpy(obs.astype(np.float32))
+        self.active = torch.from_numpy(info["active"].copy())
+        self.agent_steps = np.zeros((e, n), dtype=np.int64)
+
+    def collect(self, model: ActorCritic) -> Rollout:
+        buf = self.buffer
+        env = self.env
+        ended: dict[str, list[np.ndarray]] = {
+            k: [] for k in ("success", "episode_length", "episode_return", "agent_length", "reached", "broken_agent",
+                            "broken_course")
+        }
+        with torch.no_grad():
+            for t in range(self.steps):
+                buf.obs[t] = self.obs
+                buf.active[t] = self.active
+                mean, log_std = model.mean_log_std(self.obs.transpose(0, 1))
+                noise = torch.randn(mean.shape, generator=self.generator)
+                action = (mean + torch.exp(log_std) * noise).transpose(0, 1)
+                buf.actions[t] = action
+                obs, rewards, terminated, truncated, info = env.step(action.clamp(-1.0, 1.0).numpy())
+                active = info["active"]
+                self.agent_steps += active
+                buf.rewards[t] = torch.from_numpy(rewards)
+                buf.terminated[t] = torch.from_numpy(terminated)
+                buf.truncated[t] = torch.from_numpy(truncated)
+                done = info["done"]
+                buf.done[t] = torch.from_numpy(done)
+                if done.any():
+                    rows = np.flatnonzero(done)
+                    buf.final_obs[t, rows] = torch.from_numpy(info["final_obs"][rows].astype(np.float32))
+                    for key in ("success", "episode_length", "episode_return", "reached", "broken_agent",
+                                "broken_course"):
+                        ended[key].append(info[key][rows].copy())
+                    ended["agent_length"].append(self.agent_steps[rows].copy())
+                    self.agent_steps[rows] = 0
+                self.obs = torch.from_numpy(obs.astype(np.float32))
+                self.active = torch.from_numpy(env.active.copy())
+        buf.obs[self.steps] = self.obs
+        buf.active[self.steps] = self.active
+        n = env.num_agents
+        buf.episodes = {
+            k: (np.concatenate(v) if v else np.zeros((0,) if k in ("success", "episode_length") else (0, n)))
+            for k, v in ended.items()
+        }
+        return buf
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "env": env_state_dict(self.env),
+            "obs": self.obs.clone(),
+            "active": self.active.clone(),
+            "agent_steps": torch.from_numpy(self.agent_steps.copy()),
+            "generator": self.generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        load_env_state(self.env, state["env"])
+        self.obs = state["obs"].clone()
+        self.active = state["active"].clone()
+        self.agent_steps[...] = np.asarray(state["agent_steps"])
+        self.generator.set_state(state["generator"])

@@ -1,0 +1,79 @@
+"""``iamarl train``: train one algorithm on one env with one seed into a run folder.
+
+Examples::
+
+    iamarl train --env C2-fixed --algo iatrpo --seed 0
+    iamarl train --env R2 --algo matrpo --seed 1 --config configs/R2-matrpo.toml --set iterations=50
+    iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
+
+Without ``--config`` the tuned file ``configs/<env>-<algo>.toml`` is used when it exists.
+``--set key=value`` (repeatable; dotted keys reach into tables, e.g.
+``env_config.max_steps=300``) overrides single fields; unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from simcore.config import ConfigError
+from simcore.registry import ENVIRONMENTS
+from trainers.models import ALGORITHMS
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser("train", help="train IATRPO, MATRPO or independent TRPO", description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", choices=sorted(ENVIRONMENTS), help="environment (default: from the run folder on --resume)")
+    p.add_argument("--algo", choices=ALGORITHMS, help="algorithm")
+    p.add_argument("--seed", type=int, help="seed (default 0)")
+    p.add_argument("--config", type=Path, help="TOML config file (default: configs/<env>-<algo>.toml if present)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field (repeatable)")
+    p.add_argument("--run-dir", type=Path, help="run folder (default: runs/<env>-<algo>-s<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
+    p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from trainers.api import train
+    from trainers.config import build_config, load_toml, parse_overrides
+    from trainers.run import RunError
+
+    try:
+        overrides = parse_overrides(args.overrides)
+        if args.threads is not None:
+            overrides["threads"] = args.threads
+        env, algo, seed = args.env, args.algo, args.seed
+        if args.resume:
+            if args.run_dir is None:
+                raise RunError("--resume needs --run-dir")
+            config_path = args.run_dir / "config.toml"
+            if not config_path.is_file():
+                raise RunError(f"nothing to resume: {str(config_path)!r} does not exist")
+            stored = build_config(load_toml(config_path))
+            pairs = (("env", env, stored.env), ("algo", algo, stored.algo), ("seed", seed, stored.seed))
+            for name, given, have in pairs:
+                if given is not None and given != have:
+                    raise RunError(f"--{name} {given} does not match the run folder's {name} {have}")
+            env, algo, seed = stored.env, stored.algo, stored.seed
+        else:
+            if env is None or algo is None:
+                raise RunError("--env and --algo are required (or --resume with --run-dir)")
+            seed = 0 if seed is None else seed
+        run_dir = args.run_dir if args.run_dir is not None else Path("runs") / f"{env}-{algo}-s{seed}"
+        print(f"training {algo} on {env} (seed {seed}) into {run_dir}", file=sys.stderr)
+        train(env, algo, seed, run_dir, overrides or None, progress=not args.no_progress, config_file=args.config,
+              resume=args.resume)
+    except (ConfigError, RunError, ValueError) as error:
+        print(f"iamarl train: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"\ninterrupted; continue with: iamarl train --run-dir {run_dir} --resume", file=sys.stderr)
+        return 130
+    print(f"done: {run_dir}", file=sys.stderr)
+    return 0

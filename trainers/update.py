@@ -1,0 +1,203 @@
+"""One TRPO iteration's learning step on a :class:`~trainers.rollout.Rollout`, all agents at once.
+
+Order (as OpenAI baselines' ``trpo_mpi``): fold the batch into the observation
+normalisers; compute values and bootstraps; GAE; standardise advantages per agent; one
+natural-gradient step per agent (CG on the Fisher-vector product of a subsample, step
+scaled to the KL bound, backtracking line search); then ``vf_iters`` epochs of Adam on
+the critic. Rows where an agent was inactive are masked out of every mean.
+
+Bootstraps: a step whose agent was truncated uses the critic on ``final_obs``; the last
+step of a rollout uses the critic on the observation after it. The centralised critic
+needs the others' actions there too: where they were not taken (the final observation of
+an ended episode, or the step after the rollout) it uses the others' mean actions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from trainers.models import ActorCritic
+from trainers.rollout import Rollout
+from trainers.trpo import (
+    conjugate_gradient,
+    diag_gaussian_entropy,
+    diag_gaussian_kl,
+    diag_gaussian_log_prob,
+    flat_grad,
+    flat_params,
+    gae,
+    gaussian_fisher_vector_product,
+    line_search,
+    set_flat_params,
+)
+
+
+@dataclass(frozen=True)
+class UpdateSettings:
+    max_kl: float
+    cg_iters: int
+    cg_damping: float
+    fvp_subsample: int
+    backtracks: int
+    gamma: float
+    lam: float
+    entropy_coef: float
+    normalize_advantages: bool
+    vf_iters: int
+    vf_minibatches: int
+
+
+def masked_mean(x: Tensor, mask: Tensor) -> Tensor:
+    """Mean over the last axis of ``x [N, B]`` where ``mask``; 0 for an agent with no rows."""
+    m = mask.to(x.dtype)
+    return (x * m).sum(-1) / m.sum(-1).clamp(min=1.0)
+
+
+def agent_major(x: Tensor) -> Tensor:
+    """``[T, E, N, ...] -> [N, T * E, ...]``."""
+    t, e, n = x.shape[:3]
+    return x.permute(2, 0, 1, *range(3, x.dim())).reshape(n, t * e, *x.shape[3:])
+
+
+def advantages(model: ActorCritic, buf: Rollout, gamma: float, lam: float) -> tuple[Tensor, Tensor, Tensor]:
+    """Agent-major advantages, value targets and values ``[N, T*E]`` of a rollout."""
+    t = buf.actions.shape[0]
+    with torch.no_grad():
+        obs_next = buf.obs[1:].clone()
+        done = buf.done[:, :, None, None]
+        obs_next = torch.where(done, buf.final_obs, obs_next)
+        env_actions = buf.actions.clamp(-1.0, 1.0)
+        active = buf.active[:t]
+        if model.spec.central_critic:
+            # the others' actions at the next observation: taken ones where the episode goes on
+            tail_mean, _ = model.mean_log_std(agent_major(obs_next))
+            tail = tail_mean.clamp(-1.0, 1.0).reshape(obs_next.shape[2], t, -1, 2).permute(1, 2, 0, 3)
+            next_actions = torch.cat([env_actions[1:], tail[-1:]], dim=0)
+            next_actions = torch.where(done, tail, next_actions)
+            next_active = torch.where(buf.done[:, :, None], active & ~buf.terminated, buf.active[1:])
+        else:
+            next_actions, next_active = env_actions, active
+        values = model.value(agent_major(buf.obs[:t]), agent_major(env_actions), agent_major(active))
+        next_values = model.value(agent_major(obs_next), agent_major(next_actions), agent_major(next_active))
+        shape = (values.shape[0], t, -1)
+        values_t = values.reshape(shape).permute(1, 2, 0)
+        next_t = next_values.reshape(shape).permute(1, 2, 0)
+        ended = buf.terminated | buf.truncated
+        adv, ret = gae(buf.rewards, values_t, next_t, buf.terminated, ended, active, gamma, lam)
+    return agent_major(adv), agent_major(ret), values
+
+
+def trpo_step(
+    model: ActorCritic, obs: Tensor, actions: Tensor, adv: Tensor, mask: Tensor, s: UpdateSettings
+) -> dict[str, np.ndarray]:
+    """One natural-gradient step of every agent's actor; returns per-agent statistics."""
+    params = model.actor_parameters()
+    with torch.no_grad():
+        mean_old, log_std_old = model.mean_log_std(obs)
+        mean_old, log_std_old = mean_old.detach(), log_std_old.detach().clone()
+        logp_old = diag_gaussian_log_prob(actions, mean_old, log_std_old)
+
+    def surrogate() -> Tensor:
+        mean, log_std = model.mean_log_std(obs)
+        ratio = torch.exp(diag_gaussian_log_prob(actions, mean, log_std) - logp_old)
+        surr = masked_mean(ratio * adv, mask)
+        if s.entropy_coef:
+            surr = surr + s.entropy_coef * diag_gaussian_entropy(log_std).squeeze(-1)
+        return surr
+
+    def mean_kl(mean: Tensor, log_std: Tensor, mean0: Tensor, sub_mask: Tensor) -> Tensor:
+        return masked_mean(diag_gaussian_kl(mean0, log_std_old, mean, log_std), sub_mask)
+
+    surr0 = surrogate()
+    grad = flat_grad(surr0.sum(), params)
+    surr0 = surr0.detach()
+    k = s.fvp_subsample
+    with torch.no_grad():
+        x_sub = model.actor_norm(obs[:, ::k][..., model.actor_cols])
+    mask_sub = mask[:, ::k].to(x_sub.dtype)
+    weights = mask_sub / mask_sub.sum(-1, keepdim=True).clamp(min=1.0)
+    lin = model.actor.linearize(x_sub)
+    fvp = gaussian_fisher_vector_product(
+        lin.jvp, lin.vjp, list(model.actor.parameters()), model.log_std, weights, s.cg_damping
+    )
+    stepdir = conjugate_gradient(fvp, grad, s.cg_iters)
+    shs = 0.5 * (stepdir * fvp(stepdir)).sum(-1, keepdim=True)
+    has_step = (shs > 1e-12) & torch.isfinite(shs)
+    # scale so that the quadratic model of the KL, 0.5 x^T F x, equals max_kl at the full step
+    scale = torch.where(has_step, torch.sqrt(s.max_kl / shs.clamp(min=1e-12)), torch.zeros_like(shs))
+    full_step = (stepdir * scale).detach()
+    expected = (grad * full_step).sum(-1)
+    theta0 = flat_params(params)
+
+    def evaluate(fraction: Tensor) -> tuple[Tensor, Tensor]:
+        set_flat_params(params, theta0 + fraction[:, None] * full_step)
+        with torch.no_grad():
+            mean, log_std = model.mean_log_std(obs)
+            kl = mean_kl(mean, log_std, mean_old, mask)
+            return surrogate() - surr0, kl
+
+    result = line_search(evaluate, expected, s.max_kl, backtracks=s.backtracks)
+    set_flat_params(params, theta0 + result.fraction[:, None] * full_step)
+    with torch.no_grad():
+        entropy = diag_gaussian_entropy(model.log_std).squeeze(-1)
+    return {
+        "kl": result.kl.numpy(),
+        "step_fraction": result.fraction.numpy(),
+        "improvement": result.improvement.numpy(),
+        "entropy": entropy.numpy(),
+    }
+
+
+def fit_critic(
+    model: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    obs: Tensor,
+    actions: Tensor,
+    active: Tensor,
+    returns: Tensor,
+    s: UpdateSettings,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """``vf_iters`` epochs of minibatch Adam on the masked squared error; per-agent last-epoch loss."""
+    with torch.no_grad():
+        feats = model.critic_features(obs, actions, active)
+        base = model.base.value(obs, actions, active) if model.base is not None else torch.zeros_like(returns)
+    b = obs.shape[1]
+    loss_sum = torch.zeros(obs.shape[0])
+    params = model.critic_parameters()
+    for _ in range(s.vf_iters):
+        order = torch.from_numpy(rng.permutation(b))
+        loss_sum = torch.zeros(obs.shape[0])
+        for idx in torch.tensor_split(order, s.vf_minibatches):
+            v = model.critic(model.critic_norm(feats[:, idx])).squeeze(-1) + base[:, idx]
+            per_agent = masked_mean((v - returns[:, idx]) ** 2, active[:, idx])
+            optimizer.zero_grad(set_to_none=True)
+            per_agent.sum().backward(inputs=params)
+            optimizer.step()
+            loss_sum += per_agent.detach()
+    return (loss_sum / s.vf_minibatches).numpy()
+
+
+def update(
+    model: ActorCritic, optimizer: torch.optim.Optimizer, buf: Rollout, s: UpdateSettings, rng: np.random.Generator
+) -> dict[str, np.ndarray]:
+    """The whole learning step of one iteration (see the module docstring)."""
+    t = buf.actions.shape[0]
+    obs = agent_major(buf.obs[:t])
+    actions = agent_major(buf.actions)
+    env_actions = actions.clamp(-1.0, 1.0)
+    mask = agent_major(buf.active[:t])
+    model.update_normalizers(obs, env_actions, mask)
+    adv, ret, _ = advantages(model, buf, s.gamma, s.lam)
+    if s.normalize_advantages:
+        mu = masked_mean(adv, mask)[:, None]
+        sd = torch.sqrt(masked_mean((adv - mu) ** 2, mask))[:, None]
+        adv = (adv - mu) / (sd + 1e-8)
+    stats = trpo_step(model, obs, actions, adv, mask, s)
+    stats["value_loss"] = fit_critic(model, optimizer, obs, env_actions, mask, ret, s, rng)
+    stats["samples"] = mask.sum(-1).numpy()
+    return stats
