@@ -13,8 +13,9 @@ Observation       ``Box(-b, b, (10 + 7 K,))``: own (6), goal (4), others (7 per 
 Arguments         ``scenario``, ``traffic``, ``backend`` (``"libsumo"`` or ``"traci"``),
                   ``gui`` (TraCI only: open ``sumo-gui``), ``cache_dir`` (generated
                   networks), and overrides: LaneChangeConfig fields (``max_steps=100``,
-                  ``reward={"scale": 3}``) or scenario tables (``road={"speed_limit": 3}``,
-                  ``traffic={"observe": True}``); unknown keys raise
+                  ``reward={"scale": 3}``) or scenario tables (``road={"speed_limit": 3}``;
+                  the ``[traffic]`` table as ``traffic_config={"observe": True}``);
+                  unknown keys raise
 Version           v0: first release
 ================  ==========================================================
 
@@ -73,18 +74,22 @@ def parallel_env(
     gui: bool = False,
     cache_dir: str | None = None,
     render_mode: str | None = None,
+    traffic_config: dict[str, Any] | None = None,
     **config: Any,
 ) -> Any:
     """PettingZoo ``ParallelEnv`` of a lane-change scenario in SUMO traffic.
 
     ``scenario`` is a shipped name, a ``.toml`` path or a loaded :class:`ScenarioFile`;
-    ``traffic`` a level of that file (``None``: the file's default); ``config`` overrides
-    (see the table above).
+    ``traffic`` a level of that file (``None``: the file's default); ``traffic_config``
+    overrides the file's ``[traffic]`` table (e.g. ``{"observe": True}``); ``config`` the
+    other overrides (see the table above).
     """
     from sumo_scenarios.env import SumoLaneChangeEnv
 
     if render_mode is not None:
         raise ValueError("render_mode must be None; to watch, pass backend='traci', gui=True (opens sumo-gui)")
+    if traffic_config is not None:
+        config = {**config, "traffic": traffic_config}
     if isinstance(scenario, ScenarioFile):
         if config:
             raise ValueError("pass overrides with a scenario name or path, not with a loaded ScenarioFile")

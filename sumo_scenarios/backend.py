@@ -26,6 +26,7 @@ import contextlib
 import io
 import os
 import subprocess
+import sys
 import tempfile
 import weakref
 from collections.abc import Iterator, Sequence
@@ -136,6 +137,7 @@ class Simulation:
         self._process: subprocess.Popen[bytes] | None = None
         self._stderr: Any = None
         self._finalizer: weakref.finalize | None = None
+        self._libsumo_output = ""
 
     @property
     def running(self) -> bool:
@@ -145,15 +147,38 @@ class Simulation:
     def start_or_load(self, args: Sequence[str]) -> None:
         """Start SUMO with ``args`` (options after the binary), or reload it with them."""
         if self.running:
-            with self.errors("reloading the simulation"):
+            with self.errors("reloading the simulation"), self._captured_output():
                 self.api.load(list(args))
             return
-        self._module = import_api(self.backend)
-        self._errors = _sumo_exceptions(self._module)
-        if self.backend == "libsumo":
-            self._start_libsumo(args)
-        else:
-            self._start_traci(args)
+        try:
+            self._module = import_api(self.backend)
+            self._errors = _sumo_exceptions(self._module)
+            if self.backend == "libsumo":
+                self._start_libsumo(args)
+            else:
+                self._start_traci(args)
+        except BaseException:
+            self.close()  # nothing half-started stays behind
+            raise
+
+    @contextlib.contextmanager
+    def _captured_output(self) -> Iterator[None]:
+        """libsumo: keep what SUMO prints to stderr while starting or loading (its exception
+        then only says "Process Error"), for the :class:`SumoError` message."""
+        if self.backend != "libsumo":
+            yield
+            return
+        sys.stderr.flush()
+        with tempfile.TemporaryFile() as sink:
+            saved = os.dup(2)
+            os.dup2(sink.fileno(), 2)
+            try:
+                yield
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                sink.seek(0)
+                self._libsumo_output = sink.read().decode(errors="replace").strip()
 
     def _start_libsumo(self, args: Sequence[str]) -> None:
         libsumo = self._module
@@ -164,7 +189,7 @@ class Simulation:
             )
         if libsumo.simulation.isLoaded():
             raise SumoError("a libsumo simulation was started outside iamarl in this process; close it first")
-        with self.errors("starting libsumo"):
+        with self.errors("starting libsumo"), self._captured_output():
             libsumo.start([sumo_tool("sumo"), *args])
         _LIBSUMO_OWNER[:] = [id(self)]
         self.api = libsumo
@@ -184,18 +209,25 @@ class Simulation:
             stderr=self._stderr,
             env=sumo_environment(),
         )
+        connection: Any = _NoConnection()
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # traci prints its connection retries
                 connection = traci.connect(port, numRetries=400, proc=self._process, waitBetweenRetries=0.025)
+            connection.simulation.getTime()  # SUMO accepts the client before it loads the files
         except Exception as error:
+            with contextlib.suppress(Exception):
+                self._process.wait(timeout=5)
             message = self._server_stderr()
-            _close_traci(_NoConnection(), self._process)
+            _close_traci(connection, self._process)
             self._process = None
             raise SumoError(f"SUMO (TraCI server) failed to start: {message or error}") from error
         self.api = connection
         self._finalizer = weakref.finalize(self, _close_traci, connection, self._process)
 
     def _server_stderr(self) -> str:
+        """What SUMO printed: the TraCI server's stderr, or libsumo's last start/load output."""
+        if self.backend == "libsumo":
+            return self._libsumo_output
         if self._stderr is None:
             return ""
         self._stderr.seek(0)
@@ -225,9 +257,12 @@ class Simulation:
             yield
         except self._errors as error:
             detail = str(error) or type(error).__name__
-            server = self._server_stderr() if self.backend == "traci" else ""
-            if server:
-                detail = f"{detail}\n{server}"
+            if self._process is not None:  # a TraCI server that quit: let it finish writing
+                with contextlib.suppress(Exception):
+                    self._process.wait(timeout=2)
+            log = self._server_stderr()
+            if log and log not in detail:
+                detail = f"{detail}\n{log}"
             raise SumoError(f"SUMO error while {doing}: {detail}") from error
 
 

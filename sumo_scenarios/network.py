@@ -244,7 +244,7 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
         if per_hour <= 0.0:
             continue
         rate = per_hour / 3600.0
-        timing = {"period": f"exp({_num(rate)})"} if level.insertion == "poisson" else {"period": _num(1.0 / rate)}
+        period = f"exp({_num(rate)})" if level.insertion == "poisson" else _num(1.0 / rate)
         ET.SubElement(
             root,
             "flow",
@@ -256,7 +256,7 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
             departLane=str(lane_index),
             departPos="base",
             departSpeed="desired",
-            **timing,
+            period=period,
         )
     return root
 

@@ -320,6 +320,15 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     """
     table, source = read_scenario_table(name_or_path)
     if overrides:
+        tables = [k for k in TOP_LEVEL_KEYS if k not in ("format", "name", "description")]
+        lane_fields = sorted(_AGENT_KEYS | {"lanes", "lane_width", "road_length"})
+        unknown = [k for k in overrides if k not in tables and k not in lane_fields]
+        if unknown:
+            raise ScenarioFileError(
+                f"{source} (overrides)",
+                [f"{k}: unknown key; allowed: scenario tables {tables} and lane-change fields {lane_fields}"
+                 for k in unknown],
+            )  # fmt: skip
         table = apply_overrides(table, overrides)
     return parse_scenario(table, source)
 
@@ -481,8 +490,9 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
     road = c.table(table.get("road"), "road")
     lane_overrides: dict[str, Any] = {}
     lane_overrides.update(
-        c.check_keys(LaneChangeConfig, {k: v for k, v in road.items() if k in _ROAD_LANE_KEYS}, "road",
-                     rename=_ROAD_LANE_KEYS)
+        c.check_keys(
+            LaneChangeConfig, {k: v for k, v in road.items() if k in _ROAD_LANE_KEYS}, "road", rename=_ROAD_LANE_KEYS
+        )
     )
     road_extra = {k: v for k, v in road.items() if k not in _ROAD_LANE_KEYS}
     road_fields = {f.name for f in dataclasses.fields(RoadTrafficConfig)}
@@ -518,8 +528,11 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
         if vtype is None:
             continue
         if not _ID.match(vtype.id) or vtype.id.startswith("learned"):
-            c.add(f"traffic.vehicle_types[{i}].id", f"= {vtype.id!r} must be letters, digits, '_', '.', '-' "
-                  "and must not start with 'learned' (reserved for the learned cars)")
+            c.add(
+                f"traffic.vehicle_types[{i}].id",
+                f"= {vtype.id!r} must be letters, digits, '_', '.', '-' "
+                "and must not start with 'learned' (reserved for the learned cars)",
+            )
         elif vtype.id in {t.id for t in vehicle_types} or vtype.id == "traffic":
             c.add(f"traffic.vehicle_types[{i}].id", f"= {vtype.id!r} is used twice (or is the reserved 'traffic')")
         vehicle_types.append(vtype)
@@ -550,8 +563,10 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
     if sumo is not None and sumo.lateral_resolution == 0.0:
         for i, vtype in enumerate(vehicle_types):
             if vtype.lane_change_model == "SL2015":
-                c.add(f"traffic.vehicle_types[{i}].lane_change_model",
-                      "= 'SL2015' needs the sublane model: set sumo.lateral_resolution > 0 (e.g. 0.8)")
+                c.add(
+                    f"traffic.vehicle_types[{i}].lane_change_model",
+                    "= 'SL2015' needs the sublane model: set sumo.lateral_resolution > 0 (e.g. 0.8)",
+                )
 
     if c.errors:
         raise ScenarioFileError(source, c.errors)

@@ -51,7 +51,6 @@ def test_every_bad_field_is_named_with_its_path() -> None:
             "levels": {"medium": {"density": [1.0, 2.0]}, "light": {"insertion": "burst"}},
         },
         "sumo": {"lateral_resolution": -1},
-        "extra": True,
     }
     with pytest.raises(ScenarioFileError) as info:
         load_scenario("C2", overrides)
@@ -70,7 +69,6 @@ def test_every_bad_field_is_named_with_its_path() -> None:
         "traffic.levels.medium.density",
         "traffic.levels.light.insertion",
         "sumo.lateral_resolution",
-        "extra",
     ]
     assert sorted(paths) == sorted(expected), errors
     text = str(info.value)
