@@ -13,6 +13,7 @@ one of the batched evaluation's episodes.
 from __future__ import annotations
 
 import importlib
+import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,9 @@ from trainers.evaluation.protocols import Policy
 
 
 def _view(env_name: str, env_config: Mapping[str, Any], render_mode: str | None) -> Any:
+    # frames only, never a window: keep pygame (highway-env's viewer) headless
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
     module = importlib.import_module(ENVIRONMENTS[env_name])
     return module.parallel_env(env_name, render_mode=render_mode, **dict(env_config))
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -107,7 +108,8 @@ class GroupResult:
     def place_summary(self) -> np.ndarray:
         """``[A, A, 2]`` mean and std over seeds of the place shares."""
         stack = np.stack([r.places for r in self.runs])
-        with np.errstate(invalid="ignore"):
+        with warnings.catch_warnings():  # all-NaN cells (no arrival in any seed) stay NaN
+            warnings.simplefilter("ignore", RuntimeWarning)
             return np.stack([np.nanmean(stack, axis=0), np.nanstd(stack, axis=0)], axis=-1)
 
 

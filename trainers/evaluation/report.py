@@ -162,6 +162,8 @@ def detail_tables(evaluation: Evaluation) -> list[str]:
         *_table(["env", "algo", "agent", "reached", "hit course", "hit agent", "time-out", "first to arrive",
                  "second to arrive", "reach step"], agent_rows),
         "",
+        "Episodes: share of episodes in which any agent collided with the course, with another agent, or was "
+        "still going at the time limit (these overlap). "
         "An agent's outcomes (reached, hit course, hit agent, time-out) are exclusive. First / second to arrive: "
         "share of the episodes in which at least one agent reached its goal; agents arriving on the same step "
         "share the place equally.",

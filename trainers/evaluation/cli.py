@@ -1,0 +1,177 @@
+"""``iamarl evaluate`` and ``iamarl reproduce``.
+
+Examples::
+
+    iamarl evaluate runs/R2-iatrpo-s0 runs/R2-iatrpo-s1 --episodes 1000 --out eval/R2
+    iamarl evaluate runs/                    # every finished run folder below runs/
+    iamarl reproduce --quick                 # the small end-to-end version (a few minutes)
+    iamarl reproduce --out results/paper-reproduction --jobs 2
+    iamarl reproduce --envs R2 --algos iatrpo matrpo --seeds 3 --set stage2_iterations=200
+
+``evaluate`` groups its runs by env and algorithm (the seeds of one table cell) and writes
+``report.md``, the CSVs, ``evaluation.json`` and the figures into ``--out``.
+``reproduce`` trains what is missing (finished runs are skipped, stopped ones resume)
+and then evaluates and reports everything (see :mod:`trainers.evaluation.reproduce`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from simcore.config import ConfigError
+from trainers.evaluation.compromise import SA_WORLDS
+from trainers.evaluation.pipeline import ALGO_ORDER, ENV_ORDER
+from trainers.evaluation.reproduce import DONE_FILE, QUICK, Protocol
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _common(p: argparse.ArgumentParser, episodes_default: int | None) -> None:
+    p.add_argument("--episodes", type=_positive, default=episodes_default,
+                   help="evaluation episodes per run and per mixed team" +
+                        (f" (default {episodes_default})" if episodes_default else ""))
+    p.add_argument("--mixed-teams", type=_positive, default=None, help="mixed teams per group (default 20)")
+    p.add_argument("--threads", type=_positive, default=1, help="torch threads per process (default 1)")
+    p.add_argument("--no-gifs", action="store_true", help="skip the GIFs (filmstrips are still drawn)")
+
+
+def register(subparsers: Any) -> None:
+    e = subparsers.add_parser("evaluate", help="evaluate trained runs: success, interaction, Fréchet, mixed agents",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    e.add_argument("runs", nargs="+", type=Path, metavar="RUN",
+                   help="run folders, or folders holding run folders (searched two levels deep)")
+    _common(e, 1000)
+    e.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
+    e.add_argument("--out", type=Path, default=Path("evaluation"), help="output folder (default ./evaluation)")
+    e.add_argument("--jobs", type=_positive, default=1, help="worker processes, one (env, algo) group each")
+    e.add_argument("--sa-world", choices=SA_WORLDS, default="solo",
+                   help="where the SA-only replay of the trajectory change runs (default solo)")
+    e.add_argument("--no-frechet", action="store_true", help="skip the trajectory change (IATRPO runs)")
+    e.add_argument("--no-mixed", action="store_true", help="skip the mixed-seed teams")
+    e.add_argument("--no-figures", action="store_true", help="skip figures, filmstrips and GIFs")
+    e.set_defaults(func=run_evaluate)
+
+    r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("--quick", action="store_true",
+                   help="small version: C2-fixed and R2, 2 seeds, iatrpo + matrpo, tiny budgets, 200 episodes")
+    r.add_argument("--out", type=Path, default=None,
+                   help="report folder (default reports/paper-reproduction, or reports/quick with --quick)")
+    r.add_argument("--jobs", type=_positive, default=None, help="parallel processes (default: the CPU count)")
+    r.add_argument("--envs", nargs="+", choices=ENV_ORDER, default=None, help="environments (default: all four)")
+    r.add_argument("--algos", nargs="+", choices=ALGO_ORDER, default=None, help="algorithms (default: all three)")
+    r.add_argument("--seeds", type=_positive, default=None, help="training seeds 0..N-1 (default 5)")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="trainer config override for every run (repeatable), e.g. stage2_iterations=200")
+    _common(r, None)
+    r.set_defaults(func=run_reproduce)
+
+
+def find_runs(paths: list[Path]) -> list[Path]:
+    """Run folders (with ``config.toml``) among ``paths`` and up to two levels below them."""
+    found: list[Path] = []
+    for path in paths:
+        if (path / "config.toml").is_file():
+            found.append(path)
+            continue
+        if not path.is_dir():
+            raise FileNotFoundError(f"{str(path)!r} is neither a run folder nor a folder of run folders")
+        below = sorted({p.parent for pattern in ("*/config.toml", "*/*/config.toml") for p in path.glob(pattern)})
+        if not below:
+            raise FileNotFoundError(f"no run folder (with config.toml) in or below {str(path)!r}")
+        found += below
+    return list(dict.fromkeys(found))
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    from trainers.evaluation.pipeline import write_outputs
+    from trainers.evaluation.report import success_tables, write_report
+    from trainers.evaluation.reproduce import evaluate_dirs
+
+    start = time.perf_counter()
+    try:
+        dirs = find_runs(args.runs)
+        unfinished = [str(d) for d in dirs if not (d / DONE_FILE).is_file()]
+        if unfinished:
+            raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
+                                    "`iamarl train --run-dir RUN --resume` or leave them out")
+        evaluation = evaluate_dirs(
+            dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
+            frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or 20,
+            sa_world=args.sa_world)
+        import torch
+
+        torch.set_num_threads(args.threads)
+        written = write_outputs(evaluation, args.out, figures=not args.no_figures, films=not args.no_figures,
+                                gifs=not args.no_gifs)
+        provenance = {"command": shlex.join(["iamarl", "evaluate", *_argv_after("evaluate")]),
+                      "total wall time": f"{time.perf_counter() - start:.0f} s"}
+        report = write_report(evaluation, args.out / "report.md", figures=written["figures"], tables=written["tables"],
+                              provenance=provenance)
+    except (FileNotFoundError, ValueError, ConfigError, RuntimeError) as error:
+        print(f"iamarl evaluate: error: {error}", file=sys.stderr)
+        return 2
+    print("\n".join(success_tables(evaluation)))
+    print(f"\nreport: {report}", file=sys.stderr)
+    return 0
+
+
+def protocol_from_args(args: argparse.Namespace) -> Protocol:
+    from trainers.config import parse_overrides
+
+    base = QUICK if args.quick else Protocol()
+    changes: dict[str, Any] = {}
+    if args.envs:
+        changes["envs"] = tuple(args.envs)
+    if args.algos:
+        changes["algos"] = tuple(args.algos)
+    for name in ("seeds", "episodes", "mixed_teams"):
+        if getattr(args, name) is not None:
+            changes[name] = getattr(args, name)
+    if args.overrides:
+        changes["overrides"] = {**base.overrides, **parse_overrides(args.overrides)}
+    changes["threads"] = args.threads
+    if args.no_gifs:
+        changes["gifs"] = False
+    return replace(base, **changes)
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    from trainers.evaluation.reproduce import reproduce
+
+    try:
+        protocol = protocol_from_args(args)
+        out = args.out or Path("reports") / ("quick" if args.quick else "paper-reproduction")
+        command = shlex.join(["iamarl", "reproduce", *_argv_after("reproduce")])
+        report, failures = reproduce(protocol, out, workers=args.jobs, command=command,
+                                     title="Paper reproduction (quick)" if args.quick else "Paper reproduction")
+    except (ValueError, ConfigError, RuntimeError) as error:
+        print(f"iamarl reproduce: error: {error}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("\ninterrupted; rerun the same command to continue (finished runs are kept)", file=sys.stderr)
+        return 130
+    print(report)
+    if failures:
+        print(f"iamarl reproduce: {len(failures)} run(s) failed: {sorted(failures)}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _argv_after(word: str) -> list[str]:
+    argv = sys.argv[1:]
+    return argv[argv.index(word) + 1:] if word in argv else []

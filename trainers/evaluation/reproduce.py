@@ -1,0 +1,288 @@
+"""The paper's whole experimental section in one call: train, evaluate, mixed teams, figures, report.
+
+:func:`reproduce` runs a :class:`Protocol` into a report folder::
+
+    <out>/runs/<env>-<algo>-s<seed>/   one training run each (trainers.api.train)
+    <out>/report.md                    Tables I and II beside the paper, details, figures, provenance
+    <out>/*.csv, evaluation.json       the numbers in the report
+    <out>/training.csv                 per run: iterations, training wall time, last training success
+    <out>/figures/                     PNG + CSV per figure, filmstrips, GIFs
+
+Training jobs run in parallel worker processes (``multiprocessing`` spawn context,
+``jobs`` at a time; 1 runs them in this process), longest expected first. The protocol is
+resumable: a finished run (``DONE`` in its folder) is skipped, a stopped one continues
+from its last checkpoint (``trainers.api.train``), so rerunning the same command after an
+interruption redoes nothing. A failed run is reported and left out of the evaluation;
+the command then exits non-zero.
+
+Evaluation uses every finished run, groups them by env and algorithm and, with ``jobs``
+> 1, evaluates the groups in parallel processes too.
+
+Budgets: each run uses the trainer's defaults and its tuned ``configs/<env>-<algo>.toml``,
+then :attr:`Protocol.overrides` (``--set key=value``) on top. :data:`QUICK` is the small
+version (R2 and C2-fixed, 2 seeds, IATRPO and MATRPO, tiny budgets, 200 evaluation
+episodes) that finishes in a few minutes on 2 cores.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from simcore.registry import ENVIRONMENTS
+from trainers.evaluation.files import read_csv_columns, to_floats, write_csv
+from trainers.evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
+from trainers.evaluation.report import write_report
+
+Logger = Callable[[str], None]
+DONE_FILE = "DONE"  # trainers.run.DONE_FILE (not imported here: that pulls torch into the parent early)
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """What to train and how to evaluate it (defaults: the paper's full protocol)."""
+
+    envs: tuple[str, ...] = ENV_ORDER
+    algos: tuple[str, ...] = ALGO_ORDER
+    seeds: int = 5
+    episodes: int = 1000
+    mixed_teams: int = 20
+    eval_seed: int = 0
+    overrides: dict[str, Any] = field(default_factory=dict)
+    gifs: bool = True
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        unknown = [e for e in self.envs if e not in ENVIRONMENTS]
+        if unknown or not self.envs:
+            raise ValueError(f"envs must be a non-empty subset of {sorted(ENVIRONMENTS)}, got {list(self.envs)}")
+        bad = [a for a in self.algos if a not in ALGO_ORDER]
+        if bad or not self.algos:
+            raise ValueError(f"algos must be a non-empty subset of {list(ALGO_ORDER)}, got {list(self.algos)}")
+        for name, value in (("seeds", self.seeds), ("episodes", self.episodes), ("mixed_teams", self.mixed_teams),
+                            ("threads", self.threads)):
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+    def jobs(self, runs_dir: Path) -> list[TrainJob]:
+        """Every (env, algo, seed) training job, longest expected first (R3 and IATRPO's two stages)."""
+        weight = {"R3": 3, "C2": 2, "R2": 1, "C2-fixed": 0}
+        order = sorted(((e, a) for e in self.envs for a in self.algos),
+                       key=lambda ea: (-weight.get(ea[0], 0), ea[1] != "iatrpo"))
+        overrides = {"threads": self.threads, **self.overrides}
+        return [TrainJob(e, a, s, runs_dir / f"{e}-{a}-s{s}", overrides) for e, a in order for s in range(self.seeds)]
+
+
+QUICK_OVERRIDES: dict[str, Any] = {
+    "num_envs": 32,
+    "rollout_steps": 100,
+    "iterations": 12,
+    "stage1_iterations": 6,
+    "stage2_iterations": 6,
+    "checkpoint_every": 3,
+    "tensorboard": False,
+}
+"""Tiny budgets of ``--quick``: 3,200 env steps per iteration, 12 iterations per run."""
+
+QUICK = Protocol(envs=("C2-fixed", "R2"), algos=("iatrpo", "matrpo"), seeds=2, episodes=200,
+                 overrides=QUICK_OVERRIDES, gifs=True)
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    env: str
+    algo: str
+    seed: int
+    run_dir: Path
+    overrides: dict[str, Any]
+
+    @property
+    def label(self) -> str:
+        return f"{self.env}/{self.algo} seed {self.seed}"
+
+    @property
+    def done(self) -> bool:
+        return (self.run_dir / DONE_FILE).is_file()
+
+
+def _train_one(job: TrainJob) -> tuple[TrainJob, float, str]:
+    """Worker: train one job; returns (job, seconds, error text or "")."""
+    tic = time.perf_counter()
+    try:
+        from trainers.api import train
+
+        train(job.env, job.algo, job.seed, job.run_dir, dict(job.overrides), progress=False)
+    except Exception:  # reported to the parent, which carries on with the other runs
+        return job, time.perf_counter() - tic, traceback.format_exc()
+    return job, time.perf_counter() - tic, ""
+
+
+def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr) -> dict[str, str]:
+    """Train every unfinished job with ``workers`` processes; returns ``{label: error}`` of the failures."""
+    todo = [j for j in jobs if not j.done]
+    skipped = len(jobs) - len(todo)
+    if skipped:
+        log(f"{skipped} of {len(jobs)} runs already finished (DONE); skipping them")
+    failures: dict[str, str] = {}
+    if not todo:
+        return failures
+    log(f"training {len(todo)} runs with {workers} worker process{'es' if workers > 1 else ''}")
+    results: Any
+    pool = None
+    if workers == 1:
+        results = map(_train_one, todo)
+    else:
+        pool = multiprocessing.get_context("spawn").Pool(min(workers, len(todo)), maxtasksperchild=1)
+        results = pool.imap_unordered(_train_one, todo)
+    try:
+        for k, (job, seconds, error) in enumerate(results, 1):
+            status = "failed" if error else "trained"
+            log(f"[{k}/{len(todo)}] {status} {job.label} in {seconds:.0f} s -> {job.run_dir}")
+            if error:
+                failures[job.label] = error
+                log(error)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return failures
+
+
+def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
+    """Worker: load the runs of one group and evaluate them."""
+    import torch
+
+    from trainers.policy import load_run
+
+    torch.set_num_threads(int(kwargs.pop("threads", 1)))
+    return evaluate_runs([load_run(d) for d in dirs], **kwargs)
+
+
+def evaluate_dirs(
+    dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _stderr, **kwargs: Any
+) -> Evaluation:
+    """Evaluate run folders; with ``workers`` > 1, one (env, algo) group per worker process."""
+    groups: dict[str, list[Path]] = {}
+    for d in dirs:  # the folder name is <env>-<algo>-s<seed>; the run's own config decides in load_run
+        groups.setdefault(d.name.rsplit("-s", 1)[0], []).append(d)
+    tic = time.perf_counter()
+    if workers == 1 or len(groups) == 1:
+        evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log, **kwargs})
+    else:
+        with multiprocessing.get_context("spawn").Pool(min(workers, len(groups))) as pool:
+            parts = pool.starmap(_evaluate_dirs, [(g, {"threads": threads, **kwargs}) for g in groups.values()])
+        merged = [g for part in parts for g in part.groups]
+        order = {(e, a): k for k, (e, a) in enumerate((e, a) for e in ENV_ORDER for a in ALGO_ORDER)}
+        merged.sort(key=lambda g: order.get((g.env_name, g.algo), len(order)))
+        evaluation = replace(parts[0], groups=merged)  # the workers logged their progress themselves
+    evaluation.wall_time = time.perf_counter() - tic
+    return evaluation
+
+
+def training_table(jobs: Sequence[TrainJob], out: Path) -> tuple[Path, list[list[Any]]]:
+    """``training.csv``: per finished run, its iterations, training wall time and last training success."""
+    rows: list[list[Any]] = []
+    for job in jobs:
+        csv_path = job.run_dir / "metrics.csv"
+        if not job.done or not csv_path.is_file():
+            continue
+        cols = read_csv_columns(csv_path)
+        stages = to_floats(cols.get("stage", ["0"] * len(cols["iteration"])))
+        wall = to_floats(cols.get("wall_time", ["nan"] * len(stages)))
+        per_stage: dict[float, float] = {}
+        for s, w in zip(stages, wall, strict=True):
+            per_stage[s] = w  # wall_time is cumulative within a stage
+        success = to_floats(cols.get("success_rate", ["nan"]))
+        rows.append([job.env, job.algo, job.seed, len(stages), sum(per_stage.values()), success[-1] if success else ""])
+    path = write_csv(out / "training.csv", ["env", "algo", "seed", "iterations", "train_wall_time_s",
+                                            "last_train_success"], rows)
+    return path, rows
+
+
+def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures: dict[str, str],
+                    train_seconds: float) -> list[str]:
+    from trainers.api import default_config_file
+
+    lines = ["## Protocol", "",
+             f"- environments: {', '.join(protocol.envs)}; algorithms: {', '.join(protocol.algos)}; "
+             f"seeds: 0..{protocol.seeds - 1}",
+             f"- evaluation: {protocol.episodes} seeded episodes per run (seed {protocol.eval_seed}, the same "
+             f"episodes for every run), up to {protocol.mixed_teams} mixed teams per (env, algorithm)",
+             f"- budget overrides on top of the trainer's defaults and configs: `{protocol.overrides or {}}`"]
+    configs = sorted({str(p.relative_to(p.parent.parent)) for e in protocol.envs for a in protocol.algos
+                      if (p := default_config_file(e, a)) is not None})
+    if configs:
+        lines.append(f"- tuned config files used: {', '.join(configs)}")
+    lines += [f"- training wall time (all runs, {protocol.threads} torch thread(s) per run): {train_seconds:.0f} s",
+              ""]
+    if rows:
+        lines += ["| env | algo | seed | iterations | training wall time (s) | last training success |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {e} | {a} | {s} | {it} | {w:.0f} | {100 * float(x):.1f} % |" for e, a, s, it, w, x in rows]
+        lines.append("")
+    if failures:
+        lines += ["**Failed runs (left out of the evaluation):** " + ", ".join(sorted(failures)), ""]
+    return lines
+
+
+def reproduce(
+    protocol: Protocol,
+    out: Path,
+    *,
+    workers: int | None = None,
+    command: str = "",
+    title: str = "Paper reproduction",
+    log: Logger = _stderr,
+) -> tuple[Path, dict[str, str]]:
+    """Train, evaluate and report ``protocol`` into ``out``; returns (report path, failures)."""
+    start = time.perf_counter()
+    workers = workers or os.cpu_count() or 1
+    out = Path(out)
+    jobs = protocol.jobs(out / "runs")
+    failures = train_all(jobs, workers, log)
+    train_seconds = time.perf_counter() - start
+    finished = [j.run_dir for j in jobs if j.done]
+    if not finished:
+        raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
+    log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
+    evaluation = evaluate_dirs(finished, workers=workers, threads=protocol.threads, log=log,
+                               episodes=protocol.episodes, seed=protocol.eval_seed, mixed_count=protocol.mixed_teams)
+    import torch
+
+    torch.set_num_threads(protocol.threads)  # the films' policies run in this process
+    written = write_outputs(evaluation, out, gifs=protocol.gifs, log=log)
+    train_csv, rows = training_table(jobs, out)
+    notes = _training_notes(protocol, rows, failures, train_seconds)
+    total = time.perf_counter() - start
+    provenance = {"command": command or "(python API)", "total wall time": f"{total:.0f} s",
+                  "training wall time": f"{train_seconds:.0f} s", "worker processes": workers,
+                  "git commit": _git_commit()}
+    report = write_report(evaluation, out / "report.md", title=title, figures=written["figures"],
+                          tables=[train_csv, *written["tables"]], provenance=provenance, notes=notes)
+    log(f"report: {report} ({total:.0f} s in all)")
+    return report, failures
+
+
+def _git_commit() -> str:
+    import subprocess
+
+    try:
+        root = Path(__file__).resolve().parents[2]
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+        return sha + (" (uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
