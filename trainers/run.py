@@ -224,8 +224,12 @@ def train_phase(
     budget: list[int | None],
     tb: Any = None,
     on_iteration: Callable[[dict[str, Any]], None] | None = None,
+    carry: dict[str, Any] | None = None,
 ) -> ActorCritic | None:
-    """Train (or resume) one phase; returns its final model, or None if the budget ran out."""
+    """Train (or resume) one phase; returns its final model, or None if the budget ran out.
+
+    ``carry`` holds the previous phase's step and wall-time counters, so the metrics'
+    ``env_steps``, ``agent_steps`` and ``wall_time`` accumulate over the whole run."""
     env_seed, init_seed, sample_seed, rng_seed = _seeds(cfg.seed, phase.stage)
     env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **cfg.env_config)
     agents = env.agent_names
@@ -244,7 +248,10 @@ def train_phase(
             "env_config": dict(cfg.env_config)}
     ckpt_dir = phase.directory / "checkpoints"
     latest = ckpt_dir / "latest.pt"
-    start, counters = 0, {"env_steps": 0, "agent_steps": 0, "wall_time": 0.0, "best": -1.0}
+    counters: dict[str, Any] = {"env_steps": 0, "agent_steps": 0, "wall_time": 0.0}
+    counters.update({k: v for k, v in (carry or {}).items() if k in counters})
+    counters["best"] = -1.0
+    start = 0
     if latest.is_file():
         state = torch.load(latest, map_location="cpu", weights_only=True)
         model.load_state_dict(state["model"])
@@ -346,16 +353,21 @@ def run_training(
     if cfg.algo == "iatrpo" and cfg.stage1_dir:
         stage1, _ = load_model_file(stage1_model_path(cfg.stage1_dir))
     try:
+        carry: dict[str, Any] | None = None
         for phase in phases:
             final = phase.directory / "final" / MODEL_FILE
             if (phase.directory / DONE_FILE).is_file() and final.is_file():
                 stage1, _ = load_model_file(final)
+                latest = phase.directory / "checkpoints" / "latest.pt"
+                carry = torch.load(latest, map_location="cpu", weights_only=True)["counters"]
                 continue
-            model = train_phase(cfg, phase, stage1, metrics, bar, budget, tb, on_iteration)
+            model = train_phase(cfg, phase, stage1, metrics, bar, budget, tb, on_iteration, carry)
             if model is None:
                 return False
             atomic_write_bytes(phase.directory / DONE_FILE, b"done\n")
             stage1 = model
+            carry = torch.load(phase.directory / "checkpoints" / "latest.pt", map_location="cpu",
+                               weights_only=True)["counters"]
     finally:
         bar.close()
         if tb is not None:

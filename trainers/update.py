@@ -64,31 +64,36 @@ def agent_major(x: Tensor) -> Tensor:
 
 
 def advantages(model: ActorCritic, buf: Rollout, gamma: float, lam: float) -> tuple[Tensor, Tensor, Tensor]:
-    """Agent-major advantages, value targets and values ``[N, T*E]`` of a rollout."""
-    t = buf.actions.shape[0]
+    """Agent-major advantages, value targets and values ``[N, T*E]`` of a rollout.
+
+    One critic pass over the observations ``obs[0..T]`` gives V(s_t) and V(s_{t+1}); a
+    second, small one covers the final observations of the episodes that ended."""
+    t, e, n = buf.rewards.shape
     with torch.no_grad():
-        obs_next = buf.obs[1:].clone()
-        done = buf.done[:, :, None, None]
-        obs_next = torch.where(done, buf.final_obs, obs_next)
-        env_actions = buf.actions.clamp(-1.0, 1.0)
-        active = buf.active[:t]
+        actions = buf.actions.clamp(-1.0, 1.0)
+        done_t, done_e = torch.nonzero(buf.done, as_tuple=True)
+        final_obs = buf.final_obs[done_t, done_e][None]  # [1, M, N, D]
+        final_active = (buf.active[done_t, done_e] & ~buf.terminated[done_t, done_e])[None]
         if model.spec.central_critic:
-            # the others' actions at the next observation: taken ones where the episode goes on
-            tail_mean, _ = model.mean_log_std(agent_major(obs_next))
-            tail = tail_mean.clamp(-1.0, 1.0).reshape(obs_next.shape[2], t, -1, 2).permute(1, 2, 0, 3)
-            next_actions = torch.cat([env_actions[1:], tail[-1:]], dim=0)
-            next_actions = torch.where(done, tail, next_actions)
-            next_active = torch.where(buf.done[:, :, None], active & ~buf.terminated, buf.active[1:])
+            # actions not taken (after the rollout, at final observations): the others' mean actions
+            tail = torch.cat([buf.obs[t : t + 1], final_obs], dim=1)
+            tail_mean, _ = model.mean_log_std(agent_major(tail))
+            tail_act = tail_mean.clamp(-1.0, 1.0).reshape(n, 1, -1, 2).permute(1, 2, 0, 3)
+            all_actions = torch.cat([actions, tail_act[:, :e]], dim=0)
+            final_actions = tail_act[:, e:]
         else:
-            next_actions, next_active = env_actions, active
-        values = model.value(agent_major(buf.obs[:t]), agent_major(env_actions), agent_major(active))
-        next_values = model.value(agent_major(obs_next), agent_major(next_actions), agent_major(next_active))
-        shape = (values.shape[0], t, -1)
-        values_t = values.reshape(shape).permute(1, 2, 0)
-        next_t = next_values.reshape(shape).permute(1, 2, 0)
+            all_actions = torch.cat([actions, actions[-1:]], dim=0)
+            final_actions = torch.zeros((*final_obs.shape[:-1], 2))
+        values_all = model.value(agent_major(buf.obs), agent_major(all_actions), agent_major(buf.active))
+        values_all = values_all.reshape(n, t + 1, e).permute(1, 2, 0)  # [T + 1, E, N]
+        values_t = values_all[:t]
+        next_t = values_all[1:].clone()
+        if done_t.numel():
+            final_v = model.value(agent_major(final_obs), agent_major(final_actions), agent_major(final_active))
+            next_t[done_t, done_e] = final_v.transpose(0, 1)
         ended = buf.terminated | buf.truncated
-        adv, ret = gae(buf.rewards, values_t, next_t, buf.terminated, ended, active, gamma, lam)
-    return agent_major(adv), agent_major(ret), values
+        adv, ret = gae(buf.rewards, values_t, next_t, buf.terminated, ended, buf.active[:t], gamma, lam)
+    return agent_major(adv), agent_major(ret), agent_major(values_t)
 
 
 def trpo_step(
@@ -97,12 +102,20 @@ def trpo_step(
     """One natural-gradient step of every agent's actor; returns per-agent statistics."""
     params = model.actor_parameters()
     with torch.no_grad():
-        mean_old, log_std_old = model.mean_log_std(obs)
-        mean_old, log_std_old = mean_old.detach(), log_std_old.detach().clone()
+        # the inputs and the frozen SA mean do not change during the update: compute them once
+        x = model.actor_norm(obs[..., model.actor_cols])
+        base_mean = model.base.mean_log_std(obs)[0] if model.base is not None else None
+
+    def policy(inputs: Tensor = x) -> tuple[Tensor, Tensor]:
+        mean = model.actor(inputs)
+        return (mean if base_mean is None else mean + base_mean), model.log_std
+
+    with torch.no_grad():
+        mean_old, log_std_old = policy()
+        log_std_old = log_std_old.detach().clone()
         logp_old = diag_gaussian_log_prob(actions, mean_old, log_std_old)
 
-    def surrogate() -> Tensor:
-        mean, log_std = model.mean_log_std(obs)
+    def surrogate(mean: Tensor, log_std: Tensor) -> Tensor:
         ratio = torch.exp(diag_gaussian_log_prob(actions, mean, log_std) - logp_old)
         surr = masked_mean(ratio * adv, mask)
         if s.entropy_coef:
@@ -112,12 +125,11 @@ def trpo_step(
     def mean_kl(mean: Tensor, log_std: Tensor, mean0: Tensor, sub_mask: Tensor) -> Tensor:
         return masked_mean(diag_gaussian_kl(mean0, log_std_old, mean, log_std), sub_mask)
 
-    surr0 = surrogate()
+    surr0 = surrogate(*policy())
     grad = flat_grad(surr0.sum(), params)
     surr0 = surr0.detach()
     k = s.fvp_subsample
-    with torch.no_grad():
-        x_sub = model.actor_norm(obs[:, ::k][..., model.actor_cols])
+    x_sub = x[:, ::k]
     mask_sub = mask[:, ::k].to(x_sub.dtype)
     weights = mask_sub / mask_sub.sum(-1, keepdim=True).clamp(min=1.0)
     lin = model.actor.linearize(x_sub)
@@ -136,9 +148,9 @@ def trpo_step(
     def evaluate(fraction: Tensor) -> tuple[Tensor, Tensor]:
         set_flat_params(params, theta0 + fraction[:, None] * full_step)
         with torch.no_grad():
-            mean, log_std = model.mean_log_std(obs)
+            mean, log_std = policy()
             kl = mean_kl(mean, log_std, mean_old, mask)
-            return surrogate() - surr0, kl
+            return surrogate(mean, log_std) - surr0, kl
 
     result = line_search(evaluate, expected, s.max_kl, backtracks=s.backtracks)
     set_flat_params(params, theta0 + result.fraction[:, None] * full_step)
