@@ -143,7 +143,7 @@ class KernelVehicle(Vehicle):  # type: ignore[misc]
         config = self.kinematics
         if dt != config.dt:
             config = dataclasses.replace(config, dt=float(dt))
-        advance(self._state, self._controls, config)
+        advance(self._state[None], self._controls[None], config)  # [1, 5] views: the kernel works on batches
         self._sync_action()
         self.on_state_update()
 

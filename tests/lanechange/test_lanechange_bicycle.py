@@ -97,7 +97,7 @@ def test_kernel_vehicle_stepped_by_highway_env_road_matches_the_kernel() -> None
         car.act(c)
         road.act()  # highway-env's Road.act calls act() without an action: the controls stay
         road.step(kin.dt)
-        advance(reference, c, kin)
+        advance(reference[None], c[None], kin)
         np.testing.assert_allclose(car.paper_state, reference, rtol=0, atol=1e-12)
         np.testing.assert_allclose(car.position, frame.position(reference[X], reference[Y]), atol=1e-12)
     assert car.lane_index[:2] == ("0", "1")
