@@ -65,6 +65,7 @@ class TrainConfig:
     hidden: tuple[int, ...] = bounded((128, 128), 1, None, doc="hidden layer sizes of actor and critic")
     init_log_std: float = bounded(0.0, -5.0, 2.0, doc="initial log-std of the Gaussian policy")
     normalize_obs: bool = field(default=True, metadata={"doc": "running observation normalisation"})
+    squash_mean: bool = field(default=True, metadata={"doc": "tanh on the action mean (keeps it in the box)"})
     obs_clip: float = bounded(10.0, 0.0, None, lo_open=True, doc="clip of normalised inputs")
     # runtime
     threads: int = bounded(1, 1, 64, doc="torch intra-op threads")

@@ -12,7 +12,12 @@ iatrpo stage 2      own + others (MA)     own + others (MA)
   (+ frozen SA)     mean = SA + MA        value = SA + MA
 ==================  ====================  =========================================
 
-A Gaussian policy with a state-independent log-std per agent. Stage 2 holds the stage-1
+A Gaussian policy with a state-independent log-std per agent. Its mean is ``tanh`` of the
+network output (``squash_mean``), so the mean lies inside the action box ``[-1, 1]``; the
+sample is not squashed (the env clips it). Without the tanh a trained SA mean saturates
+far outside the box (|mean| of 1.3-4 seen on C2-fixed), where the clipping hides any
+change of the mean from the env, and the stage-2 MA output (added to the SA mean, not
+squashed) gets no learning signal until it has pulled the mean back into the box. Stage 2 holds the stage-1
 model as ``base`` (parameters frozen, normaliser frozen); its MA output layers start at
 zero and its log-std starts at the SA log-std, so the stage-2 policy and value equal the
 stage-1 ones exactly at the start. In the centralised (MATRPO) critic an inactive other's
@@ -50,6 +55,7 @@ class ModelSpec:
     obs_clip: float = 10.0
     normalize: bool = True
     residual: bool = False  # heads start at zero (the IATRPO MA module)
+    squash_mean: bool = True  # tanh on the (non-residual) action mean, keeping it inside the action box
     base: ModelSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -136,9 +142,24 @@ class ActorCritic(nn.Module):
         self.critic_norm.update(self.critic_features(obs, actions, active), active)
 
     # ------------------------------------------------------------------ heads
+    def actor_inputs(self, obs: Tensor) -> Tensor:
+        """The normalised actor input of agent-major ``obs``."""
+        out: Tensor = self.actor_norm(obs[..., self.actor_cols])
+        return out
+
+    @property
+    def squashed(self) -> bool:
+        """Whether this module's own actor output goes through tanh (not for the residual MA head)."""
+        return self.spec.squash_mean and not self.spec.residual
+
+    def head(self, x: Tensor) -> Tensor:
+        """This module's own contribution to the mean from normalised inputs ``x`` (no SA base)."""
+        out: Tensor = self.actor(x)
+        return torch.tanh(out) if self.squashed else out
+
     def mean_log_std(self, obs: Tensor) -> tuple[Tensor, Tensor]:
         """Action mean ``[N, B, 2]`` and log-std ``[N, 1, 2]`` for agent-major ``obs [N, B, D]``."""
-        mean = self.actor(self.actor_norm(obs[..., self.actor_cols]))
+        mean = self.head(self.actor_inputs(obs))
         if self.base is not None:
             with torch.no_grad():
                 base_mean, _ = self.base.mean_log_std(obs)
@@ -165,6 +186,7 @@ def build_spec(
     obs_clip: float,
     normalize: bool,
     base: ModelSpec | None = None,
+    squash_mean: bool = True,
 ) -> ModelSpec:
     """The model of ``algo`` (and IATRPO ``stage``) on observations of ``layout``."""
     if algo not in ALGORITHMS:
@@ -180,6 +202,7 @@ def build_spec(
         "init_log_std": init_log_std,
         "obs_clip": obs_clip,
         "normalize": normalize,
+        "squash_mean": squash_mean,
     }
     if algo == "independent":
         return ModelSpec(actor_cols=full, critic_cols=full, **common)

@@ -237,7 +237,7 @@ def train_phase(
     base_spec = stage1.spec if stage1 is not None else None
     spec = build_spec(
         cfg.algo, phase.stage, env.layout, env.num_agents, hidden=cfg.hidden, init_log_std=cfg.init_log_std,
-        obs_clip=cfg.obs_clip, normalize=cfg.normalize_obs, base=base_spec,
+        obs_clip=cfg.obs_clip, normalize=cfg.normalize_obs, base=base_spec, squash_mean=cfg.squash_mean,
     )
     model = stage2_from_stage1(stage1, spec) if phase.stage == 2 and stage1 is not None else ActorCritic(spec)
     optimizer = torch.optim.Adam(model.critic_parameters(), lr=cfg.vf_stepsize)

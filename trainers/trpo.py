@@ -137,7 +137,8 @@ def gaussian_fisher_vector_product(
 
     For a diagonal Gaussian with state-independent log-std the KL Hessian at the old
     parameters is the Fisher matrix: ``J^T diag(1 / std^2) J`` (averaged over samples with
-    ``weights [N, B]``, each row summing to 1 or 0) for the mean parameters, ``2 I`` for the
+    ``weights [N, B]``, each row summing to 1 or 0; ``[N, B, A]`` weights also scale each
+    output, e.g. by ``(1 - tanh^2)^2`` for a tanh-squashed mean) for the mean parameters, ``2 I`` for the
     log-std and no cross terms. ``J v`` is one forward-mode pass (``torch.func.jvp``) and
     ``J^T u`` one reverse pass (``jvp(tangents like mean_params) -> [N, B, A]`` and
     ``vjp([N, B, A]) -> grads like mean_params``, e.g. from
@@ -145,8 +146,10 @@ def gaussian_fisher_vector_product(
     Vectors are ``[N, P]`` with the log-std entries last.
     """
     inv_var = torch.exp(-2.0 * log_std.detach())
-    w = weights.unsqueeze(-1) * inv_var
-    has_rows = (weights.sum(-1, keepdim=True) > 0).to(weights.dtype)
+    per_output = weights if weights.dim() == 3 else weights.unsqueeze(-1)
+    w = per_output * inv_var
+    sample_weights = per_output.amax(-1)
+    has_rows = (sample_weights.sum(-1, keepdim=True) > 0).to(weights.dtype)
     sizes = [p[0].numel() for p in mean_params]
     n = weights.shape[0]
 

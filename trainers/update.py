@@ -103,11 +103,11 @@ def trpo_step(
     params = model.actor_parameters()
     with torch.no_grad():
         # the inputs and the frozen SA mean do not change during the update: compute them once
-        x = model.actor_norm(obs[..., model.actor_cols])
+        x = model.actor_inputs(obs)
         base_mean = model.base.mean_log_std(obs)[0] if model.base is not None else None
 
     def policy(inputs: Tensor = x) -> tuple[Tensor, Tensor]:
-        mean = model.actor(inputs)
+        mean = model.head(inputs)
         return (mean if base_mean is None else mean + base_mean), model.log_std
 
     with torch.no_grad():
@@ -131,7 +131,9 @@ def trpo_step(
     k = s.fvp_subsample
     x_sub = x[:, ::k]
     mask_sub = mask[:, ::k].to(x_sub.dtype)
-    weights = mask_sub / mask_sub.sum(-1, keepdim=True).clamp(min=1.0)
+    weights = (mask_sub / mask_sub.sum(-1, keepdim=True).clamp(min=1.0)).unsqueeze(-1)
+    if model.squashed:  # mean = tanh(f): the Jacobian gains a factor 1 - mean^2 per output
+        weights = weights * (1.0 - mean_old[:, ::k] ** 2) ** 2
     lin = model.actor.linearize(x_sub)
     fvp = gaussian_fisher_vector_product(
         lin.jvp, lin.vjp, list(model.actor.parameters()), model.log_std, weights, s.cg_damping

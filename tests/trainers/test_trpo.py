@@ -167,7 +167,8 @@ def test_gae_matches_hand_computation() -> None:
     torch.testing.assert_close(ret[:, 0, 0], (expected + torch.tensor(v)) * torch.tensor([1.0, 1, 0, 1, 1]))
 
 
-def test_closed_form_gaussian_fvp_matches_the_kl_hessian_at_the_old_policy() -> None:
+@pytest.mark.parametrize("squash", [False, True])
+def test_closed_form_gaussian_fvp_matches_the_kl_hessian_at_the_old_policy(squash: bool) -> None:
     torch.manual_seed(2)
     net = StackedMLP(2, 3, 2, hidden=(5, 4), out_gain=1.0).double()
     log_std = torch.nn.Parameter(0.2 * torch.randn(2, 1, 2, dtype=torch.float64))
@@ -175,17 +176,23 @@ def test_closed_form_gaussian_fvp_matches_the_kl_hessian_at_the_old_policy() -> 
     obs = torch.randn(2, 9, 3, dtype=torch.float64)
     mask = torch.ones(2, 9, dtype=torch.bool)
     mask[1, 4:] = False  # agent 1 has fewer rows
+    def mean_of(x: torch.Tensor) -> torch.Tensor:
+        out = net(x)
+        return torch.tanh(2.0 * out) / 2.0 if squash else out  # scaled so the tanh is really curved
+
     with torch.no_grad():
-        mean_old, std_old = net(obs), log_std.clone()
+        mean_old, std_old = mean_of(obs), log_std.clone()
     m = mask.double()
 
     def kl() -> torch.Tensor:
-        per = diag_gaussian_kl(mean_old, std_old, net(obs), log_std)
+        per = diag_gaussian_kl(mean_old, std_old, mean_of(obs), log_std)
         return ((per * m).sum(-1) / m.sum(-1)).sum()
 
     exact = fisher_vector_product(kl, params, 0.1)
     lin = net.linearize(obs)
     weights = m / m.sum(-1, keepdim=True)
+    if squash:  # d/df tanh(2f)/2 = 1 - tanh(2f)^2 = 1 - (2 mean)^2
+        weights = weights.unsqueeze(-1) * (1.0 - (2.0 * mean_old) ** 2) ** 2
     closed = gaussian_fisher_vector_product(lin.jvp, lin.vjp, list(net.parameters()), log_std, weights, 0.1)
     v = torch.randn(2, flat_params(params).shape[1], dtype=torch.float64)
     torch.testing.assert_close(closed(v), exact(v), rtol=1e-9, atol=1e-11)
