@@ -131,7 +131,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.lane_config = from_dict(LaneChangeConfig, {"variant": variant or "C2"})
         self.host_config = HostConfig()
         self.world: BatchedMultiAgentEnv = None  # type: ignore[assignment]  # set by configure
-        self._scene_world: BatchedMultiAgentEnv | None = None
+        self._scene_world: BatchedMultiAgentEnv | None = None  # the world the road objects view
+        self._spaces_world: BatchedMultiAgentEnv | None = None  # the world the spaces were built for
         self._reset_seed: int | None = None
         self.trails = TrailRecorder()
         super().__init__(config, render_mode)
@@ -194,8 +195,6 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
             self._spaces_world = self.world
         self.action_space = self.action_type.space()
         self.observation_space = self.observation_type.space()
-
-    _spaces_world: BatchedMultiAgentEnv | None = None
 
     # ------------------------------------------------------------------ scene
     @property
