@@ -1,0 +1,397 @@
+"""Trained lane-change policies in SUMO traffic: per-level success, safety and traffic impact.
+
+:func:`evaluate_policies` runs ``episodes`` episodes per traffic level with the policies'
+deterministic actions (the env still adds the paper's action and observation noise) and
+returns one :class:`LevelResult` per level; :func:`write_report` writes them as a
+markdown table, CSV, JSON, a per-episode CSV and a PNG figure. ``iamarl sumo-eval``
+(:mod:`sumo_scenarios.cli`) is the command-line front end.
+
+Seeding: episode ``k`` of an evaluation with seed ``s`` resets the env with the integer
+drawn from ``SeedSequence([s, k])``, in every level, so all levels (and two evaluations
+with the same arguments) start from the same learned-car starts and goals; SUMO's traffic
+seed follows from it.
+
+Per level (see :mod:`sumo_scenarios.metrics` for the definitions):
+
+* ``success``: share of episodes where both cars reached their goals;
+* ``collision_course`` / ``collision_traffic`` / ``collision_agent``: share of episodes
+  where a car left the road / hit a traffic vehicle / hit the other car;
+  ``traffic_collisions``: collisions among traffic vehicles per episode (SUMO's count);
+* ``gap_agent_m`` / ``gap_traffic_m``: mean over episodes of the smallest gap, and the
+  smallest over all episodes (``..._min``);
+* ``ttc_traffic_s``: median over episodes of the smallest time-to-collision with traffic
+  (episodes that never closed in on a vehicle are left out), and ``ttc_below``: share of
+  episodes whose smallest TTC (traffic or other car) fell below ``ttc_threshold_s``;
+* ``traffic_speed_mps`` / ``baseline_speed_mps``: mean traffic speed with the learned cars
+  and in the same episodes without them; ``delay_imposed_s``: extra traffic delay per
+  episode (vehicle-seconds) caused by the cars, ``delay_imposed_s_per_vehicle_minute``: the
+  same per minute of traffic driving.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sumo_scenarios.env import COLLISION_KINDS, SumoLaneChangeEnv
+from sumo_scenarios.metrics import EpisodeRecorder
+from sumo_scenarios.scenario_file import ScenarioFile
+
+DEFAULT_TTC_THRESHOLD = 1.5  # s, a common conflict threshold for TTC
+
+EPISODE_COLUMNS = (
+    "level", "episode", "seed", "steps", "success", "reached_bottom", "reached_top",
+    "collision_course", "collision_traffic", "collision_agent", "gap_agent_m", "gap_traffic_m",
+    "ttc_agent_s", "ttc_traffic_s", "traffic_vehicles", "traffic_speed_mps", "delay_s",
+    "baseline_speed_mps", "baseline_delay_s", "delay_imposed_s", "traffic_collisions",
+)  # fmt: skip
+
+
+@dataclass
+class LevelResult:
+    """Aggregates of one traffic level (see the module docstring) and its episodes."""
+
+    level: str
+    episodes: int
+    success: float
+    collision_course: float
+    collision_traffic: float
+    collision_agent: float
+    traffic_collisions: float
+    gap_agent_m: float
+    gap_agent_m_min: float
+    gap_traffic_m: float
+    gap_traffic_m_min: float
+    ttc_traffic_s: float
+    ttc_below: float
+    traffic_vehicles: float
+    traffic_speed_mps: float
+    baseline_speed_mps: float
+    delay_imposed_s: float
+    delay_imposed_s_per_vehicle_minute: float
+    rows: list[dict[str, Any]] = field(default_factory=list, repr=False)
+
+    def summary(self) -> dict[str, Any]:
+        out = asdict(self)
+        out.pop("rows")
+        return out
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """The reset seed of evaluation episode ``episode``."""
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1, dtype=np.uint32)[0])
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
+
+
+def _finite_min(values: Sequence[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return float(min(finite)) if finite else math.nan
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else math.nan
+
+
+def run_episode(
+    env: SumoLaneChangeEnv, policies: Sequence[Any], seed: int, recorder: EpisodeRecorder
+) -> dict[str, Any]:
+    """One episode with deterministic policy actions; returns its row (without baseline)."""
+    obs, _ = env.reset(seed=seed)
+    recorder.reset()
+    agents = env.possible_agents
+    infos: dict[str, dict[str, Any]] = {}
+    while env.agents:
+        active = env.active[0].copy()
+        actions = {a: policies[i].act(obs[a][None], deterministic=True)[0] for i, a in enumerate(agents)
+                   if a in env.agents}  # fmt: skip
+        obs, _, _, _, step_infos = env.step(actions)
+        infos.update(step_infos)
+        recorder.record(active)
+    stats = env.traffic_stats
+    m = recorder.minima
+    row: dict[str, Any] = {
+        "seed": seed,
+        "steps": env.steps,
+        "success": bool(env.reached[0].all()),
+        **{f"reached_{a}": bool(env.reached[0, i]) for i, a in enumerate(agents)},
+        **{f"collision_{k}": bool(env.broken[k][0].any()) for k in COLLISION_KINDS},
+        "gap_agent_m": m.gap_agent_m,
+        "gap_traffic_m": m.gap_traffic_m,
+        "ttc_agent_s": m.ttc_agent_s,
+        "ttc_traffic_s": m.ttc_traffic_s,
+        "traffic_vehicles": _ratio(stats["vehicle_steps"], stats["steps"]),
+        "traffic_speed_mps": _ratio(stats["speed_sum_mps"], stats["vehicle_steps"]),
+        "delay_s": stats["delay_s"],
+        "traffic_collisions": stats["traffic_collisions"],
+        "_vehicle_steps": stats["vehicle_steps"],
+        "_speed_sum": stats["speed_sum_mps"],
+    }
+    return row
+
+
+def evaluate_level(
+    scenario: ScenarioFile,
+    level: str,
+    policies: Sequence[Any],
+    episodes: int,
+    *,
+    seed: int = 0,
+    backend: str = "libsumo",
+    cache_dir: str | None = None,
+    baseline: bool = True,
+    ttc_threshold_s: float = DEFAULT_TTC_THRESHOLD,
+    progress: Callable[[str, int], None] | None = None,
+) -> LevelResult:
+    """Evaluate ``policies`` (agent-index order) for ``episodes`` episodes at one level."""
+    env = SumoLaneChangeEnv(scenario, level, backend, cache_dir=cache_dir)
+    dim = env.layout.size
+    for policy in policies:
+        expected = getattr(policy, "obs_dim", dim)
+        if expected != dim:
+            raise ValueError(
+                f"policy {getattr(policy, 'agent_name', '?')!r} expects observations of size {expected}, the SUMO env "
+                f"gives {dim} (K = {env.layout.num_others}); evaluate with the num_observed_others it was trained with"
+            )
+    if len(policies) != len(env.possible_agents):
+        raise ValueError(f"need one policy per agent {env.possible_agents}, got {len(policies)}")
+    recorder = EpisodeRecorder(env)
+    has_traffic = any(scenario.inflow(level)) or (
+        scenario.level(level).populate and any(scenario.per_lane(scenario.level(level).density))
+    )
+    rows: list[dict[str, Any]] = []
+    try:
+        for k in range(episodes):
+            s = episode_seed(seed, k)
+            row = run_episode(env, policies, s, recorder)
+            row = {"level": level, "episode": k, **row}
+            if baseline and has_traffic:
+                base = env.traffic_baseline(s, int(row["steps"]))
+                row["baseline_speed_mps"] = _ratio(base["speed_sum_mps"], base["vehicle_steps"])
+                row["baseline_delay_s"] = base["delay_s"]
+                row["delay_imposed_s"] = row["delay_s"] - base["delay_s"]
+                row["_base_vehicle_steps"] = base["vehicle_steps"]
+                row["_base_speed_sum"] = base["speed_sum_mps"]
+            else:
+                row.update(baseline_speed_mps=math.nan, baseline_delay_s=math.nan, delay_imposed_s=math.nan,
+                           _base_vehicle_steps=0.0, _base_speed_sum=0.0)  # fmt: skip
+            rows.append(row)
+            if progress is not None:
+                progress(level, k + 1)
+    finally:
+        env.close()
+    return aggregate(level, rows, ttc_threshold_s, env._step_length)
+
+
+def aggregate(level: str, rows: list[dict[str, Any]], ttc_threshold_s: float, step_length_s: float) -> LevelResult:
+    """Level aggregates of episode rows (see the module docstring)."""
+    n = len(rows)
+
+    def share(key: str) -> float:
+        return float(np.mean([bool(r[key]) for r in rows])) if rows else math.nan
+
+    vehicle_steps = sum(r["_vehicle_steps"] for r in rows)
+    base_vehicle_steps = sum(r["_base_vehicle_steps"] for r in rows)
+    imposed = [r["delay_imposed_s"] for r in rows]
+    ttc_traffic = [r["ttc_traffic_s"] for r in rows if math.isfinite(r["ttc_traffic_s"])]
+    worst_ttc = [min(r["ttc_traffic_s"], r["ttc_agent_s"]) for r in rows]
+    driving_minutes = vehicle_steps * step_length_s / 60.0
+    imposed_total = sum(v for v in imposed if math.isfinite(v))
+    return LevelResult(
+        level=level,
+        episodes=n,
+        success=share("success"),
+        collision_course=share("collision_course"),
+        collision_traffic=share("collision_traffic"),
+        collision_agent=share("collision_agent"),
+        traffic_collisions=float(np.mean([r["traffic_collisions"] for r in rows])) if rows else math.nan,
+        gap_agent_m=_finite_mean([r["gap_agent_m"] for r in rows]),
+        gap_agent_m_min=_finite_min([r["gap_agent_m"] for r in rows]),
+        gap_traffic_m=_finite_mean([r["gap_traffic_m"] for r in rows]),
+        gap_traffic_m_min=_finite_min([r["gap_traffic_m"] for r in rows]),
+        ttc_traffic_s=float(np.median(ttc_traffic)) if ttc_traffic else math.nan,
+        ttc_below=float(np.mean([t < ttc_threshold_s for t in worst_ttc])) if rows else math.nan,
+        traffic_vehicles=_finite_mean([r["traffic_vehicles"] for r in rows]),
+        traffic_speed_mps=_ratio(sum(r["_speed_sum"] for r in rows), vehicle_steps),
+        baseline_speed_mps=_ratio(sum(r["_base_speed_sum"] for r in rows), base_vehicle_steps),
+        delay_imposed_s=_finite_mean(imposed),
+        delay_imposed_s_per_vehicle_minute=(
+            imposed_total / driving_minutes if driving_minutes > 0 and any(map(math.isfinite, imposed)) else math.nan
+        ),
+        rows=rows,
+    )
+
+
+def evaluate_policies(
+    scenario: ScenarioFile,
+    policies: Sequence[Any],
+    levels: Sequence[str],
+    episodes: int,
+    **options: Any,
+) -> list[LevelResult]:
+    """:func:`evaluate_level` for each level in turn (one SUMO simulation at a time)."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    for level in levels:
+        scenario.level(level)  # fail early on a bad level name
+    return [evaluate_level(scenario, level, policies, episodes, **options) for level in levels]
+
+
+# --------------------------------------------------------------------------- output
+TABLE_COLUMNS = (
+    ("level", "level", "{}"),
+    ("episodes", "episodes", "{}"),
+    ("success", "success", "{:.1%}"),
+    ("collision_course", "coll. road", "{:.1%}"),
+    ("collision_traffic", "coll. traffic", "{:.1%}"),
+    ("collision_agent", "coll. car-car", "{:.1%}"),
+    ("gap_agent_m", "min gap car (m)", "{:.2f}"),
+    ("gap_traffic_m", "min gap traffic (m)", "{:.2f}"),
+    ("ttc_traffic_s", "min TTC traffic (s, median)", "{:.2f}"),
+    ("ttc_below", "TTC < threshold", "{:.1%}"),
+    ("traffic_vehicles", "vehicles", "{:.1f}"),
+    ("traffic_speed_mps", "traffic speed (m/s)", "{:.2f}"),
+    ("baseline_speed_mps", "speed without cars (m/s)", "{:.2f}"),
+    ("delay_imposed_s", "delay imposed (veh-s/episode)", "{:.1f}"),
+)
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return "–"
+    return spec.format(value)
+
+
+def markdown_table(results: Sequence[LevelResult], title: str, ttc_threshold_s: float) -> str:
+    header = "| " + " | ".join(label for _, label, _ in TABLE_COLUMNS) + " |"
+    rule = "|" + "|".join("---" for _ in TABLE_COLUMNS) + "|"
+    lines = [f"# {title}", "", header, rule]
+    for r in results:
+        cells = [_fmt(getattr(r, key), spec) for key, _, spec in TABLE_COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Gaps are footprint-to-footprint distances (means of each episode's minimum); TTC threshold "
+        f"{ttc_threshold_s} s; 'delay imposed' is the traffic's extra time loss against the same episode "
+        "replayed without the learned cars. Definitions: `sumo_scenarios/evaluate.py`.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
+    os.close(handle)
+    tmp = Path(tmp_name)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_report(
+    results: Sequence[LevelResult], out_dir: Path, *, title: str, ttc_threshold_s: float = DEFAULT_TTC_THRESHOLD,
+    meta: dict[str, Any] | None = None,
+) -> dict[str, Path]:  # fmt: skip
+    """Write ``sumo_eval.{md,csv,json,png}`` and ``sumo_eval_episodes.csv`` (atomically)."""
+    from trainers.evaluation.files import write_csv, write_json, write_text
+
+    out_dir = Path(out_dir)
+    paths = {
+        "markdown": out_dir / "sumo_eval.md",
+        "csv": out_dir / "sumo_eval.csv",
+        "json": out_dir / "sumo_eval.json",
+        "episodes": out_dir / "sumo_eval_episodes.csv",
+        "figure": out_dir / "sumo_eval.png",
+    }
+    write_text(paths["markdown"], markdown_table(results, title, ttc_threshold_s))
+    summaries = [r.summary() for r in results]
+    columns = list(summaries[0]) if summaries else []
+    write_csv(paths["csv"], columns, [[s[c] for c in columns] for s in summaries])
+    write_json(paths["json"], {"title": title, "ttc_threshold_s": ttc_threshold_s, **(meta or {}),
+                               "levels": summaries})  # fmt: skip
+    rows = [row for r in results for row in r.rows]
+    write_csv(
+        paths["episodes"], EPISODE_COLUMNS, [[_cell(row.get(c, math.nan)) for c in EPISODE_COLUMNS] for row in rows]
+    )
+    _write_atomic(paths["figure"], lambda p: plot_results(results, p, title, ttc_threshold_s))
+    return paths
+
+
+def _cell(value: Any) -> Any:
+    if isinstance(value, bool):
+        return int(value)
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    return value
+
+
+def plot_results(results: Sequence[LevelResult], path: Path, title: str, ttc_threshold_s: float) -> None:
+    """A 2 x 2 PNG: outcomes, smallest gaps, smallest TTCs, traffic speed and imposed delay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    levels = [r.level for r in results]
+    x = np.arange(len(levels))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), constrained_layout=True)
+    ax = axes[0, 0]
+    bars = (("success", "success", "tab:green"), ("collision_course", "road", "tab:gray"),
+            ("collision_traffic", "traffic", "tab:red"), ("collision_agent", "car-car", "tab:purple"))  # fmt: skip
+    width = 0.2
+    for j, (key, label, colour) in enumerate(bars):
+        ax.bar(x + (j - 1.5) * width, [100 * getattr(r, key) for r in results], width, label=label, color=colour)
+    ax.set_xticks(x, levels)
+    ax.set_ylabel("episodes (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title("outcome per traffic level")
+    ax.legend(fontsize=8, ncols=2)
+
+    def box(ax: Any, key: str, label: str, threshold: float | None = None) -> None:
+        data = [[row[key] for row in r.rows if math.isfinite(row[key])] for r in results]
+        positions = [i for i, d in enumerate(data) if d]
+        if positions:
+            ax.boxplot([data[i] for i in positions], positions=positions, widths=0.5)
+        if threshold is not None:
+            ax.axhline(threshold, color="tab:red", lw=1, ls="--", label=f"{threshold} s")
+            ax.legend(fontsize=8)
+        ax.set_xticks(x, levels)
+        ax.set_xlim(-0.6, len(levels) - 0.4)
+        ax.set_ylabel(label)
+
+    box(axes[0, 1], "gap_traffic_m", "smallest gap to traffic per episode (m)")
+    axes[0, 1].set_title("closest approach to traffic")
+    box(axes[1, 0], "ttc_traffic_s", "smallest TTC to traffic per episode (s)", ttc_threshold_s)
+    axes[1, 0].set_title("time-to-collision with traffic")
+    ax = axes[1, 1]
+    ax.bar(x - 0.2, [r.traffic_speed_mps for r in results], 0.4, label="with learned cars", color="tab:blue")
+    ax.bar(x + 0.2, [r.baseline_speed_mps for r in results], 0.4, label="without", color="tab:cyan")
+    ax.set_xticks(x, levels)
+    ax.set_xlim(-0.6, len(levels) - 0.4)
+    speeds = [v for r in results for v in (r.traffic_speed_mps, r.baseline_speed_mps) if math.isfinite(v)]
+    ax.set_ylim(0, 1.4 * max(speeds, default=1.0))  # room for the legend
+    ax.set_ylabel("mean traffic speed (m/s)")
+    ax.set_title("traffic speed and imposed delay")
+    twin = ax.twinx()
+    twin.plot(x, [r.delay_imposed_s for r in results], "o-", color="tab:red", label="delay imposed")
+    twin.set_ylabel("delay imposed (vehicle-s per episode)", color="tab:red")
+    delays = [r.delay_imposed_s for r in results if math.isfinite(r.delay_imposed_s)]
+    twin.set_ylim(min(0.0, *delays) if delays else 0.0, 1.4 * max(delays, default=1.0) or 1.0)
+    handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+    ax.legend(handles, [h.get_label() for h in handles], fontsize=8, loc="upper left", ncols=3)
+    fig.suptitle(title)
+    fig.savefig(path, dpi=110, format="png")
+    plt.close(fig)
