@@ -4,8 +4,10 @@ Both train a ReLU 2 x 128 Gaussian actor and 2 x 128 critic on one R2 robot alon
 curriculum's stage 1, observation = own state + goal): sb3-contrib through the Gymnasium
 view ``robotnav/R2-solo-v0``, ours through the batched twin of the same scenario
 (``agent_indices=(0,)``, solo) with the trainer's own rollout + update code. Samples/s =
-env steps of training (rollout and update) per wall second, measured side by side in one
-process, alternating, with the same torch thread count. sb3-contrib is benchmark-only
+env steps of training (rollout and update) per second, measured side by side in one
+process, alternating, with the same torch thread count; both per wall second and per
+second of the process's CPU time (what one core does, so other jobs on the shared
+machine count against neither side). sb3-contrib is benchmark-only
 (``pip install -e ".[bench]"``).
 
     nice .venv/bin/python benchmarks/trainer_throughput.py [--threads 1] [--repeats 2]
@@ -33,7 +35,7 @@ from trainers.update import UpdateSettings, update
 ENV_ID = "robotnav/R2-solo-v0"
 
 
-def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> float:
+def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> tuple[float, float]:
     env = BatchedMultiAgentEnv(make_scenario("R2"), num_envs, solo=True, seed=seed, agent_indices=(0,))
     torch.manual_seed(seed)
     spec = build_spec("iatrpo", 1, env.layout, 1, hidden=(128, 128), init_log_std=0.0, obs_clip=10.0, normalize=True)
@@ -44,15 +46,15 @@ def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> float:
                               lam=0.98, entropy_coef=0.0, normalize_advantages=True, vf_iters=5, vf_minibatches=8)
     rng = np.random.default_rng(seed)
     update(model, opt, collector.collect(model), settings, rng)  # warm-up
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     samples = 0
     for _ in range(iterations):
         stats = update(model, opt, collector.collect(model), settings, rng)
         samples += int(stats["samples"].sum())
-    return samples / (time.perf_counter() - start)
+    return samples / (time.perf_counter() - start), samples / (time.process_time() - cpu)
 
 
-def sb3(total: int, matched: bool, seed: int = 0) -> float:
+def sb3(total: int, matched: bool, seed: int = 0) -> tuple[float, float]:
     import gymnasium as gym
     from sb3_contrib import TRPO
 
@@ -66,9 +68,9 @@ def sb3(total: int, matched: bool, seed: int = 0) -> float:
         policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": torch.nn.ReLU}, **kwargs,
     )
     model.learn(2048)  # warm-up
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     model.learn(total, reset_num_timesteps=False)
-    return total / (time.perf_counter() - start)
+    return total / (time.perf_counter() - start), total / (time.process_time() - cpu)
 
 
 def main() -> None:
@@ -81,18 +83,19 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=6)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    results: dict[str, list[float]] = {"sb3 default": [], "sb3 matched": [], "ours": []}
+    results: dict[str, list[tuple[float, float]]] = {"sb3 default": [], "sb3 matched": [], "ours": []}
     for _ in range(args.repeats):
         results["sb3 default"].append(sb3(args.sb3_steps, matched=False))
         results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations))
         results["sb3 matched"].append(sb3(args.sb3_steps, matched=True))
-    mean = {k: float(np.mean(v)) for k, v in results.items()}
+    wall = {k: float(np.mean([v[0] for v in vals])) for k, vals in results.items()}
+    cpu = {k: float(np.mean([v[1] for v in vals])) for k, vals in results.items()}
     print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps}")
-    for key, values in results.items():
-        print(f"{key:12s} {mean[key]:10.0f} samples/s   runs: {', '.join(f'{v:.0f}' for v in values)}")
-    print(f"ratio ours / sb3 default: {mean['ours'] / mean['sb3 default']:.1f}x")
-    print(f"ratio ours / sb3 matched: {mean['ours'] / mean['sb3 matched']:.1f}x")
-
+    print(f"{'':12s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
+    for key in results:
+        print(f"{key:12s} {wall[key]:15.0f} {cpu[key]:15.0f}")
+    for base in ("sb3 default", "sb3 matched"):
+        print(f"ours / {base}: {wall['ours'] / wall[base]:.1f}x wall, {cpu['ours'] / cpu[base]:.1f}x CPU")
 
 if __name__ == "__main__":
     main()
