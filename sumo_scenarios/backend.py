@@ -250,20 +250,29 @@ class Simulation:
         return self._process
 
     # ---------------------------------------------------------------- errors
+    @property
+    def exceptions(self) -> tuple[type[BaseException], ...]:
+        """The backend's exception types (for ``except``; wrap them with :meth:`error`)."""
+        return self._errors
+
+    def error(self, error: BaseException, doing: str) -> SumoError:
+        """A :class:`SumoError` for SUMO's ``error`` ("SUMO error while <doing>: ...")."""
+        detail = str(error) or type(error).__name__
+        if self._process is not None:  # a TraCI server that quit: let it finish writing
+            with contextlib.suppress(Exception):
+                self._process.wait(timeout=2)
+        log = self._server_stderr()
+        if log and log not in detail:
+            detail = f"{detail}\n{log}"
+        return SumoError(f"SUMO error while {doing}: {detail}")
+
     @contextlib.contextmanager
     def errors(self, doing: str) -> Iterator[None]:
         """Re-raise SUMO's exceptions as :class:`SumoError` ("SUMO error while <doing>: ...")."""
         try:
             yield
         except self._errors as error:
-            detail = str(error) or type(error).__name__
-            if self._process is not None:  # a TraCI server that quit: let it finish writing
-                with contextlib.suppress(Exception):
-                    self._process.wait(timeout=2)
-            log = self._server_stderr()
-            if log and log not in detail:
-                detail = f"{detail}\n{log}"
-            raise SumoError(f"SUMO error while {doing}: {detail}") from error
+            raise self.error(error, doing) from error
 
 
 class _NoConnection:

@@ -178,6 +178,8 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         self.broken = {kind: np.zeros((1, n), dtype=bool) for kind in COLLISION_KINDS}
         self.steps = 0
         self.obs = np.zeros((1, n, self.layout.size))
+        self._actions = np.zeros((1, n, ACTION_DIM))
+        self._not_self = ~np.eye(n, dtype=bool)
         self.in_sumo = np.zeros(n, dtype=bool)
         self.traffic = TrafficSnapshot()
         self.traffic_stats = new_traffic_stats()
@@ -358,10 +360,11 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         stats = self.traffic_stats
         stats["steps"] += 1
         if snap.count:
+            speed = snap.speed_mps
             stats["vehicle_steps"] += snap.count
-            stats["speed_sum_mps"] += float(snap.speed_mps.sum())
-            ratio = np.divide(snap.speed_mps, snap.desired_mps, out=np.ones(snap.count), where=snap.desired_mps > 0)
-            stats["delay_s"] += float(np.clip(1.0 - ratio, 0.0, None).sum()) * self._step_length
+            stats["speed_sum_mps"] += float(speed.sum())
+            lost = np.maximum(1.0 - speed / np.maximum(snap.desired_mps, 1e-9), 0.0)
+            stats["delay_s"] += float(lost.sum()) * self._step_length
         collisions = api.simulation.getCollisions()
         if collisions:
             stats["traffic_collisions"] += sum(
@@ -372,7 +375,7 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
     def _observe(self) -> None:
         noise = self.lane.noise
         n = self.lane.num_agents
-        learned_visible = self.active[:, None, :] & self.active[:, :, None] & ~np.eye(n, dtype=bool)
+        learned_visible = self.active[:, None, :] & self.active[:, :, None] & self._not_self
         if not self.observe_traffic:
             write_observations(
                 self.obs, self.cars, self.goals, learned_visible, self.layout,
@@ -430,23 +433,23 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         return self._obs_dict(self.agents), {a: {} for a in self.agents}
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict[str, Any], ...]:
-        if not self.agents:
+        live = self.agents
+        if not live:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        unknown = sorted(set(actions) - set(self.agents))
-        if unknown:
-            raise ValueError(f"actions given for agents not in play: {unknown}; agents in play: {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for agents {missing}")
-        n = self.lane.num_agents
-        batch = np.zeros((1, n, ACTION_DIM))
-        for agent, action in actions.items():
-            arr = np.asarray(action, dtype=np.float64)
+        if len(actions) != len(live) or any(a not in actions for a in live):
+            unknown = sorted(set(actions) - set(live))
+            if unknown:
+                raise ValueError(f"actions given for agents not in play: {unknown}; agents in play: {live}")
+            raise ValueError(f"missing actions for agents {[a for a in live if a not in actions]}")
+        batch = self._actions
+        batch[:] = 0.0
+        for agent in live:
+            arr = np.asarray(actions[agent], dtype=np.float64)
             if arr.shape != (ACTION_DIM,):
                 raise ValueError(f"action for agent '{agent}' must have shape (2,), got {arr.shape}")
-            if not np.isfinite(arr).all():
-                raise ValueError(f"action for agent '{agent}' must be finite, got {arr}")
             batch[0, self._index[agent]] = arr
+        if not np.isfinite(batch).all():
+            raise ValueError(f"actions must be finite, got {dict(actions)}")
         lane = self.lane
         moving = self.active.copy()
         a = lane.noise.action
@@ -454,12 +457,15 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         advance(self.cars, controls, lane.kinematics, moving)
         self.steps += 1
 
-        api = self._sim.api
-        with self._sim.errors(f"simulating step {self.steps}"):
+        sim = self._sim
+        api = sim.api
+        try:
             self._place_learned(api, moving[0] & self.in_sumo)
             api.simulationStep()
             self._pull_traffic(api)
             self._accumulate_traffic_stats(api)
+        except sim.exceptions as error:
+            raise sim.error(error, f"simulating step {self.steps}") from error
 
         x, y, heading = self.cars[..., X], self.cars[..., Y], self.cars[..., HEADING]
         hit_course = outside_bounds(x, y, heading, lane.shape, lane.bounds)
@@ -467,35 +473,40 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         hit_traffic = self._traffic_hits() & ~hit_course
         distance = np.hypot(self.goals[..., X] - x, self.goals[..., Y] - y)
         rewards, reached, broke = step_rewards(distance, hit_course | hit_traffic, hit_agent, moving, lane.reward)
-        self.reached |= reached
-        self.broken["course"] |= broke & hit_course
-        self.broken["traffic"] |= broke & hit_traffic
-        self.broken["agent"] |= broke & ~hit_course & ~hit_traffic
         terminated = reached | broke
-        self.active &= ~terminated
-        with self._sim.errors("removing finished cars"):
-            self._remove_learned(api, terminated[0])
         timeout = self.steps >= lane.max_steps
-        truncated = self.active & timeout
+        if terminated.any():
+            self.reached |= reached
+            self.broken["course"] |= broke & hit_course
+            self.broken["traffic"] |= broke & hit_traffic
+            self.broken["agent"] |= broke & ~hit_course & ~hit_traffic
+            self.active &= ~terminated
         done = timeout or not self.active.any()
         self._observe()
 
-        live = self.agents
+        index = self._index
+        reward_list = rewards[0].tolist()
+        term_list = terminated[0].tolist()
+        trunc_list = (self.active[0] & timeout).tolist()
         obs_d = self._obs_dict(live)
-        rew_d = {a: float(rewards[0, self._index[a]]) for a in live}
-        term_d = {a: bool(terminated[0, self._index[a]]) for a in live}
-        trunc_d = {a: bool(truncated[0, self._index[a]]) for a in live}
+        rew_d = {a: reward_list[index[a]] for a in live}
+        term_d = {a: term_list[index[a]] for a in live}
+        trunc_d = {a: trunc_list[index[a]] for a in live}
+        reached_list = self.reached[0].tolist()
+        kinds = [next((k for k in COLLISION_KINDS if self.broken[k][0, i]), "") for i in range(len(reached_list))]
         info_d: dict[str, dict[str, Any]] = {}
         for agent in live:
-            i = self._index[agent]
-            kind = next((k for k in COLLISION_KINDS if self.broken[k][0, i]), "")
-            info_d[agent] = {"reached": bool(self.reached[0, i]), "broken": bool(kind), "collision": kind}
+            i = index[agent]
+            info_d[agent] = {"reached": reached_list[i], "broken": bool(kinds[i]), "collision": kinds[i]}
             if done:
-                info_d[agent]["success"] = bool(self.reached[0].all())
+                info_d[agent]["success"] = all(reached_list)
         if done:
             self.active[:] = False
-            with self._sim.errors("removing finished cars"):
-                self._remove_learned(api, np.ones(n, dtype=bool))
+        if done or terminated.any():
+            try:
+                self._remove_learned(api, ~self.active[0])
+            except sim.exceptions as error:
+                raise sim.error(error, "removing finished cars") from error
         self.agents = [a for a in live if not (term_d[a] or trunc_d[a])]
         return obs_d, rew_d, term_d, trunc_d, info_d
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -12,6 +13,12 @@ import pytest
 def cache_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A session-wide network cache (networks are generated once, not in ~/.cache)."""
     return tmp_path_factory.mktemp("sumo-cache")
+
+
+@pytest.fixture
+def sumo_children() -> Callable[[], list[int]]:
+    """The function listing this process's live SUMO children (see :func:`child_sumo_processes`)."""
+    return child_sumo_processes
 
 
 def child_sumo_processes() -> list[int]:

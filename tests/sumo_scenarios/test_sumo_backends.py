@@ -5,11 +5,11 @@ from __future__ import annotations
 import gc
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import child_sumo_processes
 from pettingzoo.test import parallel_seed_test
 
 import sumo_scenarios
@@ -31,10 +31,10 @@ def drive(env: object, steps: int) -> np.ndarray:
     return np.concatenate(rows)
 
 
-def test_pettingzoo_seed_test_with_traffic_over_traci(cache_dir: Path) -> None:
+def test_pettingzoo_seed_test_with_traffic_over_traci(cache_dir: Path, sumo_children: Callable[[], list[int]]) -> None:
     """Two envs at once need two simulations: TraCI servers (libsumo has one per process)."""
     parallel_seed_test(lambda: sumo_scenarios.parallel_env("C2", "medium", "traci", cache_dir=str(cache_dir)))
-    assert child_sumo_processes() == []
+    assert sumo_children() == []
 
 
 def test_libsumo_and_traci_simulate_the_same_traffic(cache_dir: Path) -> None:
@@ -48,16 +48,16 @@ def test_libsumo_and_traci_simulate_the_same_traffic(cache_dir: Path) -> None:
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-9)
 
 
-def test_close_leaves_no_process_and_no_libsumo_state(cache_dir: Path) -> None:
+def test_close_leaves_no_process_and_no_libsumo_state(cache_dir: Path, sumo_children: Callable[[], list[int]]) -> None:
     env = sumo_scenarios.parallel_env("C2", "light", "traci", cache_dir=str(cache_dir))
-    assert child_sumo_processes() == []  # nothing starts before the first reset
+    assert sumo_children() == []  # nothing starts before the first reset
     for seed in range(3):
         env.reset(seed=seed)
-        assert len(child_sumo_processes()) == 1, "reset reloads the same server"
+        assert len(sumo_children()) == 1, "reset reloads the same server"
     process = env.simulation.process
     env.close()
     assert process is not None and process.poll() is not None
-    assert child_sumo_processes() == []
+    assert sumo_children() == []
     env.close()  # closing twice is fine
 
     env = sumo_scenarios.parallel_env("C2", "light", "libsumo", cache_dir=str(cache_dir))
@@ -71,14 +71,16 @@ def test_close_leaves_no_process_and_no_libsumo_state(cache_dir: Path) -> None:
     assert not libsumo_loaded()
 
 
-def test_an_unclosed_traci_env_ends_its_server_when_collected(cache_dir: Path) -> None:
+def test_an_unclosed_traci_env_ends_its_server_when_collected(
+    cache_dir: Path, sumo_children: Callable[[], list[int]]
+) -> None:
     env = sumo_scenarios.parallel_env("C2", "none", "traci", cache_dir=str(cache_dir))
     env.reset(seed=0)
     process = env.simulation.process
     del env
     gc.collect()
     assert process is not None and process.poll() is not None
-    assert child_sumo_processes() == []
+    assert sumo_children() == []
 
 
 def test_one_libsumo_simulation_per_process(cache_dir: Path) -> None:
@@ -94,7 +96,9 @@ def test_one_libsumo_simulation_per_process(cache_dir: Path) -> None:
     assert not libsumo_loaded()
 
 
-def test_sumo_errors_are_clear_and_leave_nothing_behind(tmp_path: Path, cache_dir: Path) -> None:
+def test_sumo_errors_are_clear_and_leave_nothing_behind(
+    tmp_path: Path, cache_dir: Path, sumo_children: Callable[[], list[int]]
+) -> None:
     sf = sumo_scenarios.load_scenario("C2")
     files = ensure_network(sf, cache_dir)
     missing = tmp_path / "missing.net.xml"
@@ -104,7 +108,7 @@ def test_sumo_errors_are_clear_and_leave_nothing_behind(tmp_path: Path, cache_di
         with pytest.raises(SumoError, match=r"missing\.net\.xml"):
             sim.start_or_load(args)
         sim.close()
-    assert not libsumo_loaded() and child_sumo_processes() == []
+    assert not libsumo_loaded() and sumo_children() == []
 
     sim = Simulation("libsumo")
     sim.start_or_load(sumo_args(files.net, files.routes_for("none"), step_length=0.1, seed=0))
