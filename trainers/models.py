@@ -81,6 +81,10 @@ class _Identity(nn.Module):
 class ActorCritic(nn.Module):
     """N agents' Gaussian actors and critics (see the module docstring)."""
 
+    actor_cols: Tensor
+    critic_cols: Tensor
+    others_idx: Tensor
+
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
         self.spec = spec
@@ -94,8 +98,12 @@ class ActorCritic(nn.Module):
         critic_in += spec.central_extra
         head_gain = 0.0 if spec.residual else 0.01
         value_gain = 0.0 if spec.residual else 1.0
-        self.actor_norm: nn.Module = RunningNorm(n, actor_in, spec.obs_clip) if spec.normalize else _Identity()
-        self.critic_norm: nn.Module = RunningNorm(n, critic_in, spec.obs_clip) if spec.normalize else _Identity()
+        self.actor_norm: RunningNorm | _Identity = (
+            RunningNorm(n, actor_in, spec.obs_clip) if spec.normalize else _Identity()
+        )
+        self.critic_norm: RunningNorm | _Identity = (
+            RunningNorm(n, critic_in, spec.obs_clip) if spec.normalize else _Identity()
+        )
         self.actor = StackedMLP(n, actor_in, ACTION_DIM, spec.hidden, out_gain=head_gain)
         self.critic = StackedMLP(n, critic_in, 1, spec.hidden, out_gain=value_gain)
         self.log_std = nn.Parameter(torch.full((n, 1, ACTION_DIM), float(spec.init_log_std)))

@@ -117,6 +117,10 @@ class Linearization:
 class RunningNorm(nn.Module):
     """Per-agent running mean and variance of ``dim`` inputs; ``forward`` normalises and clips."""
 
+    mean: Tensor
+    var: Tensor
+    count: Tensor
+
     def __init__(self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8) -> None:
         super().__init__()
         self.clip = clip
