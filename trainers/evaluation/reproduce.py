@@ -128,8 +128,17 @@ def _train_one(job: TrainJob) -> tuple[TrainJob, float, str]:
     return job, time.perf_counter() - tic, ""
 
 
-def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr) -> dict[str, str]:
-    """Train every unfinished job with ``workers`` processes; returns ``{label: error}`` of the failures."""
+def make_pool(workers: int) -> Any:
+    """A spawn-context process pool (fresh interpreters: no forked torch or matplotlib state)."""
+    return multiprocessing.get_context("spawn").Pool(workers)
+
+
+def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr, *, pool: Any = None) -> dict[str, str]:
+    """Train every unfinished job with ``workers`` processes; returns ``{label: error}`` of the failures.
+
+    ``pool``: an existing :func:`make_pool` pool to use (it stays open); otherwise one is
+    made and closed here (none when ``workers`` is 1: the jobs run in this process).
+    """
     todo = [j for j in jobs if not j.done]
     skipped = len(jobs) - len(todo)
     if skipped:
@@ -138,13 +147,10 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr) -> 
     if not todo:
         return failures
     log(f"training {len(todo)} runs with {workers} worker process{'es' if workers > 1 else ''}")
-    results: Any
-    pool = None
-    if workers == 1:
-        results = map(_train_one, todo)
-    else:
-        pool = multiprocessing.get_context("spawn").Pool(min(workers, len(todo)), maxtasksperchild=1)
-        results = pool.imap_unordered(_train_one, todo)
+    own = pool is None and workers > 1
+    if own:
+        pool = make_pool(min(workers, len(todo)))
+    results: Any = map(_train_one, todo) if pool is None else pool.imap_unordered(_train_one, todo)
     try:
         for k, (job, seconds, error) in enumerate(results, 1):
             status = "failed" if error else "trained"
@@ -153,7 +159,7 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr) -> 
                 failures[job.label] = error
                 log(error)
     finally:
-        if pool is not None:
+        if own:
             pool.close()
             pool.join()
     return failures
@@ -165,23 +171,29 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
 
     from trainers.policy import load_run
 
+    kwargs = dict(kwargs)
     torch.set_num_threads(int(kwargs.pop("threads", 1)))
     return evaluate_runs([load_run(d) for d in dirs], **kwargs)
 
 
 def evaluate_dirs(
-    dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _stderr, **kwargs: Any
+    dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _stderr, pool: Any = None,
+    **kwargs: Any,
 ) -> Evaluation:
-    """Evaluate run folders; with ``workers`` > 1, one (env, algo) group per worker process."""
+    """Evaluate run folders; with ``workers`` > 1 (or a ``pool``), one (env, algo) group per worker process."""
     groups: dict[str, list[Path]] = {}
     for d in dirs:  # the folder name is <env>-<algo>-s<seed>; the run's own config decides in load_run
         groups.setdefault(d.name.rsplit("-s", 1)[0], []).append(d)
     tic = time.perf_counter()
-    if workers == 1 or len(groups) == 1:
+    if len(groups) == 1 or (pool is None and workers == 1):
         evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log, **kwargs})
     else:
-        with multiprocessing.get_context("spawn").Pool(min(workers, len(groups))) as pool:
-            parts = pool.starmap(_evaluate_dirs, [(g, {"threads": threads, **kwargs}) for g in groups.values()])
+        args = [(g, {"threads": threads, **kwargs}) for g in groups.values()]
+        if pool is None:
+            with make_pool(min(workers, len(groups))) as own:
+                parts = own.starmap(_evaluate_dirs, args)
+        else:
+            parts = pool.starmap(_evaluate_dirs, args)
         merged = [g for part in parts for g in part.groups]
         order = {(e, a): k for k, (e, a) in enumerate((e, a) for e in ENV_ORDER for a in ALGO_ORDER)}
         merged.sort(key=lambda g: order.get((g.env_name, g.algo), len(order)))
@@ -250,14 +262,21 @@ def reproduce(
     workers = workers or os.cpu_count() or 1
     out = Path(out)
     jobs = protocol.jobs(out / "runs")
-    failures = train_all(jobs, workers, log)
-    train_seconds = time.perf_counter() - start
-    finished = [j.run_dir for j in jobs if j.done]
-    if not finished:
-        raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
-    log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
-    evaluation = evaluate_dirs(finished, workers=workers, threads=protocol.threads, log=log,
-                               episodes=protocol.episodes, seed=protocol.eval_seed, mixed_count=protocol.mixed_teams)
+    pool = make_pool(min(workers, len(jobs))) if workers > 1 else None  # one pool: workers import torch once
+    try:
+        failures = train_all(jobs, workers, log, pool=pool)
+        train_seconds = time.perf_counter() - start
+        finished = [j.run_dir for j in jobs if j.done]
+        if not finished:
+            raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
+        log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
+        evaluation = evaluate_dirs(finished, workers=workers, threads=protocol.threads, log=log, pool=pool,
+                                   episodes=protocol.episodes, seed=protocol.eval_seed,
+                                   mixed_count=protocol.mixed_teams)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
     import torch
 
     torch.set_num_threads(protocol.threads)  # the films' policies run in this process
