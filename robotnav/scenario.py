@@ -21,6 +21,7 @@ config (every field of :class:`RobotNavConfig`):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -32,6 +33,14 @@ from simcore.scenario import Scenario
 
 VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom")}
 AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
+# start placement per role: (depth -> x, across -> x, depth -> y, across -> y, base heading);
+# the left robot starts on the left facing +x, the right one on the right facing -x, the
+# bottom one at the bottom facing +y
+START_ROLES = {
+    "left": (1.0, 0.0, 0.0, 1.0, 0.0),
+    "right": (-1.0, 0.0, 0.0, 1.0, np.pi),
+    "bottom": (0.0, 1.0, 1.0, 0.0, 0.5 * np.pi),
+}
 
 
 @dataclass(frozen=True)
@@ -102,25 +111,35 @@ class RobotNavScenario(Scenario):
 
     def agent_goals(self) -> np.ndarray:
         """``[N, 2]`` each robot's fixed goal (left -> right goal, right -> left, bottom -> top)."""
+        return self._agent_goals.copy()
+
+    @cached_property
+    def _agent_goals(self) -> np.ndarray:
         top, left, right = self.goal_set
         by_role = {"left": right, "right": left, "bottom": top}
-        return np.stack([by_role[a] for a in self.agent_names])
+        goals = np.stack([by_role[a] for a in self.agent_names])
+        goals.flags.writeable = False
+        return goals
+
+    @cached_property
+    def _start_roles(self) -> np.ndarray:
+        roles = np.array([START_ROLES[agent] for agent in self.agent_names])  # [N, 5]
+        roles.flags.writeable = False
+        return roles
 
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Draw order: depth ``[count, N]``, across ``[count, N]``, heading noise ``[count, N]``."""
         c = self.config
         n = self.num_agents
         # depth along the inward axis, offset across it
         depth = -c.half_size + c.start_inset + rng.uniform(0.0, c.start_depth, size=(count, n))
         across = rng.uniform(-c.start_spread, c.start_spread, size=(count, n))
         heading_noise = rng.uniform(-c.start_heading_noise, c.start_heading_noise, size=(count, n))
+        # per role: x = depth * dx + across * ax, y = depth * dy + across * ay, base heading
+        roles = self._start_roles
         state = np.zeros((count, n, STATE_DIM))
-        for i, agent in enumerate(self.agent_names):  # loop over at most 3 fixed roles, not envs
-            if agent == "left":
-                state[:, i, X], state[:, i, Y], base = depth[:, i], across[:, i], 0.0
-            elif agent == "right":
-                state[:, i, X], state[:, i, Y], base = -depth[:, i], across[:, i], np.pi
-            else:
-                state[:, i, X], state[:, i, Y], base = across[:, i], depth[:, i], 0.5 * np.pi
-            state[:, i, HEADING] = base + heading_noise[:, i]
-        goals = np.broadcast_to(self.agent_goals(), (count, n, 2)).copy()
+        state[..., X] = depth * roles[:, 0] + across * roles[:, 1]
+        state[..., Y] = depth * roles[:, 2] + across * roles[:, 3]
+        state[..., HEADING] = roles[:, 4] + heading_noise
+        goals = np.broadcast_to(self._agent_goals, (count, n, 2)).copy()
         return state, goals

@@ -49,9 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from simcore.geometry import outside_bounds, pairwise_overlap
+from simcore.geometry import boxes_overlap, circles_overlap, outside_bounds
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
-from simcore.observation import ObservationLayout, write_observations
+from simcore.observation import ObservationLayout, ObservationScratch, uniform_into, write_observations
 from simcore.rules import step_rewards
 from simcore.scenario import Scenario
 
@@ -112,15 +112,36 @@ class BatchedMultiAgentEnv:
             "broken_course": np.zeros((e, n), dtype=bool),
             "broken_agent": np.zeros((e, n), dtype=bool),
         }
-        self._all_envs = np.ones(e, dtype=bool)
+        # work arrays of step(), reused every call
+        self._clipped = np.zeros((e, n, ACTION_DIM))
+        self._controls = np.zeros((e, n, ACTION_DIM))
+        self._moving = np.zeros((e, n), dtype=bool)
+        self._no_hits = np.zeros((e, n), dtype=bool)
+        self._visible_buffer = np.zeros((e, n, n), dtype=bool)
+        self._off_diagonal = ~np.eye(n, dtype=bool)
+        self._scratch = ObservationScratch()
+        # each unordered pair (i < j) once, and the N - 1 pairs every agent belongs to
+        self._pair_i, self._pair_j = np.triu_indices(n, 1)
+        pairs = np.arange(len(self._pair_i))
+        self._pair_members = np.zeros((len(pairs), n))  # [P, N] incidence: 1 where the agent is in the pair
+        self._pair_members[pairs, self._pair_i] = self._pair_members[pairs, self._pair_j] = 1.0
+        self._ones = np.ones(n)
+        # (numpy reductions over a short last axis, like any(axis=-1) over N agents, are ~5x
+        # slower than a small matrix product, so "any agent" below is a product with ones)
 
     # ------------------------------------------------------------------ helpers
-    def _visible(self) -> np.ndarray:
-        """``[E, N, N]`` which agents each agent observes (active others; none in solo)."""
-        if self.solo:
-            return np.zeros((self.num_envs, self.num_agents, self.num_agents), dtype=bool)
-        vis = self.active[:, None, :] & self.active[:, :, None]
-        vis &= ~np.eye(self.num_agents, dtype=bool)
+    def _visible(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """``[E, N, N]`` (or ``[len(rows), N, N]``) which agents each agent observes: the
+        active others, none in solo mode. The full-batch result is an internal buffer."""
+        if rows is not None:
+            active = self.active[rows]
+            if self.solo:
+                return np.zeros((len(rows), self.num_agents, self.num_agents), dtype=bool)
+            return active[:, None, :] & active[:, :, None] & self._off_diagonal
+        vis = self._visible_buffer
+        if not self.solo:  # in solo mode the buffer stays all False
+            np.logical_and(self.active[:, None, :], self.active[:, :, None], out=vis)
+            vis &= self._off_diagonal
         return vis
 
     def _observe(self, rows: np.ndarray | None = None) -> None:
@@ -128,15 +149,32 @@ class BatchedMultiAgentEnv:
         if rows is None:
             write_observations(
                 self.obs, self.state, self.goals, self._visible(), self.layout,
-                noise.own_observation, noise.others_observation, self.rng,
-            )
+                noise.own_observation, noise.others_observation, self.rng, scratch=self._scratch,
+            )  # fmt: skip
             return
         out = np.empty((len(rows), *self.obs.shape[1:]))
         write_observations(
-            out, self.state[rows], self.goals[rows], self._visible()[rows], self.layout,
+            out, self.state[rows], self.goals[rows], self._visible(rows), self.layout,
             noise.own_observation, noise.others_observation, self.rng,
-        )
+        )  # fmt: skip
         self.obs[rows] = out
+
+    def _agent_collisions(self, moving: np.ndarray) -> np.ndarray:
+        """``[E, N]`` agents overlapping another moving agent (each pair tested once)."""
+        i, j = self._pair_i, self._pair_j
+        state = self.state
+        xi, yi = state[:, i, X], state[:, i, Y]
+        xj, yj = state[:, j, X], state[:, j, Y]
+        shape = self.scenario.shape
+        if shape.kind == "circle":
+            pair = circles_overlap(xi, yi, xj, yj, 2.0 * shape.radius)
+        else:
+            hl, hw = 0.5 * shape.length, 0.5 * shape.width
+            pair = boxes_overlap(xi, yi, state[:, i, HEADING], xj, yj, state[:, j, HEADING], hl, hw, hl, hw)
+        pair &= moving[:, i]
+        pair &= moving[:, j]
+        hit: np.ndarray = (pair @ self._pair_members) > 0.0
+        return hit
 
     def _start_episodes(self, rows: np.ndarray) -> None:
         state, goals = self.scenario.sample(self.rng, len(rows), self.solo)
@@ -181,36 +219,34 @@ class BatchedMultiAgentEnv:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advance every env by one step (see the module docstring for the contract)."""
         arr = self.check_actions(actions)
-        clipped = np.clip(arr, -1.0, 1.0)
+        clipped = np.clip(arr, -1.0, 1.0, out=self._clipped)
         num_clipped = int(np.count_nonzero(clipped != arr))
         scenario = self.scenario
-        moving = self.active.copy()
-        a = scenario.noise.action
-        controls = clipped + self.rng.uniform(-a, a, size=clipped.shape)
+        moving = self._moving
+        np.copyto(moving, self.active)
+        controls = uniform_into(self.rng, scenario.noise.action, self._controls)
+        controls += clipped
         advance(self.state, controls, scenario.kinematics, moving)
         self.steps += 1
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
         hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
-        if self.solo or self.num_agents == 1:
-            hit_agent = np.zeros_like(hit_course)
-        else:
-            pairs = pairwise_overlap(x, y, heading, scenario.shape)
-            pairs &= moving[:, :, None] & moving[:, None, :]
-            hit_agent = pairs.any(axis=-1)
+        hit_agent = self._no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
         rewards, reached, broke = step_rewards(
             self.distance_to_goal(), hit_course, hit_agent, moving, scenario.reward
         )
         self.reached |= reached
-        self.broken_course |= broke & hit_course
-        self.broken_agent |= broke & ~hit_course
+        broke_course = broke & hit_course
+        self.broken_course |= broke_course
+        self.broken_agent |= broke ^ broke_course
         terminated = reached | broke
         self.active &= ~terminated
-        self.reach_step[reached] = self.steps[:, None].repeat(self.num_agents, 1)[reached]
+        np.copyto(self.reach_step, self.steps[:, None], where=reached)
         self.episode_return += rewards
         timeout = self.steps >= scenario.max_steps
         truncated = self.active & timeout[:, None]
-        done = timeout | ~self.active.any(axis=1)
+        done = (self.active @ self._ones) == 0.0
+        done |= timeout
 
         self._observe()
         info: dict[str, Any] = {"active": moving, "done": done, "clipped_actions": num_clipped}
@@ -237,4 +273,5 @@ class BatchedMultiAgentEnv:
     @property
     def finished(self) -> np.ndarray:
         """``[E]`` True where the episode is over and (without autoreset) awaits ``reset``."""
-        return ~self.active.any(axis=1)
+        finished: np.ndarray = (self.active @ self._ones) == 0.0
+        return finished

@@ -40,7 +40,10 @@ def outside_bounds(
     x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig, bounds: tuple[float, float, float, float]
 ) -> np.ndarray:
     """True where a footprint crosses the rectangle ``(xmin, xmax, ymin, ymax)``."""
-    ex, ey = axis_extents(heading, shape)
+    if shape.kind == "circle":  # the same arithmetic as axis_extents' arrays, without them
+        ex = ey = shape.radius
+    else:
+        ex, ey = axis_extents(heading, shape)
     xmin, xmax, ymin, ymax = bounds
     return (x - ex < xmin) | (x + ex > xmax) | (y - ey < ymin) | (y + ey > ymax)
 

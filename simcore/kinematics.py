@@ -57,9 +57,41 @@ class KinematicsConfig:
     max_steer: float = bounded(0.6, 0.0, 1.5, lo_open=True, doc="bicycle: front-wheel angle at w = 1 (rad)")
 
 
+# sin(u) / u = 1 - u^2/3! + u^4/5! - u^6/7! + u^8/9! - ...: for |u| <= 0.1 the dropped
+# terms are below u^10 / 11! < 3e-18, under half an ulp of 1, and a few multiplies are
+# much cheaper than numpy's scalar sin (the default half turn per step is <= 0.05)
+_SINC_SERIES_LIMIT = 0.1
+_SINC_SERIES = (1.0 / 362880.0, -1.0 / 5040.0, 1.0 / 120.0, -1.0 / 6.0)
+
+
 def _sinc(u: np.ndarray) -> np.ndarray:
-    """sin(u) / u, equal to 1 at u = 0."""
-    return np.sinc(u / np.pi)
+    """sin(u) / u, equal to 1 at u = 0 (a new array)."""
+    if u.size and u.min() >= -_SINC_SERIES_LIMIT and u.max() <= _SINC_SERIES_LIMIT:
+        u2 = u * u
+        out = u2 * _SINC_SERIES[0]
+        for coefficient in _SINC_SERIES[1:]:  # Horner over the four series terms
+            out += coefficient
+            out *= u2
+        out += 1.0
+        return out
+    out = np.ones_like(u)
+    np.divide(np.sin(u), u, out=out, where=u != 0)
+    return out
+
+
+def _wrap_after_turn(angle: np.ndarray) -> None:
+    """Wrap ``angle`` to ``[-pi, pi)`` in place, touching only entries outside it (a heading
+    in range plus one step's turn needs at most one shift of 2 pi; others take the modulo)."""
+    if angle.size == 0:
+        return
+    high, low = angle.max(), angle.min()
+    if high < np.pi and low >= -np.pi:
+        return
+    if high >= 3.0 * np.pi or low < -3.0 * np.pi:
+        wrap_angle(angle, out=angle)
+        return
+    np.subtract(angle, 2.0 * np.pi, out=angle, where=angle >= np.pi)
+    np.add(angle, 2.0 * np.pi, out=angle, where=angle < -np.pi)
 
 
 def travel_direction_and_yaw_rate(
@@ -75,6 +107,13 @@ def travel_direction_and_yaw_rate(
     return heading + beta, v * np.sin(beta) / config.lr
 
 
+def _assign(target: np.ndarray, value: np.ndarray, moving: np.ndarray | None) -> None:
+    if moving is None:
+        target[...] = value
+    else:
+        np.copyto(target, value, where=moving)
+
+
 def advance(
     state: np.ndarray,
     controls: np.ndarray,
@@ -88,38 +127,52 @@ def advance(
         controls: ``[..., 2]`` normalised (acceleration, angular acceleration), noise
             already added.
         config: the motion model.
-        moving: optional boolean mask ``[...]``; agents where it is False keep their state.
+        moving: optional boolean mask ``[...]``; agents where it is False keep their state
+            exactly.
     """
     dt = config.dt
-    v_new = np.clip(state[..., V] + controls[..., 0] * (config.max_acceleration * dt), -config.v_max, config.v_max)
-    w_new = np.clip(
-        state[..., W] + controls[..., 1] * (config.max_angular_acceleration * dt), -config.w_max, config.w_max
-    )
-    if moving is not None:
-        v_new = np.where(moving, v_new, state[..., V])
-        w_new = np.where(moving, w_new, state[..., W])
-    state[..., V] = v_new
-    state[..., W] = w_new
+    v, w, heading = state[..., V], state[..., W], state[..., HEADING]
+    # 1. speeds, held for the step (in-place, a handful of temporaries for the hot path)
+    new = np.multiply(controls[..., 0], config.max_acceleration * dt)
+    new += v
+    np.minimum(np.maximum(new, -config.v_max, out=new), config.v_max, out=new)  # clip, minus its overhead
+    _assign(v, new, moving)
+    np.multiply(controls[..., 1], config.max_angular_acceleration * dt, out=new)
+    new += w
+    np.minimum(np.maximum(new, -config.w_max, out=new), config.w_max, out=new)
+    _assign(w, new, moving)
+    # 2. the exact arc: chord v dt sinc(r dt / 2) in direction phi + r dt / 2; agents that
+    #    do not move get a zero chord and turn, so x, y and heading stay exactly as they are
     phi, rate = travel_direction_and_yaw_rate(state, config)
-    half_turn = rate * (0.5 * dt)
-    chord = v_new * dt * _sinc(half_turn)
-    direction = phi + half_turn
-    dx = chord * np.cos(direction)
-    dy = chord * np.sin(direction)
-    dh = rate * dt
+    turn = np.multiply(rate, 0.5 * dt)
+    chord = np.multiply(v, dt)
+    chord *= _sinc(turn)
     if moving is not None:
-        dx = np.where(moving, dx, 0.0)
-        dy = np.where(moving, dy, 0.0)
-        dh = np.where(moving, dh, 0.0)
-    state[..., X] += dx
-    state[..., Y] += dy
-    heading = wrap_angle(state[..., HEADING] + dh)
-    state[..., HEADING] = heading if moving is None else np.where(moving, heading, state[..., HEADING])
+        chord *= moving
+    turn += phi  # now the chord's direction
+    step = np.cos(turn, out=new)
+    step *= chord
+    state[..., X] += step
+    np.sin(turn, out=step)
+    step *= chord
+    state[..., Y] += step
+    # 3. heading last: for the unicycle ``phi`` is a view of it
+    np.multiply(rate, dt, out=turn)
+    if moving is not None:
+        turn *= moving
+    turn += heading
+    _wrap_after_turn(turn)
+    heading[...] = turn
 
 
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap angles to ``[-pi, pi)``."""
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+def wrap_angle(angle: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Wrap angles to ``[-pi, pi)`` (into ``out`` if given, which may be ``angle`` itself)."""
+    if out is None:
+        return (angle + np.pi) % (2.0 * np.pi) - np.pi
+    np.add(angle, np.pi, out=out)
+    np.remainder(out, 2.0 * np.pi, out=out)
+    out -= np.pi
+    return out
 
 
 def turning_radius(config: KinematicsConfig, w: float, v: float = 1.0) -> float:

@@ -20,6 +20,7 @@ own ``U(-others, others)`` for every observed other's x, y, v, w, heading.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -89,6 +90,50 @@ def select_others(
     return nearest, present
 
 
+@lru_cache(maxsize=64)
+def _observer_index(n: int, k: int) -> np.ndarray:
+    """``[N * K]``: the observer of each flattened (agent, slot) entry."""
+    index = np.repeat(np.arange(n), k)
+    index.flags.writeable = False
+    return index
+
+
+@lru_cache(maxsize=64)
+def _fixed_slot_index(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flattened fixed slots ``[N * (N - 1)]`` and their positions in a flattened ``[N, N]``."""
+    slots = fixed_slots(n).ravel()
+    flat = np.repeat(np.arange(n), n - 1) * n + slots
+    slots.flags.writeable = False
+    flat.flags.writeable = False
+    return slots, flat
+
+
+class ObservationScratch:
+    """Reusable work arrays for :func:`write_observations` (one per caller and batch shape).
+
+    Passing one saves the allocations of a call; results are identical with or without.
+    """
+
+    def __init__(self) -> None:
+        self._arrays: dict[str, np.ndarray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
+        array = self._arrays.get(name)
+        if array is None or array.shape != shape or array.dtype != dtype:
+            array = np.empty(shape, dtype=dtype)
+            self._arrays[name] = array
+        return array
+
+
+def uniform_into(rng: np.random.Generator, half_width: float, out: np.ndarray) -> np.ndarray:
+    """Fill ``out`` with ``U(-half_width, half_width)`` draws, value for value what
+    ``rng.uniform(-half_width, half_width, out.shape)`` returns (same stream, no allocation)."""
+    rng.random(out=out)
+    out *= half_width - -half_width  # uniform computes low + (high - low) * u
+    out -= half_width
+    return out
+
+
 def write_observations(
     out: np.ndarray,
     state: np.ndarray,
@@ -98,41 +143,75 @@ def write_observations(
     own_noise: float,
     others_noise: float,
     rng: np.random.Generator,
+    *,
+    scratch: ObservationScratch | None = None,
 ) -> None:
     """Fill ``out[E, N, layout.size]`` from the true ``state[E, N, 5]`` and ``goals[E, N, 2]``.
 
     Draws, in this order, own noise ``[E, N, 5]`` then others noise ``[E, N, K, 5]`` from
-    ``rng`` (the order is part of the parity contract between hosts).
+    ``rng`` (the order is part of the parity contract between hosts). ``scratch`` (optional)
+    keeps the work arrays between calls.
+
+    Implementation note: numpy is slow on operations whose innermost axis is short (the
+    5 state columns, the K slots), so everything is computed column by column on arrays
+    that flatten to one long axis, and (for K > 1) the others part is assembled in a
+    contiguous block that is copied into ``out`` once.
     """
+    scratch = scratch if scratch is not None else ObservationScratch()
     lead = state.shape[:-1]
+    batch, n = lead[:-1], lead[-1]
     k = layout.num_others
-    noisy = state + rng.uniform(-own_noise, own_noise, size=(*lead, STATE_DIM))
+    noisy = uniform_into(rng, own_noise, scratch.get("own", (*lead, STATE_DIM)))
+    noisy += state
     out[..., 0] = noisy[..., X]
     out[..., 1] = noisy[..., Y]
     out[..., 2] = noisy[..., V]
     out[..., 3] = noisy[..., W]
-    out[..., 4] = np.cos(noisy[..., HEADING])
-    out[..., 5] = np.sin(noisy[..., HEADING])
-    out[..., 6:8] = goals
-    out[..., 8] = goals[..., 0] - noisy[..., X]
-    out[..., 9] = goals[..., 1] - noisy[..., Y]
+    np.cos(noisy[..., HEADING], out=out[..., 4])
+    np.sin(noisy[..., HEADING], out=out[..., 5])
+    out[..., 6] = goals[..., 0]
+    out[..., 7] = goals[..., 1]
+    np.subtract(goals[..., 0], noisy[..., X], out=out[..., 8])
+    np.subtract(goals[..., 1], noisy[..., Y], out=out[..., 9])
     if k == 0:
         return
-    n = state.shape[-2]
-    if k == n - 1:  # fixed slots: plain indexing, several times faster than take_along_axis
-        slots = fixed_slots(n)
-        seen = state[..., slots, :]  # [E,N,K,5]
-        present = visible[..., np.arange(n)[:, None], slots]
+    m = n * k  # (agent, slot) entries, flattened
+    noise = uniform_into(rng, others_noise, scratch.get("noise", (*batch, m, STATE_DIM)))
+    if k == n - 1:  # fixed slots
+        slots, flat = _fixed_slot_index(n)
+        present = visible.reshape(*batch, n * n)[..., flat]
+        seen_index: np.ndarray | None = None
     else:
-        idx, present = select_others(state, visible, k)
-        seen = np.take_along_axis(state[..., None, :, :], idx[..., None], axis=-2)  # [E,N,K,5]
-    seen = seen + rng.uniform(-others_noise, others_noise, size=(*lead, k, STATE_DIM))
-    others = out[..., OWN_DIM + GOAL_DIM :].reshape((*lead, k, OTHER_DIM))
-    others[..., 0] = seen[..., X] - noisy[..., None, X]
-    others[..., 1] = seen[..., Y] - noisy[..., None, Y]
-    others[..., 2] = seen[..., V]
-    others[..., 3] = seen[..., W]
-    others[..., 4] = np.cos(seen[..., HEADING])
-    others[..., 5] = np.sin(seen[..., HEADING])
-    others[..., 6] = 1.0
-    others[~present] = 0.0  # empty slots (faster than multiplying the strided view by the mask)
+        nearest, present = select_others(state, visible, k)
+        seen_index = nearest.reshape(*batch, m)
+        present = present.reshape(*batch, m)
+    observer = _observer_index(n, k)
+    # with one slot the others part of ``out`` is itself a [.., N, 7] array whose columns
+    # flatten to one axis, so it is written in place; otherwise in a contiguous block
+    direct = k == 1
+    block = out[..., OWN_DIM + GOAL_DIM :] if direct else scratch.get("block", (*batch, m, OTHER_DIM))
+
+    def gather(col: int) -> np.ndarray:
+        """The observed others' true state column ``col`` for every (agent, slot) entry
+        (fancy indexing: faster than ``np.take`` here, especially with ``out=``)."""
+        if seen_index is None:
+            return state[..., slots, col]
+        return np.take_along_axis(state[..., col], seen_index, axis=-1)
+
+    for col in (X, Y, V, W):
+        np.add(gather(col), noise[..., col], out=block[..., col])
+    # positions relative to the observer's noisy own position
+    block[..., X] -= noisy[..., observer, X]
+    block[..., Y] -= noisy[..., observer, Y]
+    heading = gather(HEADING)
+    heading += noise[..., HEADING]
+    np.cos(heading, out=block[..., 4])
+    np.sin(heading, out=block[..., 5])
+    # empty slots are all zero: scale each column by the present flag (cheaper than masking)
+    flag = block[..., 6]
+    flag[...] = present
+    if not flag.all():
+        for col in range(6):
+            block[..., col] *= flag
+    if not direct:
+        out[..., OWN_DIM + GOAL_DIM :] = block.reshape(*lead, k * OTHER_DIM)

@@ -69,11 +69,17 @@ def step_rewards(
         active: agents that moved this step; the others get reward 0 and no events.
     """
     broke_course = hit_course & active
-    broke_agent = hit_agent & active & ~broke_course
-    reached = (distance < config.goal_radius) & active & ~broke_course & ~broke_agent
+    free = active & ~hit_course  # active and clear of the course
+    broke_agent = hit_agent & free
+    reached = distance < config.goal_radius
+    reached &= free
+    reached &= ~hit_agent
     sign = -1.0 if config.distance_sign == "negative" else 1.0
-    reward = np.where(active, sign * distance / config.distance_divisor, 0.0)
-    reward = np.where(reached, config.goal_reward, reward)
-    reward = np.where(broke_agent, -config.conflict_penalty, reward)
-    reward = np.where(broke_course, -config.collision_penalty, reward)
-    return reward * config.scale, reached, broke_course | broke_agent
+    reward = np.multiply(distance, sign)
+    reward /= config.distance_divisor
+    np.copyto(reward, 0.0, where=~active)
+    np.copyto(reward, config.goal_reward, where=reached)
+    np.copyto(reward, -config.conflict_penalty, where=broke_agent)
+    np.copyto(reward, -config.collision_penalty, where=broke_course)
+    reward *= config.scale
+    return reward, reached, broke_course | broke_agent
