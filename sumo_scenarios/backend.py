@@ -203,12 +203,15 @@ class Simulation:
         extra = ["--start", "--quit-on-end"] if self.gui else []
         port = sumolib.miscutils.getFreeSocketPort()
         self._stderr = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server
-        self._process = subprocess.Popen(
-            [binary, *args, *extra, "--remote-port", str(port)],
-            stdout=subprocess.DEVNULL,
-            stderr=self._stderr,
-            env=sumo_environment(),
-        )
+        try:
+            self._process = subprocess.Popen(
+                [binary, *args, *extra, "--remote-port", str(port)],
+                stdout=subprocess.DEVNULL,
+                stderr=self._stderr,
+                env=sumo_environment(),
+            )
+        except OSError as error:
+            raise SumoError(f"cannot run the SUMO binary {binary}: {error}") from error
         connection: Any = _NoConnection()
         try:
             with contextlib.redirect_stdout(io.StringIO()):  # traci prints its connection retries

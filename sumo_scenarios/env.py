@@ -159,11 +159,13 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
         self.files: NetworkFiles = ensure_network(scenario, cache_dir)
         self._routes = self.files.routes_for(self.traffic_level)
         self._sim = Simulation(backend, gui=gui)
-        self._sumo_options = tuple(sumo_options)
         units = scenario.units
         self._m = units.metres_per_unit
         self._s = units.seconds_per_unit
         self._step_length = self.lane.kinematics.dt * self._s
+        # sumo-gui plays in real time (its --delay is the wall time per step, in ms)
+        gui_options = ("--delay", f"{1000.0 * self._step_length:.0f}") if gui else ()
+        self._sumo_options = (*gui_options, *sumo_options)
         # the learned cars' boxes (paper units)
         self._half_length = 0.5 * self.lane.shape.length
         self._half_width = 0.5 * self.lane.shape.width

@@ -152,3 +152,23 @@ def test_missing_sumo_is_a_clear_error_not_an_import_crash(monkeypatch: pytest.M
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert result.returncode == 0, result.stderr
     assert "clear: the SUMO backend 'libsumo' cannot be imported" in result.stdout
+
+
+def test_gui_runs_sumo_gui_over_traci(cache_dir: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """No display here: check the command, with the server launch replaced."""
+    launched: list[list[str]] = []
+
+    def fake_popen(command: list[str], **kwargs: object) -> None:
+        launched.append(command)
+        raise OSError("no display in the test")
+
+    env = sumo_scenarios.parallel_env("C2", "light", "traci", gui=True, cache_dir=str(cache_dir))
+    monkeypatch.setattr(subprocess, "Popen", fake_popen)
+    with pytest.raises(SumoError, match="cannot run the SUMO binary .*sumo-gui: no display"):
+        env.reset(seed=0)
+    (command,) = launched
+    assert Path(command[0]).name == "sumo-gui"
+    for flag in ("--start", "--quit-on-end", "--remote-port"):
+        assert flag in command
+    assert command[command.index("--delay") + 1] == "100"  # real time: one 0.1 s step per 100 ms
+    env.close()
