@@ -164,7 +164,7 @@ def test_gui_runs_sumo_gui_over_traci(cache_dir: Path, monkeypatch: pytest.Monke
 
     env = sumo_scenarios.parallel_env("C2", "light", "traci", gui=True, cache_dir=str(cache_dir))
     monkeypatch.setattr(subprocess, "Popen", fake_popen)
-    with pytest.raises(SumoError, match="cannot run the SUMO binary .*sumo-gui: no display"):
+    with pytest.raises(SumoError, match=r"cannot run the SUMO binary .*sumo-gui: no display"):
         env.reset(seed=0)
     (command,) = launched
     assert Path(command[0]).name == "sumo-gui"
