@@ -92,8 +92,13 @@ def test_one_libsumo_simulation_per_process(cache_dir: Path) -> None:
     first.step({a: np.zeros(2) for a in first.agents})  # the first is unharmed
     first.close()
     second.reset(seed=0)
-    second.close()
+    del second  # an env dropped without close() frees libsumo too
+    gc.collect()
     assert not libsumo_loaded()
+    third = sumo_scenarios.parallel_env("C2", "light", cache_dir=str(cache_dir))
+    third.reset(seed=0)
+    assert third.traffic.count > 0
+    third.close()
 
 
 def test_sumo_errors_are_clear_and_leave_nothing_behind(
