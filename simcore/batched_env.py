@@ -51,7 +51,15 @@ import numpy as np
 
 from simcore.geometry import boxes_overlap, circles_overlap, outside_bounds
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
-from simcore.observation import ObservationLayout, ObservationScratch, uniform_into, write_observations
+from simcore.observation import (
+    ObservationLayout,
+    ObservationScratch,
+    assemble_observations,
+    draw_observation_noise,
+    noise_shapes,
+    uniform_into,
+    write_observations,
+)
 from simcore.rules import step_rewards
 from simcore.scenario import Scenario
 
@@ -92,8 +100,12 @@ class BatchedMultiAgentEnv:
         self.layout = ObservationLayout(k)
         self.rng = np.random.default_rng(seed)
         e = num_envs
-        self.state = np.zeros((e, n, STATE_DIM))
-        self.goals = np.zeros((e, n, 2))
+        work = self._work = _StepWork(e, n, self.layout)
+        # state, goals and obs are the first E rows of buffers with room for E restarted
+        # envs, so a step observes the continuing and the restarted envs in one pass
+        self.state = work.state_ext[:e]
+        self.goals = work.goals_ext[:e]
+        self.obs = work.obs_ext[:e]
         self.active = np.zeros((e, n), dtype=bool)
         self.reached = np.zeros((e, n), dtype=bool)
         self.broken_course = np.zeros((e, n), dtype=bool)
@@ -101,7 +113,6 @@ class BatchedMultiAgentEnv:
         self.steps = np.zeros(e, dtype=np.int64)
         self.episode_return = np.zeros((e, n))
         self.reach_step = np.full((e, n), -1, dtype=np.int64)
-        self.obs = np.zeros((e, n, self.layout.size))
         self._final_obs = np.zeros_like(self.obs)
         self._summary = {
             "success": np.zeros(e, dtype=bool),
@@ -112,56 +123,67 @@ class BatchedMultiAgentEnv:
             "broken_course": np.zeros((e, n), dtype=bool),
             "broken_agent": np.zeros((e, n), dtype=bool),
         }
-        # work arrays of step(), reused every call
-        self._clipped = np.zeros((e, n, ACTION_DIM))
-        self._controls = np.zeros((e, n, ACTION_DIM))
-        self._moving = np.zeros((e, n), dtype=bool)
-        self._no_hits = np.zeros((e, n), dtype=bool)
-        self._visible_buffer = np.zeros((e, n, n), dtype=bool)
-        self._off_diagonal = ~np.eye(n, dtype=bool)
-        self._scratch = ObservationScratch()
-        # each unordered pair (i < j) once, and the N - 1 pairs every agent belongs to
-        self._pair_i, self._pair_j = np.triu_indices(n, 1)
-        pairs = np.arange(len(self._pair_i))
-        self._pair_members = np.zeros((len(pairs), n))  # [P, N] incidence: 1 where the agent is in the pair
-        self._pair_members[pairs, self._pair_i] = self._pair_members[pairs, self._pair_j] = 1.0
-        self._ones = np.ones(n)
-        # (numpy reductions over a short last axis, like any(axis=-1) over N agents, are ~5x
-        # slower than a small matrix product, so "any agent" below is a product with ones)
 
     # ------------------------------------------------------------------ helpers
     def _visible(self, rows: np.ndarray | None = None) -> np.ndarray:
         """``[E, N, N]`` (or ``[len(rows), N, N]``) which agents each agent observes: the
         active others, none in solo mode. The full-batch result is an internal buffer."""
+        off_diagonal = self._work.off_diagonal
         if rows is not None:
             active = self.active[rows]
             if self.solo:
                 return np.zeros((len(rows), self.num_agents, self.num_agents), dtype=bool)
-            return active[:, None, :] & active[:, :, None] & self._off_diagonal
-        vis = self._visible_buffer
-        if not self.solo:  # in solo mode the buffer stays all False
+            return active[:, None, :] & active[:, :, None] & off_diagonal
+        vis = self._work.visible_ext[: self.num_envs]
+        if self.solo:
+            vis[...] = False
+        else:
             np.logical_and(self.active[:, None, :], self.active[:, :, None], out=vis)
-            vis &= self._off_diagonal
+            vis &= off_diagonal
         return vis
 
-    def _observe(self, rows: np.ndarray | None = None) -> None:
+    def _observe(self) -> None:
+        """Observe every env (one draw of observation noise for all of them)."""
         noise = self.scenario.noise
-        if rows is None:
-            write_observations(
-                self.obs, self.state, self.goals, self._visible(), self.layout,
-                noise.own_observation, noise.others_observation, self.rng, scratch=self._scratch,
-            )  # fmt: skip
-            return
-        out = np.empty((len(rows), *self.obs.shape[1:]))
         write_observations(
-            out, self.state[rows], self.goals[rows], self._visible(rows), self.layout,
-            noise.own_observation, noise.others_observation, self.rng,
+            self.obs, self.state, self.goals, self._visible(), self.layout,
+            noise.own_observation, noise.others_observation, self.rng, scratch=self._work.scratch,
         )  # fmt: skip
-        self.obs[rows] = out
+
+    def _observe_and_restart(self, rows: np.ndarray) -> None:
+        """Observe every env and restart the finished ``rows``, in the documented draw order
+        (observation noise for every env, start sampling, the restarted envs' observation
+        noise) but with one assembly pass over the E + R rows."""
+        work, e, r = self._work, self.num_envs, len(rows)
+        noise = self.scenario.noise
+        own_shape, others_shape = noise_shapes((e + r, *self.state.shape[1:]), self.layout)
+        own = work.scratch.get("own_noise", own_shape)
+        others = work.scratch.get("others_noise", others_shape)
+        draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[:e], others[:e])
+        visible = work.visible_ext[: e + r]
+        self._visible()  # rows [:e]
+        self._sample_starts(work.state_ext[e : e + r], work.goals_ext[e : e + r])
+        visible[e:] = False if self.solo else work.off_diagonal
+        draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[e:], others[e:])
+        assemble_observations(
+            work.obs_ext[: e + r], work.state_ext[: e + r], work.goals_ext[: e + r], visible, self.layout,
+            own, others, scratch=work.scratch,
+        )  # fmt: skip
+
+    def _sample_starts(self, state_out: np.ndarray, goals_out: np.ndarray) -> None:
+        state, goals = self.scenario.sample(self.rng, len(state_out), self.solo)
+        if self.num_agents == self.scenario.num_agents:  # every agent, in order
+            state_out[...] = state
+            goals_out[...] = goals
+        else:
+            cols = list(self.agent_indices)
+            state_out[...] = state[:, cols]
+            goals_out[...] = goals[:, cols]
 
     def _agent_collisions(self, moving: np.ndarray) -> np.ndarray:
         """``[E, N]`` agents overlapping another moving agent (each pair tested once)."""
-        i, j = self._pair_i, self._pair_j
+        work = self._work
+        i, j = work.pair_i, work.pair_j
         state = self.state
         xi, yi = state[:, i, X], state[:, i, Y]
         xj, yj = state[:, j, X], state[:, j, Y]
@@ -173,14 +195,11 @@ class BatchedMultiAgentEnv:
             pair = boxes_overlap(xi, yi, state[:, i, HEADING], xj, yj, state[:, j, HEADING], hl, hw, hl, hw)
         pair &= moving[:, i]
         pair &= moving[:, j]
-        hit: np.ndarray = (pair @ self._pair_members) > 0.0
+        hit: np.ndarray = (pair @ work.pair_members) > 0.0
         return hit
 
-    def _start_episodes(self, rows: np.ndarray) -> None:
-        state, goals = self.scenario.sample(self.rng, len(rows), self.solo)
-        cols = list(self.agent_indices)
-        self.state[rows] = state[:, cols]
-        self.goals[rows] = goals[:, cols]
+    def _clear_episodes(self, rows: np.ndarray) -> None:
+        """Episode bookkeeping of a fresh start in ``rows`` (states and goals already set)."""
         self.active[rows] = True
         self.reached[rows] = False
         self.broken_course[rows] = False
@@ -198,8 +217,8 @@ class BatchedMultiAgentEnv:
         """Start a new episode in every env; ``seed`` re-seeds the generator."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        rows = np.arange(self.num_envs)
-        self._start_episodes(rows)
+        self._sample_starts(self.state, self.goals)
+        self._clear_episodes(np.arange(self.num_envs))
         self._observe()
         return self.obs, {"active": self.active.copy()}
 
@@ -219,19 +238,20 @@ class BatchedMultiAgentEnv:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advance every env by one step (see the module docstring for the contract)."""
         arr = self.check_actions(actions)
-        clipped = np.clip(arr, -1.0, 1.0, out=self._clipped)
+        work = self._work
+        clipped = np.clip(arr, -1.0, 1.0, out=work.clipped)
         num_clipped = int(np.count_nonzero(clipped != arr))
         scenario = self.scenario
-        moving = self._moving
+        moving = work.moving
         np.copyto(moving, self.active)
-        controls = uniform_into(self.rng, scenario.noise.action, self._controls)
+        controls = uniform_into(self.rng, scenario.noise.action, work.controls)
         controls += clipped
         advance(self.state, controls, scenario.kinematics, moving)
         self.steps += 1
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
         hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
-        hit_agent = self._no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
+        hit_agent = work.no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
         rewards, reached, broke = step_rewards(
             self.distance_to_goal(), hit_course, hit_agent, moving, scenario.reward
         )
@@ -245,13 +265,16 @@ class BatchedMultiAgentEnv:
         self.episode_return += rewards
         timeout = self.steps >= scenario.max_steps
         truncated = self.active & timeout[:, None]
-        done = (self.active @ self._ones) == 0.0
+        done = (self.active @ work.ones) == 0.0
         done |= timeout
 
-        self._observe()
+        rows = np.flatnonzero(done)
+        if self.autoreset and len(rows):
+            self._observe_and_restart(rows)
+        else:
+            self._observe()
         info: dict[str, Any] = {"active": moving, "done": done, "clipped_actions": num_clipped}
-        if done.any():
-            rows = np.flatnonzero(done)
+        if len(rows):
             self._final_obs[rows] = self.obs[rows]
             summary = self._summary
             summary["success"][rows] = self.reached[rows].all(axis=1)
@@ -261,9 +284,12 @@ class BatchedMultiAgentEnv:
             summary["reached"][rows] = self.reached[rows]
             summary["broken_course"][rows] = self.broken_course[rows]
             summary["broken_agent"][rows] = self.broken_agent[rows]
-            if self.autoreset:
-                self._start_episodes(rows)
-                self._observe(rows)
+            if self.autoreset:  # the restarted envs' states and first observations sit after row E
+                e = self.num_envs
+                self.state[rows] = work.state_ext[e : e + len(rows)]
+                self.goals[rows] = work.goals_ext[e : e + len(rows)]
+                self.obs[rows] = work.obs_ext[e : e + len(rows)]
+                self._clear_episodes(rows)
             else:
                 self.active[rows] = False
         info["final_obs"] = self._final_obs
@@ -273,5 +299,30 @@ class BatchedMultiAgentEnv:
     @property
     def finished(self) -> np.ndarray:
         """``[E]`` True where the episode is over and (without autoreset) awaits ``reset``."""
-        finished: np.ndarray = (self.active @ self._ones) == 0.0
+        finished: np.ndarray = (self.active @ self._work.ones) == 0.0
         return finished
+
+
+class _StepWork:
+    """Work arrays and constants of :class:`BatchedMultiAgentEnv` (kept off the env itself,
+    whose own ndarray attributes are exactly its state, e.g. for checkpoints)."""
+
+    def __init__(self, e: int, n: int, layout: ObservationLayout) -> None:
+        self.state_ext = np.zeros((2 * e, n, STATE_DIM))
+        self.goals_ext = np.zeros((2 * e, n, 2))
+        self.obs_ext = np.zeros((2 * e, n, layout.size))
+        self.visible_ext = np.zeros((2 * e, n, n), dtype=bool)
+        self.scratch = ObservationScratch(capacity=2 * e)
+        self.clipped = np.zeros((e, n, ACTION_DIM))
+        self.controls = np.zeros((e, n, ACTION_DIM))
+        self.moving = np.zeros((e, n), dtype=bool)
+        self.no_hits = np.zeros((e, n), dtype=bool)
+        self.off_diagonal = ~np.eye(n, dtype=bool)
+        # each unordered pair (i < j) once, and which agents each pair holds ([P, N] incidence)
+        self.pair_i, self.pair_j = np.triu_indices(n, 1)
+        pairs = np.arange(len(self.pair_i))
+        self.pair_members = np.zeros((len(pairs), n))
+        self.pair_members[pairs, self.pair_i] = self.pair_members[pairs, self.pair_j] = 1.0
+        # numpy reductions over a short last axis (any(axis=-1) over N agents) are ~5x
+        # slower than a small matrix product, so "any agent" is a product with ones
+        self.ones = np.ones(n)

@@ -109,20 +109,30 @@ def _fixed_slot_index(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 class ObservationScratch:
-    """Reusable work arrays for :func:`write_observations` (one per caller and batch shape).
+    """Reusable work arrays for :func:`write_observations` (one per caller).
 
     Passing one saves the allocations of a call; results are identical with or without.
+    Arrays are kept with at least ``capacity`` rows on their first (env) axis and handed
+    out as leading views, so calls with varying batch sizes reuse them too.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, capacity: int = 0) -> None:
+        self.capacity = capacity
         self._arrays: dict[str, np.ndarray] = {}
 
     def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> np.ndarray:
         array = self._arrays.get(name)
-        if array is None or array.shape != shape or array.dtype != dtype:
-            array = np.empty(shape, dtype=dtype)
+        if (
+            array is None
+            or array.dtype != dtype
+            or array.shape[1:] != shape[1:]
+            or len(shape) == 0
+            or array.shape[0] < shape[0]
+        ):
+            rows = max(shape[0], self.capacity) if shape else 0
+            array = np.empty((rows, *shape[1:]) if shape else (), dtype=dtype)
             self._arrays[name] = array
-        return array
+        return array[: shape[0]] if shape else array
 
 
 def uniform_into(rng: np.random.Generator, half_width: float, out: np.ndarray) -> np.ndarray:
@@ -132,6 +142,23 @@ def uniform_into(rng: np.random.Generator, half_width: float, out: np.ndarray) -
     out *= half_width - -half_width  # uniform computes low + (high - low) * u
     out -= half_width
     return out
+
+
+def noise_shapes(state_shape: tuple[int, ...], layout: ObservationLayout) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Shapes of the own noise ``[E, N, 5]`` and the others noise ``[E, N * K, 5]`` (the
+    ``[E, N, K, 5]`` draw, flattened) that observing ``state[E, N, 5]`` takes."""
+    lead = state_shape[:-1]
+    return (*lead, STATE_DIM), (*lead[:-1], lead[-1] * layout.num_others, STATE_DIM)
+
+
+def draw_observation_noise(
+    rng: np.random.Generator, own_noise: float, others_noise: float, own_out: np.ndarray, others_out: np.ndarray
+) -> None:
+    """Draw the observation noise of one :func:`write_observations` call into ``own_out``
+    and ``others_out`` (shapes from :func:`noise_shapes`), in its order: own, then others."""
+    uniform_into(rng, own_noise, own_out)
+    if others_out.size:
+        uniform_into(rng, others_noise, others_out)
 
 
 def write_observations(
@@ -150,7 +177,30 @@ def write_observations(
 
     Draws, in this order, own noise ``[E, N, 5]`` then others noise ``[E, N, K, 5]`` from
     ``rng`` (the order is part of the parity contract between hosts). ``scratch`` (optional)
-    keeps the work arrays between calls.
+    keeps the work arrays between calls. The same as :func:`draw_observation_noise`
+    followed by :func:`assemble_observations`.
+    """
+    scratch = scratch if scratch is not None else ObservationScratch()
+    own_shape, others_shape = noise_shapes(state.shape, layout)
+    own = scratch.get("own_noise", own_shape)
+    others = scratch.get("others_noise", others_shape)
+    draw_observation_noise(rng, own_noise, others_noise, own, others)
+    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch)
+
+
+def assemble_observations(
+    out: np.ndarray,
+    state: np.ndarray,
+    goals: np.ndarray,
+    visible: np.ndarray,
+    layout: ObservationLayout,
+    own_noise: np.ndarray,
+    others_noise: np.ndarray,
+    *,
+    scratch: ObservationScratch | None = None,
+) -> None:
+    """:func:`write_observations` with the noise already drawn (no random draws);
+    ``own_noise`` is overwritten (it becomes the noisy own state).
 
     Implementation note: numpy is slow on operations whose innermost axis is short (the
     5 state columns, the K slots), so everything is computed column by column on arrays
@@ -161,7 +211,7 @@ def write_observations(
     lead = state.shape[:-1]
     batch, n = lead[:-1], lead[-1]
     k = layout.num_others
-    noisy = uniform_into(rng, own_noise, scratch.get("own", (*lead, STATE_DIM)))
+    noisy = own_noise
     noisy += state
     out[..., 0] = noisy[..., X]
     out[..., 1] = noisy[..., Y]
@@ -176,7 +226,7 @@ def write_observations(
     if k == 0:
         return
     m = n * k  # (agent, slot) entries, flattened
-    noise = uniform_into(rng, others_noise, scratch.get("noise", (*batch, m, STATE_DIM)))
+    noise = others_noise
     if k == n - 1:  # fixed slots
         slots, flat = _fixed_slot_index(n)
         present = visible.reshape(*batch, n * n)[..., flat]

@@ -249,3 +249,50 @@ def test_heading_stays_wrapped_and_speeds_bounded(make_toy: Make) -> None:
         env.step(a)
         assert (np.abs(env.state[..., V]) <= 1.0).all() and (np.abs(env.state[..., 3]) <= 1.0).all()
         assert ((env.state[..., HEADING] >= -np.pi) & (env.state[..., HEADING] < np.pi)).all()
+
+
+def test_autoreset_follows_the_documented_draw_order(make_toy: Make) -> None:
+    """Replays the documented order with the public kernels: action noise, observation noise
+    for every env (finished ones give their final observation), start sampling for the
+    finished envs, then their first observation's noise."""
+    from simcore.kinematics import advance
+    from simcore.observation import write_observations
+
+    scenario = make_toy(3, max_steps=6, shape=ShapeConfig(radius=0.6))
+    env = BatchedMultiAgentEnv(scenario, 5, seed=21)
+    env.reset()
+    rng = np.random.default_rng(21)
+    noise = scenario.noise
+    off = ~np.eye(3, dtype=bool)
+
+    def observe(state: np.ndarray, goals: np.ndarray, active: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(state), 3, env.layout.size))
+        visible = active[:, None, :] & active[:, :, None] & off
+        write_observations(out, state, goals, visible, env.layout, noise.own_observation,
+                           noise.others_observation, rng)  # fmt: skip
+        return out
+
+    state, goals = scenario.sample(rng, 5, False)
+    np.testing.assert_array_equal(observe(state, goals, np.ones((5, 3), dtype=bool)), env.obs)
+    actions = np.random.default_rng(2).uniform(-1, 1, size=(20, 5, 3, 2))
+    actions[..., 1] = 0.0
+    resets = 0
+    for a in actions:
+        before_state, before_active, before_goals = env.state.copy(), env.active.copy(), env.goals.copy()
+        got_obs, _, term, _, info = env.step(a)
+        controls = np.clip(a, -1, 1) + rng.uniform(-noise.action, noise.action, size=a.shape)
+        advance(before_state, controls, scenario.kinematics, before_active)  # the state the step ended in
+        after_active = before_active & ~term
+        observed = observe(before_state, before_goals, after_active)
+        done = info["done"]
+        np.testing.assert_array_equal(got_obs[~done], observed[~done])
+        if done.any():
+            rows = np.flatnonzero(done)
+            np.testing.assert_array_equal(info["final_obs"][rows], observed[rows])
+            new_state, new_goals = scenario.sample(rng, len(rows), False)
+            np.testing.assert_array_equal(env.state[rows], new_state)
+            np.testing.assert_array_equal(env.goals[rows], new_goals)
+            first = observe(new_state, new_goals, np.ones((len(rows), 3), dtype=bool))
+            np.testing.assert_array_equal(got_obs[rows], first)
+            resets += len(rows)
+    assert resets >= 5
