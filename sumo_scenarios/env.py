@@ -156,9 +156,9 @@ class SumoLaneChangeEnv(ParallelEnv):  # type: ignore[misc]
             if not 0 <= k <= n - 1:
                 raise ValueError(f"num_observed_others must be in [0, {n - 1}] when traffic.observe is false, got {k}")
         self.layout = ObservationLayout(k)
+        self._sim = Simulation(backend, gui=gui)  # checks backend and gui before any file is written
         self.files: NetworkFiles = ensure_network(scenario, cache_dir)
         self._routes = self.files.routes_for(self.traffic_level)
-        self._sim = Simulation(backend, gui=gui)
         units = scenario.units
         self._m = units.metres_per_unit
         self._s = units.seconds_per_unit

@@ -125,6 +125,7 @@ def ensure_network(
     work = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
     try:
         write_network(scenario, work)
+        work.chmod(0o755)  # mkdtemp makes it private; a cache entry is ordinary
         if force and final.exists():
             shutil.rmtree(final)
         try:

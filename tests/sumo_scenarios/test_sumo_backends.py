@@ -126,7 +126,8 @@ def test_sumo_errors_are_clear_and_leave_nothing_behind(
     assert not libsumo_loaded()
 
 
-def test_bad_arguments() -> None:
+def test_bad_arguments(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("IAMARL_SUMO_CACHE", str(tmp_path / "cache"))
     with pytest.raises(ValueError, match=r"backend must be one of \['libsumo', 'traci'\]"):
         sumo_scenarios.parallel_env("C2", "none", backend="sumo")
     with pytest.raises(ValueError, match="gui=True needs backend='traci'"):
@@ -140,6 +141,7 @@ def test_bad_arguments() -> None:
         match=r"bogus: unknown key; allowed: scenario tables .* and lane-change fields",
     ):
         sumo_scenarios.parallel_env("C2", "none", bogus=1)
+    assert not (tmp_path / "cache").exists(), "bad arguments are rejected before any network is generated"
 
 
 def test_missing_sumo_is_a_clear_error_not_an_import_crash(monkeypatch: pytest.MonkeyPatch, cache_dir: Path) -> None:
