@@ -40,6 +40,8 @@ def outside_bounds(
     x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig, bounds: tuple[float, float, float, float]
 ) -> np.ndarray:
     """True where a footprint crosses the rectangle ``(xmin, xmax, ymin, ymax)``."""
+    ex: float | np.ndarray
+    ey: float | np.ndarray
     if shape.kind == "circle":  # the same arithmetic as axis_extents' arrays, without them
         ex = ey = shape.radius
     else:

@@ -14,6 +14,7 @@ One step of length ``dt``:
    ``phi + r dt / 2``, where ``phi`` is the direction of travel. This is exact for
    piecewise-constant ``v, w`` (no Euler drift), smooth at ``r = 0``, and is why the tests
    can compare against closed-form lines and circles to 1e-12.
+3. The heading is kept in ``[-pi, pi)``.
 
 Unicycle: ``phi = heading`` and ``r = w``.
 

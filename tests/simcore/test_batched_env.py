@@ -296,3 +296,28 @@ def test_autoreset_follows_the_documented_draw_order(make_toy: Make) -> None:
             np.testing.assert_array_equal(got_obs[rows], first)
             resets += len(rows)
     assert resets >= 5
+
+
+def test_box_footprints_collide_by_their_rotated_outline(make_toy: Make, no_noise: NoiseConfig) -> None:
+    box = ShapeConfig(kind="box", length=1.0, width=0.2)
+    env = BatchedMultiAgentEnv(make_toy(2, noise=no_noise, shape=box), 2, seed=0, autoreset=False)
+    env.reset()
+    # env 0: a T, the second car across the first one's nose; env 1: the same gap, parallel
+    env.state[:, 0, [X, Y, HEADING]] = [0.0, 0.0, 0.0]
+    env.state[0, 1, [X, Y, HEADING]] = [0.55, 0.0, np.pi / 2]
+    env.state[1, 1, [X, Y, HEADING]] = [0.0, 0.25, 0.0]
+    _, _, term, _, _ = env.step(np.zeros((2, 2, 2)))
+    np.testing.assert_array_equal(term, [[True, True], [False, False]])
+    assert env.broken_agent[0].all() and not env.broken_agent[1].any()
+
+
+def test_solo_restarts_keep_the_others_part_empty(make_toy: Make) -> None:
+    env = BatchedMultiAgentEnv(make_toy(3, max_steps=2), 3, solo=True, seed=0)
+    env.reset()
+    restarts = 0
+    for _ in range(5):
+        obs, _, _, _, info = env.step(np.zeros((3, 3, 2)))
+        np.testing.assert_array_equal(obs[..., env.layout.others], 0.0)
+        restarts += int(info["done"].sum())
+    assert restarts == 6  # every env timed out at steps 2 and 4
+    np.testing.assert_array_equal(env.finished, [False, False, False])

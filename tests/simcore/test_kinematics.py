@@ -151,3 +151,38 @@ def test_wrap_angle_lands_in_half_open_interval(angle: float) -> None:
     assert -np.pi <= wrapped < np.pi
     assert np.cos(wrapped) == pytest.approx(np.cos(angle), abs=1e-9)
     assert np.sin(wrapped) == pytest.approx(np.sin(angle), abs=1e-9)
+
+
+@settings(max_examples=80, deadline=None)
+@given(u=st.floats(-2.0, 2.0, allow_nan=False))
+def test_sinc_series_and_direct_branches_agree(u: float) -> None:
+    from simcore.kinematics import _sinc
+
+    got = float(_sinc(np.array([u]))[0])  # |u| <= 0.1: series, else sin(u) / u
+    expected = 1.0 if u == 0 else np.sin(u) / u
+    assert got == pytest.approx(expected, rel=4e-16, abs=0)
+
+
+@settings(max_examples=80, deadline=None)
+@given(angles=arrays(np.float64, 6, elements=st.floats(-40.0, 40.0, allow_nan=False)))
+def test_heading_wrap_after_a_turn(angles: np.ndarray) -> None:
+    from simcore.kinematics import _wrap_after_turn
+
+    wrapped = angles.copy()
+    _wrap_after_turn(wrapped)
+    assert ((wrapped >= -np.pi) & (wrapped < np.pi)).all()
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
+    np.testing.assert_allclose(np.sin(wrapped), np.sin(angles), atol=1e-12)
+    inside = (angles >= -np.pi) & (angles < np.pi)
+    if (np.abs(angles) < 3 * np.pi).all():  # the shift-only path leaves in-range angles untouched
+        np.testing.assert_array_equal(wrapped[inside], angles[inside])
+
+
+def test_large_turn_per_step_uses_the_direct_sinc() -> None:
+    config = KinematicsConfig(dt=1.0, max_angular_acceleration=2.0)  # half turn 0.5 rad per step
+    v, w = 1.0, 1.0
+    state = single(v=v, w=w)
+    states = run(state, np.zeros((1, 1, 2)), config, 9)
+    centre = np.array([0.0, 1.0])
+    for k, s in enumerate(states, start=1):
+        np.testing.assert_allclose(s[0, 0, [X, Y]], centre + np.array([np.sin(k), -np.cos(k)]), atol=1e-12)

@@ -6,7 +6,18 @@ import numpy as np
 import pytest
 
 from simcore.kinematics import STATE_DIM
-from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, ObservationLayout, select_others, write_observations
+from simcore.observation import (
+    GOAL_DIM,
+    OTHER_DIM,
+    OWN_DIM,
+    ObservationLayout,
+    ObservationScratch,
+    assemble_observations,
+    draw_observation_noise,
+    noise_shapes,
+    select_others,
+    write_observations,
+)
 
 
 def test_layout_parts_tile_the_vector() -> None:
@@ -110,3 +121,71 @@ def test_k_smaller_than_n_minus_one_in_write_observations() -> None:
     # the single slot holds the nearest other: agent 0 -> agent 2 (dx = 1); agent 1 -> agent 3 (dx = -1)
     assert out[0, 0, 10] == pytest.approx(1.0)
     assert out[0, 1, 10] == pytest.approx(-1.0)
+
+
+def naive_observations(state: np.ndarray, goals: np.ndarray, visible: np.ndarray, k: int,
+                       own_noise: np.ndarray, others_noise: np.ndarray) -> np.ndarray:
+    """Loop-per-agent reference of the layout, given the noise draws."""
+    e_count, n, _ = state.shape
+    out = np.zeros((e_count, n, 10 + 7 * k))
+    for e in range(e_count):
+        for i in range(n):
+            me = state[e, i] + own_noise[e, i]
+            out[e, i, :6] = [me[0], me[1], me[2], me[3], np.cos(me[4]), np.sin(me[4])]
+            out[e, i, 6:10] = [goals[e, i, 0], goals[e, i, 1], goals[e, i, 0] - me[0], goals[e, i, 1] - me[1]]
+            if k < n - 1:  # the k nearest (unseen ones count as infinitely far), in index order
+                dist = [np.hypot(*(state[e, j, :2] - state[e, i, :2])) if visible[e, i, j] else np.inf
+                        for j in range(n)]
+                nearest = sorted(sorted(range(n), key=lambda j, d=dist: (d[j], j))[:k])
+                slots = [j if visible[e, i, j] else None for j in nearest]
+            else:
+                slots = [j if visible[e, i, j] else None for j in range(n) if j != i]
+            for s, j in enumerate(slots):
+                if j is None:
+                    continue
+                other = state[e, j] + others_noise[e, i, s]
+                out[e, i, 10 + 7 * s : 17 + 7 * s] = [other[0] - me[0], other[1] - me[1], other[2], other[3],
+                                                      np.cos(other[4]), np.sin(other[4]), 1.0]
+    return out
+
+
+@pytest.mark.parametrize(("n", "k"), [(2, 1), (3, 2), (3, 1), (4, 3), (4, 2), (3, 0)])
+def test_matches_a_per_agent_reference(n: int, k: int) -> None:
+    rng = np.random.default_rng(n * 10 + k)
+    e = 7
+    state = rng.uniform(-2, 2, size=(e, n, STATE_DIM))
+    state[..., 4] = rng.uniform(-np.pi, np.pi, size=(e, n))
+    goals = rng.uniform(-2, 2, size=(e, n, 2))
+    visible = (rng.random((e, n, n)) < 0.7) & ~np.eye(n, dtype=bool)
+    layout = ObservationLayout(k)
+    out = np.full((e, n, layout.size), np.nan)
+    write_observations(out, state, goals, visible, layout, 0.01, 0.1, np.random.default_rng(5))
+    # the same draws, in the documented order and shapes
+    draws = np.random.default_rng(5)
+    own = draws.uniform(-0.01, 0.01, size=(e, n, STATE_DIM))
+    others = draws.uniform(-0.1, 0.1, size=(e, n, k, STATE_DIM))
+    np.testing.assert_allclose(out, naive_observations(state, goals, visible, k, own, others), rtol=0, atol=1e-14)
+
+
+def test_scratch_and_split_calls_give_identical_results() -> None:
+    rng = np.random.default_rng(2)
+    state = rng.uniform(-1, 1, size=(6, 3, STATE_DIM))
+    goals = rng.uniform(-1, 1, size=(6, 3, 2))
+    visible = np.broadcast_to(~np.eye(3, dtype=bool), (6, 3, 3))
+    layout = ObservationLayout(2)
+    plain, reused, split = (np.zeros((6, 3, layout.size)) for _ in range(3))
+    write_observations(plain, state, goals, visible, layout, 0.01, 0.1, np.random.default_rng(9))
+    scratch = ObservationScratch(capacity=10)
+    write_observations(np.zeros_like(reused), state, goals, visible, layout, 0.01, 0.1, np.random.default_rng(1),
+                       scratch=scratch)  # fmt: skip
+    write_observations(reused, state, goals, visible, layout, 0.01, 0.1, np.random.default_rng(9), scratch=scratch)
+    own_shape, others_shape = noise_shapes(state.shape, layout)
+    assert own_shape == (6, 3, 5) and others_shape == (6, 6, 5)
+    own, others = np.empty(own_shape), np.empty(others_shape)
+    draw_observation_noise(np.random.default_rng(9), 0.01, 0.1, own, others)
+    assemble_observations(split, state, goals, visible, layout, own, others)
+    np.testing.assert_array_equal(plain, reused)
+    np.testing.assert_array_equal(plain, split)
+    # scratch hands out leading views of arrays with room for `capacity` rows
+    assert scratch.get("own_noise", (4, 3, 5)).base is not None
+    assert scratch.get("own_noise", (12, 3, 5)).shape == (12, 3, 5)
