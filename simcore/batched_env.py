@@ -134,12 +134,14 @@ class BatchedMultiAgentEnv:
             if self.solo:
                 return np.zeros((len(rows), self.num_agents, self.num_agents), dtype=bool)
             return active[:, None, :] & active[:, :, None] & off_diagonal
-        vis = self._work.visible_ext[: self.num_envs]
+        work = self._work
+        vis = work.visible_ext[: self.num_envs]
         if self.solo:
             vis[...] = False
-        else:
-            np.logical_and(self.active[:, None, :], self.active[:, :, None], out=vis)
-            vis &= off_diagonal
+        else:  # on the flattened [E, N * N] view: gathers beat broadcasting over short axes
+            flat = vis.reshape(self.num_envs, -1)
+            np.logical_and(self.active[:, work.observer_of_flat], self.active[:, work.observed_of_flat], out=flat)
+            flat &= work.off_diagonal_flat
         return vis
 
     def _observe(self) -> None:
@@ -318,6 +320,9 @@ class _StepWork:
         self.moving = np.zeros((e, n), dtype=bool)
         self.no_hits = np.zeros((e, n), dtype=bool)
         self.off_diagonal = ~np.eye(n, dtype=bool)
+        self.off_diagonal_flat = self.off_diagonal.ravel()
+        self.observer_of_flat = np.repeat(np.arange(n), n)  # row i of the flattened [N, N]
+        self.observed_of_flat = np.tile(np.arange(n), n)  # column j
         # each unordered pair (i < j) once, and which agents each pair holds ([P, N] incidence)
         self.pair_i, self.pair_j = np.triu_indices(n, 1)
         pairs = np.arange(len(self.pair_i))
