@@ -85,15 +85,16 @@ class Protocol:
 
 
 QUICK_OVERRIDES: dict[str, Any] = {
-    "num_envs": 32,
-    "rollout_steps": 100,
-    "iterations": 12,
-    "stage1_iterations": 6,
-    "stage2_iterations": 6,
-    "checkpoint_every": 3,
+    "num_envs": 64,
+    "rollout_steps": 64,
+    "iterations": 60,
+    "stage1_iterations": 30,
+    "stage2_iterations": 30,
+    "checkpoint_every": 10,
     "tensorboard": False,
 }
-"""Tiny budgets of ``--quick``: 3,200 env steps per iteration, 12 iterations per run."""
+"""Small budgets of ``--quick``: 4,096 env steps per iteration (the tuned configs' batch),
+60 iterations per run (IATRPO: 30 + 30) instead of the configs' 350-550."""
 
 QUICK = Protocol(envs=("C2-fixed", "R2"), algos=("iatrpo", "matrpo"), seeds=2, episodes=200,
                  overrides=QUICK_OVERRIDES, gifs=True)
