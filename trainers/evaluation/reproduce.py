@@ -26,6 +26,7 @@ episodes) that finishes in a few minutes on 2 cores.
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import os
 import sys
@@ -177,14 +178,28 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
     return evaluate_runs([load_run(d) for d in dirs], **kwargs)
 
 
+def _group_of(run_dir: Path) -> str:
+    """The (env, env config, algo) key of a run folder, from its ``config.toml``."""
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover
+        import tomli as tomllib
+    try:
+        with (run_dir / "config.toml").open("rb") as f:
+            config = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"cannot read the run config {run_dir / 'config.toml'}: {error}") from None
+    return json.dumps([config.get("env"), config.get("env_config", {}), config.get("algo")], sort_keys=True)
+
+
 def evaluate_dirs(
     dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _stderr, pool: Any = None,
     **kwargs: Any,
 ) -> Evaluation:
     """Evaluate run folders; with ``workers`` > 1 (or a ``pool``), one (env, algo) group per worker process."""
     groups: dict[str, list[Path]] = {}
-    for d in dirs:  # the folder name is <env>-<algo>-s<seed>; the run's own config decides in load_run
-        groups.setdefault(d.name.rsplit("-s", 1)[0], []).append(d)
+    for d in dirs:  # as pipeline.group_runs groups them: env, env config, algorithm
+        groups.setdefault(_group_of(d), []).append(d)
     tic = time.perf_counter()
     if len(groups) == 1 or (pool is None and workers == 1):
         evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log, **kwargs})

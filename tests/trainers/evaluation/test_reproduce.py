@@ -122,3 +122,19 @@ def test_evaluate_reports_bad_folders(tmp_path: Path, capsys: pytest.CaptureFixt
     (tmp_path / "R2-iatrpo-s0" / "config.toml").write_text("")
     assert main(["evaluate", str(tmp_path)]) == 2
     assert "unfinished runs" in capsys.readouterr().err
+
+
+def test_parallel_evaluation_groups_by_the_run_config_not_the_folder_name(tmp_path: Path) -> None:
+    from trainers.evaluation.reproduce import _group_of
+
+    def run(name: str, text: str) -> Path:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "config.toml").write_text(text)
+        return tmp_path / name
+
+    a = run("first", 'env = "R2"\nalgo = "iatrpo"\nseed = 0\n\n[env_config]\nmax_steps = 50\n')
+    b = run("R2-iatrpo-s1", 'env = "R2"\nalgo = "iatrpo"\nseed = 1\n\n[env_config]\nmax_steps = 50\n')
+    c = run("R2-iatrpo-s2", 'env = "R2"\nalgo = "iatrpo"\nseed = 2\n')
+    assert _group_of(a) == _group_of(b) != _group_of(c)
+    with pytest.raises(ValueError, match="cannot read the run config"):
+        _group_of(run("broken", "env = \n"))
