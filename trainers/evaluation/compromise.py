@@ -67,11 +67,18 @@ class TrajectoryChange:
         return mean / total if total > 0 else np.full_like(mean, np.nan)
 
     def showcase_episode(self) -> int:
-        """A telling episode to draw: the successful (full policy) one with the largest total change."""
+        """A telling episode to draw: the largest total change among the episodes where the full
+        policies succeed and every SA-only agent reaches its goal too (so the change is the
+        agents' adaptation, not an SA failure); failing that, among the full successes; then any.
+        """
         total = self.distances.sum(axis=1)
-        success = np.asarray(self.full.outcomes.success)
-        pool = np.flatnonzero(success) if success.any() else np.arange(len(total))
-        return int(pool[np.argmax(total[pool])])
+        full = np.asarray(self.full.outcomes.success)
+        both = full & np.asarray(self.single.outcomes.reached).all(axis=1)
+        for mask in (both, full, np.ones_like(full)):
+            if mask.any():
+                pool = np.flatnonzero(mask)
+                return int(pool[np.argmax(total[pool])])
+        raise AssertionError("unreachable: the last mask is all True")
 
 
 def trajectory_change(

@@ -23,7 +23,10 @@ def test_solo_and_full_replays_share_starts_and_noise() -> None:
             assert change.distances[e, a] == pytest.approx(want, abs=1e-12)
     assert (change.distances > 0).any()
     assert change.shares.sum() == pytest.approx(1.0)
-    assert change.full.outcomes.success[change.showcase_episode()]
+    shown = change.showcase_episode()
+    assert change.full.outcomes.success[shown] and change.single.outcomes.reached[shown].all()
+    both = np.asarray(change.full.outcomes.success) & np.asarray(change.single.outcomes.reached).all(axis=1)
+    assert change.distances[shown].sum() == change.distances[both].sum(axis=1).max()
 
 
 def test_a_policy_without_a_multi_agent_part_does_not_change_alone() -> None:
