@@ -35,7 +35,7 @@ from trainers.update import UpdateSettings, update
 ENV_ID = "robotnav/R2-solo-v0"
 
 
-def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> tuple[float, float]:
+def ours(num_envs: int, steps: int, iterations: int, vf_iters: int = 5, seed: int = 0) -> tuple[float, float]:
     env = BatchedMultiAgentEnv(make_scenario("R2"), num_envs, solo=True, seed=seed, agent_indices=(0,))
     torch.manual_seed(seed)
     spec = build_spec("iatrpo", 1, env.layout, 1, hidden=(128, 128), init_log_std=0.0, obs_clip=10.0, normalize=True)
@@ -43,7 +43,8 @@ def ours(num_envs: int, steps: int, iterations: int, seed: int = 0) -> tuple[flo
     opt = torch.optim.Adam(model.critic_parameters(), lr=1e-3)
     collector = Collector(env, steps, torch.Generator().manual_seed(seed))
     settings = UpdateSettings(max_kl=0.01, cg_iters=10, cg_damping=0.1, fvp_subsample=5, backtracks=10, gamma=0.99,
-                              lam=0.98, entropy_coef=0.0, normalize_advantages=True, vf_iters=5, vf_minibatches=8)
+                              lam=0.98, entropy_coef=0.0, normalize_advantages=True, vf_iters=vf_iters,
+                              vf_minibatches=8)
     rng = np.random.default_rng(seed)
     update(model, opt, collector.collect(model), settings, rng)  # warm-up
     start, cpu = time.perf_counter(), time.process_time()
@@ -81,16 +82,18 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=256)
     parser.add_argument("--rollout-steps", type=int, default=64)
     parser.add_argument("--iterations", type=int, default=6)
+    parser.add_argument("--vf-iters", type=int, default=5, help="our critic epochs (default: baselines' 5)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     results: dict[str, list[tuple[float, float]]] = {"sb3 default": [], "sb3 matched": [], "ours": []}
     for _ in range(args.repeats):
         results["sb3 default"].append(sb3(args.sb3_steps, matched=False))
-        results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations))
+        results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters))
         results["sb3 matched"].append(sb3(args.sb3_steps, matched=True))
     wall = {k: float(np.mean([v[0] for v in vals])) for k, vals in results.items()}
     cpu = {k: float(np.mean([v[1] for v in vals])) for k, vals in results.items()}
-    print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps}")
+    print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps} "
+          f"vf_iters={args.vf_iters}")
     print(f"{'':12s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
     for key in results:
         print(f"{key:12s} {wall[key]:15.0f} {cpu[key]:15.0f}")

@@ -110,10 +110,9 @@ def trpo_step(
         mean = model.head(inputs)
         return (mean if base_mean is None else mean + base_mean), model.log_std
 
-    with torch.no_grad():
-        mean_old, log_std_old = policy()
-        log_std_old = log_std_old.detach().clone()
-        logp_old = diag_gaussian_log_prob(actions, mean_old, log_std_old)
+    mean0, log_std0 = policy()  # at the old parameters: one forward serves as old policy and for the gradient
+    mean_old, log_std_old = mean0.detach(), log_std0.detach().clone()
+    logp_old = diag_gaussian_log_prob(actions, mean_old, log_std_old)
 
     def surrogate(mean: Tensor, log_std: Tensor) -> Tensor:
         ratio = torch.exp(diag_gaussian_log_prob(actions, mean, log_std) - logp_old)
@@ -125,7 +124,7 @@ def trpo_step(
     def mean_kl(mean: Tensor, log_std: Tensor, mean0: Tensor, sub_mask: Tensor) -> Tensor:
         return masked_mean(diag_gaussian_kl(mean0, log_std_old, mean, log_std), sub_mask)
 
-    surr0 = surrogate(*policy())
+    surr0 = surrogate(mean0, log_std0)
     grad = flat_grad(surr0.sum(), params)
     surr0 = surr0.detach()
     k = s.fvp_subsample
