@@ -171,7 +171,12 @@ def evaluate_runs(
         raise ValueError("evaluate_runs needs at least one run")
     start = time.perf_counter()
     results = []
-    for members in group_runs(runs):
+    grouped = group_runs(runs)
+    pairs = [(m[0].env_name, m[0].algo) for m in grouped]
+    for env, algo in sorted({p for p in pairs if pairs.count(p) > 1}):
+        log(f"warning: runs of {env}/{algo} with different env configs form separate groups; "
+            "the report's Tables I and II show only the first")
+    for members in grouped:
         first = members[0]
         scenario = make_scenario(first.env_name, **dict(first.env_config))
         group = GroupResult(first.env_name, first.algo, dict(first.env_config), tuple(scenario.agent_names))
