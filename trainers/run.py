@@ -12,6 +12,15 @@ Run folder layout (``run_dir``)::
     final/model.pt         the final policy (see :mod:`trainers.policy`)
     DONE                   written last: the run is complete
 
+Metrics columns: ``iteration`` (global, 1-based, continuing across IATRPO stages),
+``stage``, cumulative ``env_steps`` / ``agent_steps`` (active agent-steps) and
+``wall_time`` (seconds of rollouts + updates since the start of the run, accumulated
+across stages and resumes), ``episodes`` ended this iteration and their ``success_rate``,
+per agent ``return_<a>``, ``ep_len_<a>`` (steps the agent was active), ``reach_<a>``,
+``kl_<a>``, ``value_loss_<a>``; then the means ``kl``, ``entropy``, ``value_loss``,
+``step_fraction`` (accepted line-search fraction), ``samples_per_s`` and
+``iteration_time``. Episode columns are ``nan`` where no episode ended in the iteration.
+
 A phase (one TRPO training of one model) checkpoints every ``checkpoint_every``
 iterations, at its end and when a call's iteration budget runs out. A checkpoint holds
 the model, the critic's Adam state, the env's arrays and generator, the collector state,
