@@ -4,14 +4,21 @@ For each environment and ``num_envs`` the script builds the batched env, resets 
 pre-generates uniform random actions in ``[-1, 1]`` (a pool of 64 steps cycled through,
 so action generation is not timed), warms up, then times blocks of ``step`` calls of about
 ``--seconds`` each (autoreset on, so finished episodes restart inside the timed loop as
-they would in training). The median block is reported, with the best block and the
-speed-up over ``num_envs = 1`` of the same environment (a baseline from the same run).
-BLAS/OpenMP threads are pinned to 1 before numpy is imported, so the numbers are for one
-core. On a shared machine the load average is printed with the table: other processes
-lower the numbers.
+they would in training). Rates are per second of the process's CPU time, i.e. what one
+core does, so other jobs on a shared machine count against it as little as possible; the
+wall-clock rate is printed beside them (with the load average). The median block is
+reported, with the best block and the speed-up over ``num_envs = 1`` of the same
+environment (a baseline from the same run). BLAS/OpenMP threads are pinned to 1 before
+numpy is imported.
+
+With ``--against REV`` the script instead compares the working tree's env step with the
+one at git revision ``REV`` (its ``simcore`` and ``robotnav`` are extracted to a temporary
+directory under other package names), the two stepped in alternating blocks in one
+process, so both see the same machine load; it prints both rates and their ratio.
 
     python benchmarks/env_throughput.py                      # the README table
     python benchmarks/env_throughput.py --envs R3 --num-envs 1024 --repeats 9
+    python benchmarks/env_throughput.py --against 416751d    # speed-up over a revision
 """
 
 from __future__ import annotations
@@ -23,11 +30,19 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 
 import argparse  # noqa: E402  (the thread settings must precede the numpy import)
 import datetime  # noqa: E402
+import importlib  # noqa: E402
+import io  # noqa: E402
 import platform  # noqa: E402
+import re  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
+import tarfile  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
@@ -40,7 +55,8 @@ class Result:
     num_envs: int
     num_agents: int
     steps: int
-    agent_steps_per_s: list[float]
+    agent_steps_per_s: list[float]  # per CPU second
+    wall_agent_steps_per_s: list[float]
 
     @property
     def median(self) -> float:
@@ -49,6 +65,10 @@ class Result:
     @property
     def best(self) -> float:
         return max(self.agent_steps_per_s)
+
+    @property
+    def wall_median(self) -> float:
+        return statistics.median(self.wall_agent_steps_per_s)
 
 
 def measure(name: str, num_envs: int, seconds: float, repeats: int, seed: int) -> Result:
@@ -64,27 +84,76 @@ def measure(name: str, num_envs: int, seconds: float, repeats: int, seed: int) -
         env.step(actions[t % pool])
     per_step = (time.perf_counter() - start) / 20
     steps = max(10, int(seconds / per_step))
-    rates = []
+    rates, wall_rates = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         for t in range(steps):
             env.step(actions[t % pool])
-        elapsed = time.perf_counter() - start
-        rates.append(steps * num_envs * n / elapsed)
-    return Result(name, num_envs, n, steps, rates)
+        cpu, wall = time.process_time() - cpu_start, time.perf_counter() - start
+        rates.append(steps * num_envs * n / cpu)
+        wall_rates.append(steps * num_envs * n / wall)
+    return Result(name, num_envs, n, steps, rates, wall_rates)
+
+
+def load_revision(rev: str, into: Path) -> Any:
+    """``robotnav`` of git revision ``rev`` (with its ``simcore``) imported as ``robotnav_rev``."""
+    root = Path(__file__).resolve().parent.parent
+    archive = subprocess.run(
+        ["git", "-C", str(root), "archive", "--format=tar", rev, "simcore", "robotnav"],
+        check=True, capture_output=True,
+    ).stdout  # fmt: skip
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(into, filter="data")
+    for package in ("simcore", "robotnav"):
+        (into / package).rename(into / f"{package}_rev")
+    for source in into.rglob("*.py"):
+        text = re.sub(r"\b(simcore|robotnav)\b(?=[.:\s\"])", r"\1_rev", source.read_text())
+        source.write_text(text)
+    sys.path.insert(0, str(into))
+    return importlib.import_module("robotnav_rev")
+
+
+def compare(name: str, num_envs: int, seconds: float, repeats: int, seed: int, old_package: Any) -> str:
+    """One table row: old and new env stepped in alternating blocks, medians and ratio."""
+    import robotnav
+
+    envs = {
+        "old": old_package.batched_env(name, num_envs, seed=seed),
+        "new": robotnav.batched_env(name, num_envs, seed=seed),
+    }
+    n = envs["new"].num_agents
+    actions = np.random.default_rng(seed + 1).uniform(-1.0, 1.0, size=(64, num_envs, n, 2))
+    for env in envs.values():
+        env.reset(seed=seed)
+        for t in range(20):
+            env.step(actions[t % 64])
+    start = time.process_time()
+    for t in range(20):
+        envs["new"].step(actions[t % 64])
+    steps = max(10, int(0.5 * seconds / ((time.process_time() - start) / 20)))
+    rates: dict[str, list[float]] = {"old": [], "new": []}
+    for _ in range(repeats):
+        for key, env in envs.items():
+            cpu_start = time.process_time()
+            for t in range(steps):
+                env.step(actions[t % 64])
+            rates[key].append(steps * num_envs * n / (time.process_time() - cpu_start))
+    old, new = statistics.median(rates["old"]), statistics.median(rates["new"])
+    return f"| {name} | {num_envs} | {old:,.0f} | {new:,.0f} | {new / old:.2f}x |"
 
 
 def table(results: list[Result]) -> str:
     base = {r.env: r.median for r in results if r.num_envs == 1}
     lines = [
-        "| env | num_envs | agents | steps per block | env-steps/s | agent-steps/s (median) | best | vs num_envs=1 |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| env | num_envs | agents | steps per block | env-steps/s | agent-steps/s (median) | best | wall clock |"
+        " vs num_envs=1 |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         ratio = f"{r.median / base[r.env]:.0f}x" if r.env in base else "-"
         lines.append(
             f"| {r.env} | {r.num_envs} | {r.num_agents} | {r.steps} | {r.median / r.num_agents:,.0f} | "
-            f"{r.median:,.0f} | {r.best:,.0f} | {ratio} |"
+            f"{r.median:,.0f} | {r.best:,.0f} | {r.wall_median:,.0f} | {ratio} |"
         )
     return "\n".join(lines)
 
@@ -96,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=1.0, help="length of one timed block")
     parser.add_argument("--repeats", type=int, default=5, help="timed blocks per measurement")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--against", metavar="REV", help="compare with the env step at this git revision")
     args = parser.parse_args(argv)
     if args.repeats < 1:
         parser.error(f"--repeats must be >= 1, got {args.repeats}")
@@ -103,6 +173,18 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--seconds must be > 0, got {args.seconds}")
     if any(e < 1 for e in args.num_envs):
         parser.error(f"--num-envs values must be >= 1, got {args.num_envs}")
+    if args.against:
+        with tempfile.TemporaryDirectory() as tmp:
+            old_package = load_revision(args.against, Path(tmp))
+            rows = [
+                compare(name, num_envs, args.seconds, args.repeats, args.seed, old_package)
+                for name in args.envs
+                for num_envs in args.num_envs
+            ]
+        print(f"{datetime.date.today().isoformat()}, agent-steps per CPU second, one thread, alternating blocks\n")
+        print(f"| env | num_envs | at {args.against} | working tree | speed-up |\n|---|---:|---:|---:|---:|")
+        print("\n".join(rows))
+        return 0
     results = []
     for name in args.envs:
         for num_envs in args.num_envs:
@@ -112,7 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(
         f"{datetime.date.today().isoformat()}, numpy {np.__version__}, Python {platform.python_version()}, "
-        f"{platform.processor() or platform.machine()}, one thread, load average at the end {load:.2f}\n"
+        f"{platform.processor() or platform.machine()}, one thread, rates per CPU second, "
+        f"load average at the end {load:.2f}\n"
     )
     print(table(results))
     return 0
