@@ -158,6 +158,11 @@ class BatchedMultiAgentEnv:
         noise) but with one assembly pass over the E + R rows."""
         work, e, r = self._work, self.num_envs, len(rows)
         noise = self.scenario.noise
+        # state and goals are normally views of the first E rows; after a deep copy, pickling
+        # or a rebinding they may not be, and then they are copied in (and obs copied out)
+        for array, ext in ((self.state, work.state_ext), (self.goals, work.goals_ext)):
+            if array.base is not ext:
+                ext[:e] = array
         own_shape, others_shape = noise_shapes((e + r, *self.state.shape[1:]), self.layout)
         own = work.scratch.get("own_noise", own_shape)
         others = work.scratch.get("others_noise", others_shape)
@@ -171,6 +176,8 @@ class BatchedMultiAgentEnv:
             work.obs_ext[: e + r], work.state_ext[: e + r], work.goals_ext[: e + r], visible, self.layout,
             own, others, scratch=work.scratch,
         )  # fmt: skip
+        if self.obs.base is not work.obs_ext:
+            self.obs[...] = work.obs_ext[:e]
 
     def _sample_starts(self, state_out: np.ndarray, goals_out: np.ndarray) -> None:
         state, goals = self.scenario.sample(self.rng, len(state_out), self.solo)

@@ -321,3 +321,20 @@ def test_solo_restarts_keep_the_others_part_empty(make_toy: Make) -> None:
         restarts += int(info["done"].sum())
     assert restarts == 6  # every env timed out at steps 2 and 4
     np.testing.assert_array_equal(env.finished, [False, False, False])
+
+
+def test_deep_copied_env_steps_like_the_original(make_toy: Make) -> None:
+    import copy
+
+    env = BatchedMultiAgentEnv(make_toy(3, max_steps=3), 4, seed=8)
+    env.reset()
+    env.steps[0] = 1  # env 0 restarts while the others continue
+    twin = copy.deepcopy(env)
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(7, 4, 3, 2))
+    for a in actions:  # crosses several autoresets
+        o1, r1, _, _, i1 = env.step(a)
+        o2, r2, _, _, i2 = twin.step(a)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(i1["final_obs"][i1["done"]], i2["final_obs"][i2["done"]])
+        np.testing.assert_array_equal(env.state, twin.state)
