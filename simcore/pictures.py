@@ -14,13 +14,14 @@ Frames are RGB ``uint8`` arrays ``[H, W, 3]`` of equal size. Files are written a
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from PIL import Image
+
+from simcore.atomic import atomic_write
 
 PolicyFn = Callable[[Mapping[str, np.ndarray]], Mapping[str, Any]]
 
@@ -41,17 +42,7 @@ def _check_frames(frames: Sequence[np.ndarray]) -> list[np.ndarray]:
 
 
 def _write_atomically(path: str | os.PathLike[str], image: Image.Image, image_format: str, **options: Any) -> Path:
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            image.save(handle, format=image_format, **options)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    return atomic_write(path, lambda tmp: image.save(tmp, format=image_format, **options))
 
 
 def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike[str], fps: float = 10.0) -> Path:

@@ -31,8 +31,6 @@ Per level (see :mod:`sumo_scenarios.metrics` for the definitions):
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -40,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from simcore.atomic import atomic_write
 from sumo_scenarios.env import COLLISION_KINDS, SumoLaneChangeEnv
 from sumo_scenarios.metrics import EpisodeRecorder
 from sumo_scenarios.scenario_file import ScenarioFile
@@ -289,18 +288,6 @@ def markdown_table(results: Sequence[LevelResult], title: str, ttc_threshold_s: 
     return "\n".join(lines)
 
 
-def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(handle)
-    tmp = Path(tmp_name)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def write_report(
     results: Sequence[LevelResult], out_dir: Path, *, title: str, ttc_threshold_s: float = DEFAULT_TTC_THRESHOLD,
     meta: dict[str, Any] | None = None,
@@ -326,7 +313,7 @@ def write_report(
     write_csv(
         paths["episodes"], EPISODE_COLUMNS, [[_cell(row.get(c, math.nan)) for c in EPISODE_COLUMNS] for row in rows]
     )
-    _write_atomic(paths["figure"], lambda p: plot_results(results, p, title, ttc_threshold_s))
+    atomic_write(paths["figure"], lambda p: plot_results(results, p, title, ttc_threshold_s))
     return paths
 
 

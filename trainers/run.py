@@ -37,7 +37,6 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,6 +46,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from simcore.atomic import atomic_write_bytes
 from simcore.registry import make_batched
 from trainers.config import TrainConfig, config_to_toml
 from trainers.models import ActorCritic, ModelSpec, build_spec, stage2_from_stage1
@@ -63,16 +63,6 @@ class RunError(RuntimeError):
 
 
 # ---------------------------------------------------------------------- files
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with tmp.open("wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
 def atomic_torch_save(obj: Any, path: Path) -> None:
     buffer = io.BytesIO()
     torch.save(obj, buffer)
