@@ -34,7 +34,7 @@ from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
-from simcore.scenario import Scenario
+from simcore.scenario import Scenario, shared_fields
 
 VARIANTS = ("C2", "C2-fixed")
 AGENT_NAMES = ("bottom", "top")
@@ -118,16 +118,10 @@ class LaneChangeScenario(Scenario):
         return cls(
             name=config.variant,
             agent_names=AGENT_NAMES,
-            kinematics=config.kinematics,
-            shape=config.shape,
             bounds=(0.0, config.road_length, 0.0, config.road_width),
             goal_set=goal_set,
-            reward=config.reward,
-            noise=config.noise,
-            max_steps=config.max_steps,
-            num_observed_others=config.num_observed_others,
-            solo_goals=config.solo_goals,
             config=config,
+            **shared_fields(config),
         )
 
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:

@@ -29,7 +29,7 @@ from simcore.config import ConfigError, bounded, choice, nested
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
-from simcore.scenario import Scenario
+from simcore.scenario import Scenario, shared_fields
 
 VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom")}
 AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
@@ -97,16 +97,10 @@ class RobotNavScenario(Scenario):
         return cls(
             name=config.variant,
             agent_names=VARIANT_AGENTS[config.variant],
-            kinematics=config.kinematics,
-            shape=config.shape,
             bounds=(-h, h, -h, h),
             goal_set=goal_set,
-            reward=config.reward,
-            noise=config.noise,
-            max_steps=config.max_steps,
-            num_observed_others=config.num_observed_others,
-            solo_goals=config.solo_goals,
             config=config,
+            **shared_fields(config),
         )
 
     def agent_goals(self) -> np.ndarray:

@@ -11,12 +11,21 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import KinematicsConfig
 from simcore.rules import NoiseConfig, RewardConfig
+
+SHARED_CONFIG_FIELDS = ("kinematics", "shape", "reward", "noise", "max_steps", "num_observed_others", "solo_goals")
+"""Fields every domain config carries under the same name as the :class:`Scenario` field."""
+
+
+def shared_fields(config: Any) -> dict[str, Any]:
+    """The :data:`SHARED_CONFIG_FIELDS` of a domain config, as keyword arguments for a scenario."""
+    return {name: getattr(config, name) for name in SHARED_CONFIG_FIELDS}
 
 
 @dataclass(frozen=True)
