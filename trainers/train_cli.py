@@ -44,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from trainers.config import build_config, load_toml, parse_overrides
     from trainers.run import RunError
 
+    run_dir: Path | None = args.run_dir
     try:
         overrides = parse_overrides(args.overrides)
         if args.threads is not None:
@@ -73,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"iamarl train: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\ninterrupted; continue with: iamarl train --run-dir {run_dir} --resume", file=sys.stderr)
+        where = run_dir if run_dir is not None else "<run folder>"
+        print(f"\ninterrupted; continue with: iamarl train --run-dir {where} --resume", file=sys.stderr)
         return 130
     print(f"done: {run_dir}", file=sys.stderr)
     return 0
