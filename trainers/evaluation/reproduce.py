@@ -226,13 +226,9 @@ def training_table(jobs: Sequence[TrainJob], out: Path) -> tuple[Path, list[list
         if not job.done or not csv_path.is_file():
             continue
         cols = read_csv_columns(csv_path)
-        stages = to_floats(cols.get("stage", ["0"] * len(cols["iteration"])))
-        wall = to_floats(cols.get("wall_time", ["nan"] * len(stages)))
-        per_stage: dict[float, float] = {}
-        for s, w in zip(stages, wall, strict=True):
-            per_stage[s] = w  # wall_time is cumulative within a stage
+        wall = to_floats(cols.get("wall_time", ["nan"]))  # accumulates over the whole run, stages included
         success = to_floats(cols.get("success_rate", ["nan"]))
-        rows.append([job.env, job.algo, job.seed, len(stages), sum(per_stage.values()), success[-1] if success else ""])
+        rows.append([job.env, job.algo, job.seed, len(cols["iteration"]), wall[-1], success[-1] if success else ""])
     path = write_csv(out / "training.csv", ["env", "algo", "seed", "iterations", "train_wall_time_s",
                                             "last_train_success"], rows)
     return path, rows
