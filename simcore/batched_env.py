@@ -26,7 +26,8 @@ returned ``obs`` row is the first observation of the new episode and the last ob
 of the old one is in ``info["final_obs"]``. The episode summary (``success``,
 ``episode_length``, ``episode_return``, ``reach_step``, ``broken_course``, ``broken_agent``,
 ``reached``) is valid in the rows where ``info["done"]`` is True. With ``autoreset=False``
-(the PettingZoo and Gymnasium views) a finished env stays finished until ``reset``.
+(the PettingZoo and Gymnasium views) a finished env stays finished until ``reset``: it
+reports ``done`` once, on the step its episode ends, and its step counter stops.
 
 Returned arrays are views of internal buffers that the next call overwrites: copy what
 you keep.
@@ -256,7 +257,8 @@ class BatchedMultiAgentEnv:
         controls = uniform_into(self.rng, scenario.noise.action, work.controls)
         controls += clipped
         advance(self.state, controls, scenario.kinematics, moving)
-        self.steps += 1
+        running = (moving @ work.ones) > 0.0  # envs still in an episode (always all, with autoreset)
+        self.steps += running
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
         hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
@@ -276,6 +278,7 @@ class BatchedMultiAgentEnv:
         truncated = self.active & timeout[:, None]
         done = (self.active @ work.ones) == 0.0
         done |= timeout
+        done &= running  # without autoreset, a finished env reports done once, not on every later step
 
         rows = np.flatnonzero(done)
         if self.autoreset and len(rows):

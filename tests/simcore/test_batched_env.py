@@ -175,6 +175,28 @@ def test_autoreset_rule(make_toy: Make, no_noise: NoiseConfig) -> None:
     assert info["episode_length"].tolist() == [4, 1, 4]
 
 
+def test_without_autoreset_a_finished_env_reports_done_once_and_stops_counting(
+    make_toy: Make, no_noise: NoiseConfig
+) -> None:
+    env = BatchedMultiAgentEnv(make_toy(2, noise=no_noise, max_steps=3), 2, seed=5, autoreset=False)
+    env.reset()
+    env.state[1, :, X] = 3.0 - 0.45
+    env.state[1, :, Y] = env.goals[1, :, Y]
+    env.state[1, :, V] = 1.0
+    _, _, _, _, info = env.step(np.zeros((2, 2, 2)))
+    assert info["done"].tolist() == [False, True] and info["episode_length"][1] == 1
+    dones = []
+    for _ in range(4):
+        _, rew, term, trunc, info = env.step(np.zeros((2, 2, 2)))
+        dones.append(info["done"].tolist())
+        assert rew[1].tolist() == [0.0, 0.0] and not term[1].any() and not trunc[1].any()
+    # env 0 times out at step 3, once; env 1 finished at step 1 and reports nothing after
+    assert dones == [[False, False], [True, False], [False, False], [False, False]]
+    assert env.steps.tolist() == [3, 1]
+    assert info["episode_length"].tolist() == [3, 1]
+    assert env.finished.all()
+
+
 def test_same_seed_same_episode_different_seed_different(make_toy: Make) -> None:
     def rollout(seed: int) -> list[np.ndarray]:
         env = BatchedMultiAgentEnv(make_toy(3), 8, seed=seed)
