@@ -3,7 +3,7 @@
     nice .venv/bin/python benchmarks/trainer_acceptance.py --env C2-fixed [--seed 0] [--run-dir DIR]
     nice .venv/bin/python benchmarks/trainer_acceptance.py --env R2
 
-Trains ``iamarl train --env ENV --algo iatrpo`` (both stages, ``configs/ENV-iatrpo.toml``),
+Trains ``iamarl train --env ENV --algo iatrpo`` (both stages, ``trainers/configs/ENV-iatrpo.toml``),
 reports the training wall time, then the success rate of the final policies over 1000
 seeded evaluation episodes (deterministic mean actions, and stochastic for comparison)
 with :func:`trainers.quick_eval.quick_success`, and writes ``curves.png`` (success rate and

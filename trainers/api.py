@@ -1,7 +1,7 @@
 """The Python entry point of training: :func:`train` (used by ``iamarl train`` and ``iamarl reproduce``).
 
 ``train(env_name, algo, seed, run_dir, overrides)`` builds the config (the env x algo file
-from ``configs/`` if there is one, then ``overrides``), and trains into ``run_dir``. A
+from ``trainers/configs/`` if there is one, then ``overrides``), and trains into ``run_dir``. A
 finished run (``run_dir/DONE``) returns at once; a partial one resumes from its last
 checkpoint with the config stored in the folder (overrides may change only the runtime
 fields :data:`RUNTIME_FIELDS`). Safe to call from several processes on different folders.
@@ -19,11 +19,11 @@ from trainers.config import TrainConfig, build_config, deep_merge, load_toml
 from trainers.run import DONE_FILE, RunError, run_training
 
 RUNTIME_FIELDS = ("threads", "checkpoint_every", "tensorboard")
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 
 def default_config_file(env_name: str, algo: str) -> Path | None:
-    """``configs/<env>-<algo>.toml`` if it exists (the tuned defaults)."""
+    """``trainers/configs/<env>-<algo>.toml`` if it exists (the tuned defaults)."""
     path = CONFIG_DIR / f"{env_name}-{algo}.toml"
     return path if path.is_file() else None
 
@@ -35,7 +35,7 @@ def resolve_config(
     overrides: Mapping[str, Any] | None = None,
     config_file: str | Path | None = None,
 ) -> TrainConfig:
-    """Defaults <- config file (given, else ``configs/<env>-<algo>.toml``) <- overrides <- env/algo/seed."""
+    """Defaults <- config file (given, else ``trainers/configs/<env>-<algo>.toml``) <- overrides <- env/algo/seed."""
     file = Path(config_file) if config_file is not None else default_config_file(env_name, algo)
     data = load_toml(file) if file is not None else {}
     return build_config(data, overrides, {"env": env_name, "algo": algo, "seed": seed})

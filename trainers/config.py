@@ -9,7 +9,7 @@ validated once; the run folder keeps the resolved config as ``config.toml``.
 TRPO defaults are OpenAI baselines' MuJoCo ones (max_kl 0.01, cg_iters 10, cg_damping
 0.1, gamma 0.99, lam 0.98, vf_iters 5, vf_stepsize 1e-3 with Adam); batch size
 (``num_envs * rollout_steps`` env steps per iteration) and iteration counts are tuned
-per env in ``configs/``.
+per env in ``trainers/configs/``.
 """
 
 from __future__ import annotations

@@ -3,10 +3,10 @@
 Examples::
 
     iamarl train --env C2-fixed --algo iatrpo --seed 0
-    iamarl train --env R2 --algo matrpo --seed 1 --config configs/R2-matrpo.toml --set iterations=50
+    iamarl train --env R2 --algo matrpo --seed 1 --config trainers/configs/R2-matrpo.toml --set iterations=50
     iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 
-Without ``--config`` the tuned file ``configs/<env>-<algo>.toml`` is used when it exists.
+Without ``--config`` the tuned file ``trainers/configs/<env>-<algo>.toml`` is used when it exists.
 ``--set key=value`` (repeatable; dotted keys reach into tables, e.g.
 ``env_config.max_steps=300``) overrides single fields; unknown keys are errors.
 """
@@ -29,7 +29,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--env", choices=sorted(ENVIRONMENTS), help="environment (default: from the run folder on --resume)")
     p.add_argument("--algo", choices=ALGORITHMS, help="algorithm")
     p.add_argument("--seed", type=int, help="seed (default 0)")
-    p.add_argument("--config", type=Path, help="TOML config file (default: configs/<env>-<algo>.toml if present)")
+    p.add_argument("--config", type=Path,
+                   help="TOML config file (default: trainers/configs/<env>-<algo>.toml if present)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field (repeatable)")
     p.add_argument("--run-dir", type=Path, help="run folder (default: runs/<env>-<algo>-s<seed>)")

@@ -18,7 +18,7 @@ the command then exits non-zero.
 Evaluation uses every finished run, groups them by env and algorithm and, with ``jobs``
 > 1, evaluates the groups in parallel processes too.
 
-Budgets: each run uses the trainer's defaults and its tuned ``configs/<env>-<algo>.toml``,
+Budgets: each run uses the trainer's defaults and its tuned ``trainers/configs/<env>-<algo>.toml``,
 then :attr:`Protocol.overrides` (``--set key=value``) on top. :data:`QUICK` is the small
 version (R2 and C2-fixed, 2 seeds, IATRPO and MATRPO, tiny budgets, 200 evaluation
 episodes) that finishes in a few minutes on 2 cores.
