@@ -218,6 +218,27 @@ class BatchedMultiAgentEnv:
         self.episode_return[rows] = 0.0
         self.reach_step[rows] = -1
 
+    def get_state(self) -> dict[str, Any]:
+        """Copies of every episode array, the episode summary and the generator state:
+        enough for :meth:`set_state` to continue this env exactly (checkpoints)."""
+        return {
+            "arrays": {k: v.copy() for k, v in vars(self).items() if isinstance(v, np.ndarray)},
+            "summary": {k: v.copy() for k, v in self._summary.items()},
+            "rng": self.rng.bit_generator.state,
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (arrays must match this env's shapes)."""
+        for key, value in state["arrays"].items():
+            value = np.asarray(value)
+            current = getattr(self, key)
+            if current.shape != value.shape:
+                raise ValueError(f"saved env array {key!r} has shape {value.shape}, env has {current.shape}")
+            current[...] = value
+        for key, value in state["summary"].items():
+            self._summary[key][...] = np.asarray(value)
+        self.rng.bit_generator.state = state["rng"]
+
     def distance_to_goal(self) -> np.ndarray:
         """``[E, N]`` Euclidean distance of every agent's centre to its goal."""
         return np.hypot(self.goals[..., 0] - self.state[..., X], self.goals[..., 1] - self.state[..., Y])

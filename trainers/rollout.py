@@ -56,22 +56,22 @@ class Rollout:
 
 
 def env_state_dict(env: BatchedMultiAgentEnv) -> dict[str, Any]:
-    """Copies (as tensors) of every array of ``env`` plus its generator state (enough to continue it exactly)."""
-    arrays = {k: torch.from_numpy(v.copy()) for k, v in vars(env).items() if isinstance(v, np.ndarray)}
-    summary = {k: torch.from_numpy(v.copy()) for k, v in env._summary.items()}
-    return {"arrays": arrays, "summary": summary, "rng": env.rng.bit_generator.state}
+    """:meth:`BatchedMultiAgentEnv.get_state` with the arrays as tensors (for ``torch.save``)."""
+    state = env.get_state()
+    return {
+        "arrays": {k: torch.from_numpy(v) for k, v in state["arrays"].items()},
+        "summary": {k: torch.from_numpy(v) for k, v in state["summary"].items()},
+        "rng": state["rng"],
+    }
 
 
 def load_env_state(env: BatchedMultiAgentEnv, state: dict[str, Any]) -> None:
-    for key, value in state["arrays"].items():
-        value = np.asarray(value)
-        current = getattr(env, key)
-        if current.shape != value.shape:
-            raise ValueError(f"checkpoint env array {key!r} has shape {value.shape}, env has {current.shape}")
-        current[...] = value
-    for key, value in state["summary"].items():
-        env._summary[key][...] = np.asarray(value)
-    env.rng.bit_generator.state = state["rng"]
+    """Inverse of :func:`env_state_dict`."""
+    env.set_state({
+        "arrays": {k: np.asarray(v) for k, v in state["arrays"].items()},
+        "summary": {k: np.asarray(v) for k, v in state["summary"].items()},
+        "rng": state["rng"],
+    })
 
 
 class Collector:

@@ -197,6 +197,22 @@ def test_without_autoreset_a_finished_env_reports_done_once_and_stops_counting(
     assert env.finished.all()
 
 
+def test_set_state_continues_exactly_where_get_state_left_off(make_toy: Make) -> None:
+    env = BatchedMultiAgentEnv(make_toy(3), 4, seed=2)
+    env.reset()
+    actions = np.random.default_rng(7).uniform(-1, 1, size=(40, 4, 3, 2))
+    for a in actions[:15]:
+        env.step(a)
+    saved = env.get_state()
+    first = [env.step(a)[0].copy() for a in actions[15:]]
+    env.set_state(saved)
+    again = [env.step(a)[0].copy() for a in actions[15:]]
+    np.testing.assert_array_equal(np.stack(first), np.stack(again))
+    other = BatchedMultiAgentEnv(make_toy(3), 5, seed=2)
+    with pytest.raises(ValueError, match="shape"):
+        other.set_state(saved)
+
+
 def test_same_seed_same_episode_different_seed_different(make_toy: Make) -> None:
     def rollout(seed: int) -> list[np.ndarray]:
         env = BatchedMultiAgentEnv(make_toy(3), 8, seed=seed)
