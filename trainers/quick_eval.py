@@ -31,13 +31,11 @@ def quick_success(
     success = np.zeros(episodes, dtype=bool)
     reached = np.zeros((episodes, env.num_agents), dtype=bool)
     length = np.zeros(episodes)
-    recorded = np.zeros(episodes, dtype=bool)
     for _ in range(env.scenario.max_steps):
         for i, policy in enumerate(run.policies):  # N <= 3 agents, every env in one call
             actions[:, i] = policy.act(obs[:, i], deterministic=deterministic, sa_only=sa_only, rng=rng)
         obs, _, _, _, info = env.step(actions)
-        done = info["done"] & ~recorded  # a finished env keeps reporting done: keep its first summary
-        recorded |= done
+        done = info["done"]  # without autoreset each env reports done once, on its last step
         success[done] = info["success"][done]
         reached[done] = info["reached"][done]
         length[done] = info["episode_length"][done]

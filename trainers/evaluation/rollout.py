@@ -8,8 +8,7 @@ bias towards short episodes (autoreset would over-sample them within a step budg
 The policies are called once per agent and step on all still-running envs at once.
 
 Each env's episode summary is captured on the step its episode ends (with autoreset off
-a finished env keeps reporting ``done`` and its step counter keeps running, so later
-summaries of that row are not used).
+an env reports ``done`` exactly once, on that step).
 
 Seeding: chunk ``c`` of an evaluation with seed ``s`` uses the env seed
 ``SeedSequence([s, c])``; the episode set depends only on ``(s, episodes, batch_size)``,
@@ -128,7 +127,7 @@ def _run_chunk(
         lengths += info["active"]
         if positions is not None:
             positions[:, t] = env.state[..., [X, Y]]
-        new = info["done"] & ~finished
+        new = info["done"]
         if new.any():
             for key, values in summary.items():
                 values[new] = info[key][new]
