@@ -67,7 +67,7 @@ class StackedMLP(nn.Module):
             for layer in self.hidden:
                 inputs.append(x)
                 h = layer(x)
-                masks.append(h > 0)
+                masks.append((h > 0).to(h.dtype))
                 x = torch.relu(h)
             inputs.append(x)
         return Linearization([*self.hidden, self.out], inputs, masks)
@@ -76,42 +76,56 @@ class StackedMLP(nn.Module):
 class Linearization:
     """Jacobian-vector products of a :class:`StackedMLP` at fixed inputs, by hand.
 
-    ``jvp(tangents)`` is forward-mode differentiation (``J v``) and ``vjp(u)`` reverse mode
-    (``J^T u``), both written out with ``bmm`` from the cached activations and ReLU masks:
-    about two big matrix products each, where ``torch.func.jvp`` plus a retained autograd
-    graph cost about twice that. Tangents and gradients follow ``parameters()`` order.
+    The parameters' Jacobian is built from two cached pieces per layer ``l``: its input
+    ``a_l [N, B, in]`` and its sensitivity ``S_l [N, K, B, out] = d output / d z_l`` (``z_l``
+    the layer's pre-activation, ``K`` the output size), computed once by back-propagating
+    each output unit (``S_l = (S_{l+1} W_{l+1}^T) * relu'(z_l)``; the last layer's is the
+    identity). A weight tangent ``dW_l`` then moves the output by ``S_l . (a_l dW_l + db_l)``
+    and a cotangent ``u [N, B, K]`` gives ``dW_l = a_l^T (sum_k u_k S_l[:, k])``. So
+    ``jvp(tangents)`` (``J v``) and ``vjp(u)`` (``J^T u``) cost one big matrix product per
+    layer each, half of plain forward- and reverse-mode (which also push the tangent or
+    the cotangent through every weight matrix), and a quarter of double backprop. That is
+    worth it when ``K`` is small (the policy mean: 2 actions) and the products are many
+    (every conjugate-gradient step). Tangents and gradients follow ``parameters()`` order.
     """
 
     def __init__(self, layers: list[StackedLinear], inputs: list[Tensor], masks: list[Tensor]) -> None:
         self.layers = layers
         self.inputs = inputs
-        self.masks = masks
+        sens: list[Tensor] = []  # [N, K, B, out] per hidden layer, output unit outermost (contiguous per unit)
+        with torch.no_grad():
+            if masks:
+                n, k, b = inputs[0].shape[0], layers[-1].weight.shape[2], inputs[0].shape[1]
+                s = layers[-1].weight.detach().transpose(1, 2).unsqueeze(2) * masks[-1].unsqueeze(1)
+                for i in range(len(masks) - 1, -1, -1):
+                    sens.append(s)
+                    if i > 0:
+                        w = layers[i].weight.detach()  # [N, out_{i-1}, out_i]
+                        s = torch.bmm(s.reshape(n, k * b, -1), w.transpose(1, 2)).reshape(n, k, b, -1)
+                        s = s * masks[i - 1].unsqueeze(1)
+        self.sensitivities = sens[::-1]  # one per hidden layer, in layer order
 
     @torch.no_grad()
     def jvp(self, tangents: Sequence[Tensor]) -> Tensor:
-        out = torch.zeros(0)
-        for k, layer in enumerate(self.layers):
-            dw, db = tangents[2 * k], tangents[2 * k + 1]
-            d = torch.baddbmm(db, self.inputs[k], dw)
-            if k > 0:
-                d = torch.baddbmm(d, out, layer.weight)
-            if k < len(self.masks):
-                d = d * self.masks[k]
-            out = d
+        last = len(self.layers) - 1
+        out = torch.baddbmm(tangents[2 * last + 1], self.inputs[last], tangents[2 * last])
+        for i, sens in enumerate(self.sensitivities):
+            moved = torch.baddbmm(tangents[2 * i + 1], self.inputs[i], tangents[2 * i])  # [N, B, out_i]
+            # per output unit (2 actions; not a loop over agents or samples): rowwise dot products
+            out = out + torch.stack([(unit * moved).sum(-1) for unit in sens.unbind(1)], dim=-1)
         return out
 
     @torch.no_grad()
     def vjp(self, cotangent: Tensor) -> list[Tensor]:
+        last = len(self.layers) - 1
         grads: list[Tensor] = []
-        g = cotangent
-        for k in range(len(self.layers) - 1, -1, -1):
-            if k < len(self.masks):
-                g = g * self.masks[k]
-            grads.append(g.sum(dim=1, keepdim=True))  # bias
-            grads.append(torch.bmm(self.inputs[k].transpose(1, 2), g))  # weight
-            if k > 0:
-                g = torch.bmm(g, self.layers[k].weight.detach().transpose(1, 2))
-        return grads[::-1]
+        for i, sens in enumerate(self.sensitivities):
+            g = sens[:, 0] * cotangent[:, :, :1]  # [N, B, out_i] = sum_k u_k S_k
+            for k in range(1, sens.shape[1]):  # over output units (2 actions), not agents or samples
+                g.addcmul_(sens[:, k], cotangent[:, :, k : k + 1])
+            grads += [torch.bmm(self.inputs[i].transpose(1, 2), g), g.sum(dim=1, keepdim=True)]
+        grads += [torch.bmm(self.inputs[last].transpose(1, 2), cotangent), cotangent.sum(dim=1, keepdim=True)]
+        return grads
 
 
 class RunningNorm(nn.Module):
