@@ -61,11 +61,13 @@ def _rowdot(a: Tensor, b: Tensor) -> Tensor:
 
 def conjugate_gradient(
     matvec: Callable[[Tensor], Tensor], b: Tensor, iters: int = 10, residual_tol: float = 1e-10
-) -> Tensor:
+) -> tuple[Tensor, Tensor]:
     """Approximately solve ``A x = b`` for each row of ``b [N, P]`` (A symmetric positive definite).
 
     ``matvec(v [N, P]) -> [N, P]`` applies each row's own matrix. Rows whose residual has
-    dropped below ``residual_tol`` stop moving (their step is masked to zero).
+    dropped below ``residual_tol`` stop moving (their step is masked to zero). Returns
+    ``x`` and ``A x``, the latter for free as ``b - r`` (CG starts at ``x = 0`` and updates
+    the residual ``r`` along with ``x``), so the TRPO step size needs no further product.
     """
     x = torch.zeros_like(b)
     r = b.clone()
@@ -84,7 +86,7 @@ def conjugate_gradient(
         beta = torch.where(live, rr_new / torch.where(live, rr, torch.ones_like(rr)), torch.zeros_like(rr))
         p = torch.where(live, r + beta * p, p)
         rr = torch.where(live, rr_new, rr)
-    return x
+    return x, b - r
 
 
 def diag_gaussian_kl(mean0: Tensor, log_std0: Tensor, mean1: Tensor, log_std1: Tensor) -> Tensor:

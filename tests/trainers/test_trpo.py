@@ -27,15 +27,27 @@ def test_conjugate_gradient_solves_random_spd_systems_per_row() -> None:
     a = torch.randn(n, p, p, generator=gen, dtype=torch.float64)
     mats = a @ a.transpose(1, 2) + 0.5 * torch.eye(p, dtype=torch.float64)  # a different SPD matrix per row
     b = torch.randn(n, p, generator=gen, dtype=torch.float64)
-    x = conjugate_gradient(lambda v: torch.einsum("nij,nj->ni", mats, v), b, iters=60, residual_tol=1e-28)
+    x, ax = conjugate_gradient(lambda v: torch.einsum("nij,nj->ni", mats, v), b, iters=60, residual_tol=1e-28)
     expected = torch.linalg.solve(mats, b)
     torch.testing.assert_close(x, expected, rtol=1e-7, atol=1e-8)
+    torch.testing.assert_close(ax, torch.einsum("nij,nj->ni", mats, x))
+
+
+def test_conjugate_gradient_product_is_a_x_after_few_steps_too() -> None:
+    """The free ``A x`` (``b - r``) equals the real product even when CG stops early."""
+    gen = torch.Generator().manual_seed(3)
+    a = torch.randn(2, 30, 30, generator=gen, dtype=torch.float64)
+    mats = a @ a.transpose(1, 2) + 0.1 * torch.eye(30, dtype=torch.float64)
+    b = torch.randn(2, 30, generator=gen, dtype=torch.float64)
+    x, ax = conjugate_gradient(lambda v: torch.einsum("nij,nj->ni", mats, v), b, iters=4)
+    assert not torch.allclose(ax, b)  # not converged in 4 steps, so the check below is not trivial
+    torch.testing.assert_close(ax, torch.einsum("nij,nj->ni", mats, x), rtol=1e-9, atol=1e-9)
 
 
 def test_conjugate_gradient_exact_in_p_steps_for_small_systems() -> None:
     mats = torch.tensor([[[4.0, 1.0], [1.0, 3.0]]], dtype=torch.float64)
     b = torch.tensor([[1.0, 2.0]], dtype=torch.float64)
-    x = conjugate_gradient(lambda v: torch.einsum("nij,nj->ni", mats, v), b, iters=2, residual_tol=0.0)
+    x, _ = conjugate_gradient(lambda v: torch.einsum("nij,nj->ni", mats, v), b, iters=2, residual_tol=0.0)
     torch.testing.assert_close(x, torch.tensor([[1.0 / 11.0, 7.0 / 11.0]], dtype=torch.float64))
 
 
