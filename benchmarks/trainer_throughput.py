@@ -12,9 +12,12 @@ machine count against neither side). sb3-contrib is benchmark-only
 
     nice .venv/bin/python benchmarks/trainer_throughput.py [--threads 1] [--repeats 2]
 
-sb3 runs twice: with its defaults (n_steps 2048, critic minibatch 128, 10 critic epochs,
-15 CG steps, no Fisher subsampling) and "matched" to our hyper-parameters (10 CG steps,
-5 critic epochs in 8 minibatches, Fisher on every 5th sample, lambda 0.98).
+Ours runs as the trainer does by default (``critic_thread``: the critic fits on a second
+thread while the actor steps and the next rollout is collected, so two cores work) and
+without that (everything on one thread). sb3 runs twice: with its defaults (n_steps 2048,
+critic minibatch 128, 10 critic epochs, 15 CG steps, no Fisher subsampling) and
+"matched" to our hyper-parameters (10 CG steps, 5 critic epochs in 8 minibatches, Fisher
+on every 5th sample, lambda 0.98).
 """
 
 from __future__ import annotations
@@ -29,30 +32,43 @@ import robotnav  # noqa: F401  (registers the Gymnasium ids)
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.registry import make_scenario
 from trainers.models import ActorCritic, build_spec
-from trainers.rollout import Collector
-from trainers.update import UpdateSettings, update
+from trainers.rollout import Collector, Rollout
+from trainers.update import CriticWorker, UpdateSettings, critic_optimizer, update
 
 ENV_ID = "robotnav/R2-solo-v0"
 
 
-def ours(num_envs: int, steps: int, iterations: int, vf_iters: int = 5, seed: int = 0) -> tuple[float, float]:
+def ours(
+    num_envs: int, steps: int, iterations: int, vf_iters: int = 5, critic_thread: bool = False, seed: int = 0
+) -> tuple[float, float]:
     env = BatchedMultiAgentEnv(make_scenario("R2"), num_envs, solo=True, seed=seed, agent_indices=(0,))
     torch.manual_seed(seed)
     spec = build_spec("iatrpo", 1, env.layout, 1, hidden=(128, 128), init_log_std=0.0, obs_clip=10.0, normalize=True)
     model = ActorCritic(spec)
-    opt = torch.optim.Adam(model.critic_parameters(), lr=1e-3)
+    opt = critic_optimizer(model, 1e-3)
     collector = Collector(env, steps, torch.Generator().manual_seed(seed))
     settings = UpdateSettings(max_kl=0.01, cg_iters=10, cg_damping=0.1, fvp_subsample=5, backtracks=10, gamma=0.99,
                               lam=0.98, entropy_coef=0.0, normalize_advantages=True, vf_iters=vf_iters,
                               vf_minibatches=8)
     rng = np.random.default_rng(seed)
-    update(model, opt, collector.collect(model), settings, rng)  # warm-up
-    start, cpu = time.perf_counter(), time.process_time()
-    samples = 0
-    for _ in range(iterations):
-        stats = update(model, opt, collector.collect(model), settings, rng)
-        samples += int(stats["samples"].sum())
-    return samples / (time.perf_counter() - start), samples / (time.process_time() - cpu)
+    worker = CriticWorker() if critic_thread else None
+    prefetched: list[Rollout] = []
+
+    def prefetch() -> None:  # as the trainer does: the next rollout while the critic fits
+        prefetched.append(collector.collect(model))
+
+    try:
+        update(model, opt, collector.collect(model), settings, rng, worker)  # warm-up
+        start, cpu = time.perf_counter(), time.process_time()
+        samples = 0
+        for i in range(iterations):
+            buf = prefetched.pop() if prefetched else collector.collect(model)
+            stats = update(model, opt, buf, settings, rng, worker, prefetch if i + 1 < iterations else None)
+            samples += int(stats["samples"].sum())
+        return samples / (time.perf_counter() - start), samples / (time.process_time() - cpu)
+    finally:
+        if worker is not None:
+            worker.close()
 
 
 def sb3(total: int, matched: bool, seed: int = 0) -> tuple[float, float]:
@@ -85,20 +101,25 @@ def main() -> None:
     parser.add_argument("--vf-iters", type=int, default=5, help="our critic epochs (default: baselines' 5)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
-    results: dict[str, list[tuple[float, float]]] = {"sb3 default": [], "sb3 matched": [], "ours": []}
+    results: dict[str, list[tuple[float, float]]] = {
+        "sb3 default": [], "sb3 matched": [], "ours": [], "ours, no critic thread": []}
     for _ in range(args.repeats):
         results["sb3 default"].append(sb3(args.sb3_steps, matched=False))
-        results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters))
+        results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, True))
         results["sb3 matched"].append(sb3(args.sb3_steps, matched=True))
+        results["ours, no critic thread"].append(
+            ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, False))
     wall = {k: float(np.mean([v[0] for v in vals])) for k, vals in results.items()}
     cpu = {k: float(np.mean([v[1] for v in vals])) for k, vals in results.items()}
     print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps} "
           f"vf_iters={args.vf_iters}")
-    print(f"{'':12s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
+    print(f"{'':24s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
     for key in results:
-        print(f"{key:12s} {wall[key]:15.0f} {cpu[key]:15.0f}")
-    for base in ("sb3 default", "sb3 matched"):
-        print(f"ours / {base}: {wall['ours'] / wall[base]:.1f}x wall, {cpu['ours'] / cpu[base]:.1f}x CPU")
+        print(f"{key:24s} {wall[key]:15.0f} {cpu[key]:15.0f}")
+    for mine in ("ours", "ours, no critic thread"):
+        for base in ("sb3 default", "sb3 matched"):
+            print(f"{mine} / {base}: {wall[mine] / wall[base]:.1f}x wall, {cpu[mine] / cpu[base]:.1f}x CPU")
+
 
 if __name__ == "__main__":
     main()

@@ -18,7 +18,7 @@ from simcore.config import ConfigError
 from trainers.config import TrainConfig, build_config, deep_merge, load_toml
 from trainers.run import DONE_FILE, RunError, run_training
 
-RUNTIME_FIELDS = ("threads", "checkpoint_every", "tensorboard")
+RUNTIME_FIELDS = ("threads", "critic_thread", "checkpoint_every", "tensorboard")
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 

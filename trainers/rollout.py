@@ -8,6 +8,10 @@ unclipped sample is stored (its log-probability is what TRPO's ratio needs) and 
 clipped one is sent to the env. Per-agent episode lengths count the steps an agent was
 active, so a car that reached its goal at step 80 of a 120-step episode has length 80.
 
+The collector alternates between two buffers, so a rollout stays intact while the next
+one is collected (the trainer collects iteration ``k + 1`` while the critic of iteration
+``k`` is still fitting, see :mod:`trainers.update`).
+
 The collector's own state (current observation, per-agent step counters) and the env's
 arrays and generator are what a checkpoint stores (:meth:`Collector.state_dict`), so a
 resumed run draws exactly the same future.
@@ -82,14 +86,17 @@ class Collector:
         self.steps = steps
         self.generator = generator
         e, n = env.num_envs, env.num_agents
-        self.buffer = Rollout.empty(steps, e, n, env.layout.size)
+        self.buffers = (Rollout.empty(steps, e, n, env.layout.size), Rollout.empty(steps, e, n, env.layout.size))
+        self._next_buffer = 0
         obs, info = env.reset()
         self.obs = torch.from_numpy(obs.astype(np.float32))
         self.active = torch.from_numpy(info["active"].copy())
         self.agent_steps = np.zeros((e, n), dtype=np.int64)
 
     def collect(self, model: ActorCritic) -> Rollout:
-        buf = self.buffer
+        """The next ``steps`` steps; the returned buffer is overwritten by the collect after next."""
+        buf = self.buffers[self._next_buffer]
+        self._next_buffer ^= 1
         env = self.env
         ended: dict[str, list[np.ndarray]] = {
             k: [] for k in ("success", "episode_length", "episode_return", "agent_length", "reached", "broken_agent",

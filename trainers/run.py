@@ -50,8 +50,8 @@ from simcore.atomic import atomic_write_bytes
 from simcore.registry import make_batched
 from trainers.config import TrainConfig, config_to_toml
 from trainers.models import ActorCritic, ModelSpec, build_spec, stage2_from_stage1
-from trainers.rollout import Collector
-from trainers.update import UpdateSettings, update
+from trainers.rollout import Collector, Rollout
+from trainers.update import CriticWorker, UpdateSettings, critic_optimizer, update
 
 TIMING_COLUMNS = ("samples_per_s", "iteration_time", "wall_time")
 MODEL_FILE = "model.pt"
@@ -224,11 +224,14 @@ def train_phase(
     tb: Any = None,
     on_iteration: Callable[[dict[str, Any]], None] | None = None,
     carry: dict[str, Any] | None = None,
+    critic_worker: CriticWorker | None = None,
 ) -> ActorCritic | None:
     """Train (or resume) one phase; returns its final model, or None if the budget ran out.
 
     ``carry`` holds the previous phase's step and wall-time counters, so the metrics'
-    ``env_steps``, ``agent_steps`` and ``wall_time`` accumulate over the whole run."""
+    ``env_steps``, ``agent_steps`` and ``wall_time`` accumulate over the whole run. With
+    ``critic_worker`` the critic fits on its thread while the actor steps and the next
+    rollout is collected (same results, see :mod:`trainers.update`)."""
     env_seed, init_seed, sample_seed, rng_seed = _seeds(cfg.seed, phase.stage)
     env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **cfg.env_config)
     agents = env.agent_names
@@ -239,7 +242,7 @@ def train_phase(
         obs_clip=cfg.obs_clip, normalize=cfg.normalize_obs, base=base_spec, squash_mean=cfg.squash_mean,
     )
     model = stage2_from_stage1(stage1, spec) if phase.stage == 2 and stage1 is not None else ActorCritic(spec)
-    optimizer = torch.optim.Adam(model.critic_parameters(), lr=cfg.vf_stepsize)
+    optimizer = critic_optimizer(model, cfg.vf_stepsize)
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed))
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
@@ -269,10 +272,19 @@ def train_phase(
             latest,
         )
 
+    prefetched: list[Rollout] = []  # the next iteration's rollout, collected while the critic fitted
+
+    def prefetch() -> None:
+        prefetched.append(collector.collect(model))
+
     for it in range(start, phase.iterations):
         t0 = time.perf_counter()
-        buf = collector.collect(model)
-        stats = update(model, optimizer, buf, settings, rng)
+        buf = prefetched.pop() if prefetched else collector.collect(model)
+        done_now = it + 1 == phase.iterations
+        out_of_budget = budget[0] is not None and budget[0] <= 1
+        saves = done_now or out_of_budget or (it + 1) % cfg.checkpoint_every == 0
+        # a checkpoint must hold the collector before the next rollout, so no prefetch before one
+        stats = update(model, optimizer, buf, settings, rng, critic_worker, None if saves else prefetch)
         dt = time.perf_counter() - t0
         samples = int(stats["samples"].sum())
         counters["env_steps"] += cfg.rollout_steps * cfg.num_envs
@@ -306,11 +318,9 @@ def train_phase(
         if not math.isnan(success) and success > counters["best"]:
             counters["best"] = success
             atomic_torch_save(model_payload(model, {**meta, "iteration": row["iteration"]}), ckpt_dir / "best.pt")
-        done_now = it + 1 == phase.iterations
         if budget[0] is not None:
             budget[0] -= 1
-        out_of_budget = budget[0] is not None and budget[0] <= 0
-        if done_now or out_of_budget or (it + 1) % cfg.checkpoint_every == 0:
+        if saves:
             save_latest(it + 1)
         if out_of_budget and not done_now:
             return None
@@ -351,6 +361,7 @@ def run_training(
     stage1: ActorCritic | None = None
     if cfg.algo == "iatrpo" and cfg.stage1_dir:
         stage1, _ = load_model_file(stage1_model_path(cfg.stage1_dir))
+    worker = CriticWorker() if cfg.critic_thread else None
     try:
         carry: dict[str, Any] | None = None
         for phase in phases:
@@ -360,7 +371,7 @@ def run_training(
                 latest = phase.directory / "checkpoints" / "latest.pt"
                 carry = torch.load(latest, map_location="cpu", weights_only=True)["counters"]
                 continue
-            model = train_phase(cfg, phase, stage1, metrics, bar, budget, tb, on_iteration, carry)
+            model = train_phase(cfg, phase, stage1, metrics, bar, budget, tb, on_iteration, carry, worker)
             if model is None:
                 return False
             atomic_write_bytes(phase.directory / DONE_FILE, b"done\n")
@@ -368,6 +379,8 @@ def run_training(
             carry = torch.load(phase.directory / "checkpoints" / "latest.pt", map_location="cpu",
                                weights_only=True)["counters"]
     finally:
+        if worker is not None:
+            worker.close()
         bar.close()
         if tb is not None:
             tb.close()

@@ -6,6 +6,15 @@ natural-gradient step per agent (CG on the Fisher-vector product of a subsample,
 scaled to the KL bound, backtracking line search); then ``vf_iters`` epochs of Adam on
 the critic. Rows where an agent was inactive are masked out of every mean.
 
+The actor step and the critic fit read the same advantages and write disjoint
+parameters, so they are independent: given a :class:`CriticWorker`, the critic is fitted
+on a second thread while the actor steps on this one (torch releases the GIL inside its
+kernels, so two cores do both). Nothing else draws from the critic's minibatch generator
+and the kernels are deterministic, so the result is the same, bit for bit, as fitting the
+critic after the step (a test checks this); it is only faster. ``while_critic_fits`` lets
+the caller use the rest of the critic's time: the trainer collects the next rollout
+there, which reads only the actor.
+
 Bootstraps: a step whose agent was truncated uses the critic on ``final_obs``; the last
 step of a rollout uses the critic on the observation after it. The centralised critic
 needs the others' actions there too: where they were not taken (the final observation of
@@ -14,7 +23,10 @@ an ended episode, or the step after the rollout) it uses the others' mean action
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from types import TracebackType
 
 import numpy as np
 import torch
@@ -137,8 +149,8 @@ def trpo_step(
     fvp = gaussian_fisher_vector_product(
         lin.jvp, lin.vjp, list(model.actor.parameters()), model.log_std, weights, s.cg_damping
     )
-    stepdir = conjugate_gradient(fvp, grad, s.cg_iters)
-    shs = 0.5 * (stepdir * fvp(stepdir)).sum(-1, keepdim=True)
+    stepdir, f_stepdir = conjugate_gradient(fvp, grad, s.cg_iters)
+    shs = 0.5 * (stepdir * f_stepdir).sum(-1, keepdim=True)
     has_step = (shs > 1e-12) & torch.isfinite(shs)
     # scale so that the quadratic model of the KL, 0.5 x^T F x, equals max_kl at the full step
     scale = torch.where(has_step, torch.sqrt(s.max_kl / shs.clamp(min=1e-12)), torch.zeros_like(shs))
@@ -163,6 +175,11 @@ def trpo_step(
         "improvement": result.improvement.numpy(),
         "entropy": entropy.numpy(),
     }
+
+
+def critic_optimizer(model: ActorCritic, lr: float) -> torch.optim.Optimizer:
+    """Adam on the critic's parameters (torch's fused kernel: one pass over all of them per step)."""
+    return torch.optim.Adam(model.critic_parameters(), lr=lr, fused=True)
 
 
 def fit_critic(
@@ -195,10 +212,46 @@ def fit_critic(
     return (loss_sum / s.vf_minibatches).numpy()
 
 
+class CriticWorker:
+    """One background thread that fits the critic while the actor steps (see the module docstring).
+
+    A context manager. The thread shares torch's intra-op thread count (``threads``), so
+    a run with it busies up to twice that many cores. Use it when the process has a second
+    core to itself: the CPU time is about the same, the wall time of an update drops to
+    about the longer of the two halves."""
+
+    def __init__(self) -> None:
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="critic")
+
+    def __enter__(self) -> CriticWorker:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None, tb: TracebackType | None) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True)
+
+    @property
+    def pool(self) -> ThreadPoolExecutor:
+        return self._pool
+
+
 def update(
-    model: ActorCritic, optimizer: torch.optim.Optimizer, buf: Rollout, s: UpdateSettings, rng: np.random.Generator
+    model: ActorCritic,
+    optimizer: torch.optim.Optimizer,
+    buf: Rollout,
+    s: UpdateSettings,
+    rng: np.random.Generator,
+    critic_worker: CriticWorker | None = None,
+    while_critic_fits: Callable[[], None] | None = None,
 ) -> dict[str, np.ndarray]:
-    """The whole learning step of one iteration (see the module docstring)."""
+    """The whole learning step of one iteration (see the module docstring).
+
+    With ``critic_worker`` the critic fit runs on its thread during the actor step and
+    then during ``while_critic_fits()`` (which must not touch the critic or the
+    normalisers); the call returns when all are done. Without a worker
+    ``while_critic_fits`` runs last, so the results are the same either way."""
     t = buf.actions.shape[0]
     obs = agent_major(buf.obs[:t])
     actions = agent_major(buf.actions)
@@ -210,7 +263,20 @@ def update(
         mu = masked_mean(adv, mask)[:, None]
         sd = torch.sqrt(masked_mean((adv - mu) ** 2, mask))[:, None]
         adv = (adv - mu) / (sd + 1e-8)
-    stats = trpo_step(model, obs, actions, adv, mask, s)
-    stats["value_loss"] = fit_critic(model, optimizer, obs, env_actions, mask, ret, s, rng)
+    critic_args = (model, optimizer, obs, env_actions, mask, ret, s, rng)
+    if critic_worker is None:
+        stats = trpo_step(model, obs, actions, adv, mask, s)
+        stats["value_loss"] = fit_critic(*critic_args)
+        if while_critic_fits is not None:
+            while_critic_fits()
+    else:
+        fitted = critic_worker.pool.submit(fit_critic, *critic_args)
+        try:
+            stats = trpo_step(model, obs, actions, adv, mask, s)
+            if while_critic_fits is not None:
+                while_critic_fits()
+        finally:
+            value_loss = fitted.result()  # always wait: the critic must not change under a later step
+        stats["value_loss"] = value_loss
     stats["samples"] = mask.sum(-1).numpy()
     return stats

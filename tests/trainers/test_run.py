@@ -86,6 +86,22 @@ def test_resume_gives_the_same_metrics_as_an_uninterrupted_run(tmp_path: Path, a
         np.testing.assert_array_equal(pa.act(obs), pb.act(obs))
 
 
+@pytest.mark.parametrize("algo", ["iatrpo", "matrpo"])
+def test_the_critic_thread_changes_nothing_but_speed(tmp_path: Path, algo: str) -> None:
+    """Critic on its own thread, next rollout collected meanwhile: the same run, bit for bit."""
+    cfg = {**TINY, "iterations": 5, "stage1_iterations": 4, "stage2_iterations": 4, "checkpoint_every": 3}
+    runs = {}
+    for threaded in (False, True):
+        run_dir = tmp_path / f"threaded-{threaded}"
+        train("R2", algo, 2, run_dir, {**cfg, "critic_thread": threaded}, progress=False)
+        runs[threaded] = run_dir
+    assert _metrics(runs[True] / "metrics.csv") == _metrics(runs[False] / "metrics.csv")
+    a, b = load_run(runs[False]), load_run(runs[True])
+    obs = np.random.default_rng(0).normal(size=(7, 17))
+    for pa, pb in zip(a.policies, b.policies, strict=True):
+        np.testing.assert_array_equal(pa.act(obs), pb.act(obs))
+
+
 def test_resume_after_a_crash_between_checkpoints(tmp_path: Path) -> None:
     cfg = {**TINY, "iterations": 5, "checkpoint_every": 2}
     full = train("R2", "independent", 0, tmp_path / "full", cfg, progress=False)
