@@ -76,12 +76,15 @@ class Protocol:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
 
-    def jobs(self, runs_dir: Path) -> list[TrainJob]:
-        """Every (env, algo, seed) training job, longest expected first (R3 and IATRPO's two stages)."""
+    def jobs(self, runs_dir: Path, critic_thread: bool = True) -> list[TrainJob]:
+        """Every (env, algo, seed) training job, longest expected first (R3 and IATRPO's two stages).
+
+        ``critic_thread`` is the trainer's runtime switch (a second thread per run); the
+        protocol's ``overrides`` win over it."""
         weight = {"R3": 3, "C2": 2, "R2": 1, "C2-fixed": 0}
         order = sorted(((e, a) for e in self.envs for a in self.algos),
                        key=lambda ea: (-weight.get(ea[0], 0), ea[1] != "iatrpo"))
-        overrides = {"threads": self.threads, **self.overrides}
+        overrides = {"threads": self.threads, "critic_thread": critic_thread, **self.overrides}
         return [TrainJob(e, a, s, runs_dir / f"{e}-{a}-s{s}", overrides) for e, a in order for s in range(self.seeds)]
 
 
@@ -273,7 +276,8 @@ def reproduce(
     start = time.perf_counter()
     workers = workers or os.cpu_count() or 1
     out = Path(out)
-    jobs = protocol.jobs(out / "runs")
+    # a run's critic thread needs a core of its own: only when the workers leave one spare each
+    jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= (os.cpu_count() or 1))
     pool = make_pool(min(workers, len(jobs))) if workers > 1 else None  # one pool: workers import torch once
     try:
         failures = train_all(jobs, workers, log, pool=pool)

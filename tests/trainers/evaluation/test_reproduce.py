@@ -35,6 +35,10 @@ def test_jobs_are_named_like_the_trainer_and_longest_first() -> None:
     jobs = Protocol(envs=("C2-fixed", "R3"), algos=("matrpo", "iatrpo"), seeds=2).jobs(Path("r"))
     assert [j.run_dir.name for j in jobs[:3]] == ["R3-iatrpo-s0", "R3-iatrpo-s1", "R3-matrpo-s0"]
     assert jobs[-1].run_dir == Path("r/C2-fixed-matrpo-s1") and jobs[-1].overrides["threads"] == 1
+    assert jobs[-1].overrides["critic_thread"] is True
+    busy = Protocol(envs=("R2",), seeds=1, overrides={"critic_thread": True}).jobs(Path("r"), critic_thread=False)
+    assert busy[0].overrides["critic_thread"] is True  # the protocol's own overrides win
+    assert Protocol(envs=("R2",), seeds=1).jobs(Path("r"), critic_thread=False)[0].overrides["critic_thread"] is False
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [
