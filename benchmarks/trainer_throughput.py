@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 import torch
@@ -71,16 +72,24 @@ def ours(
             worker.close()
 
 
-def sb3(total: int, matched: bool, seed: int = 0) -> tuple[float, float]:
+def sb3(total: int, matched: bool, threads: int, seed: int = 0) -> tuple[float, float]:
     import gymnasium as gym
     from sb3_contrib import TRPO
 
-    env = gym.make(ENV_ID)
+    ours_threads = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _sb3(gym.make(ENV_ID), TRPO, total, matched, seed)
+    finally:
+        torch.set_num_threads(ours_threads)
+
+
+def _sb3(env: Any, trpo: Any, total: int, matched: bool, seed: int) -> tuple[float, float]:
     kwargs: dict[str, object] = {}
     if matched:
         kwargs = {"n_steps": 2048, "batch_size": 256, "n_critic_updates": 5, "cg_max_steps": 10, "cg_damping": 0.1,
                   "target_kl": 0.01, "gae_lambda": 0.98, "sub_sampling_factor": 5, "learning_rate": 1e-3}
-    model = TRPO(
+    model = trpo(
         "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
         policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": torch.nn.ReLU}, **kwargs,
     )
@@ -92,7 +101,8 @@ def sb3(total: int, matched: bool, seed: int = 0) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads of ours")
+    parser.add_argument("--sb3-threads", type=int, default=None, help="torch threads of sb3 (default: --threads)")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--sb3-steps", type=int, default=6144)
     parser.add_argument("--num-envs", type=int, default=256)
@@ -101,18 +111,19 @@ def main() -> None:
     parser.add_argument("--vf-iters", type=int, default=5, help="our critic epochs (default: baselines' 5)")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    sb3_threads = args.sb3_threads or args.threads
     results: dict[str, list[tuple[float, float]]] = {
         "sb3 default": [], "sb3 matched": [], "ours": [], "ours, no critic thread": []}
     for _ in range(args.repeats):
-        results["sb3 default"].append(sb3(args.sb3_steps, matched=False))
+        results["sb3 default"].append(sb3(args.sb3_steps, False, sb3_threads))
         results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, True))
-        results["sb3 matched"].append(sb3(args.sb3_steps, matched=True))
+        results["sb3 matched"].append(sb3(args.sb3_steps, True, sb3_threads))
         results["ours, no critic thread"].append(
             ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, False))
     wall = {k: float(np.mean([v[0] for v in vals])) for k, vals in results.items()}
     cpu = {k: float(np.mean([v[1] for v in vals])) for k, vals in results.items()}
-    print(f"threads={args.threads}  ours: num_envs={args.num_envs} rollout_steps={args.rollout_steps} "
-          f"vf_iters={args.vf_iters}")
+    print(f"threads={args.threads} sb3_threads={sb3_threads}  ours: num_envs={args.num_envs} "
+          f"rollout_steps={args.rollout_steps} vf_iters={args.vf_iters}")
     print(f"{'':24s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
     for key in results:
         print(f"{key:24s} {wall[key]:15.0f} {cpu[key]:15.0f}")
