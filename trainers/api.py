@@ -93,6 +93,23 @@ def train(
     return root
 
 
+def config_drift(
+    env_name: str, algo: str, seed: int, run_dir: str | Path, overrides: Mapping[str, Any] | None
+) -> list[str]:
+    """Training fields whose value in ``run_dir/config.toml`` differs from what a new run would use now.
+
+    Empty when the folder holds no run. A finished run is reused as it is, so this is how
+    callers notice that the tuned configs (or their overrides) changed since it was trained.
+    """
+    path = Path(run_dir) / "config.toml"
+    if not path.is_file():
+        return []
+    stored = build_config(load_toml(path))
+    now = resolve_config(env_name, algo, seed, overrides)
+    return [f.name for f in dataclasses.fields(TrainConfig)
+            if f.name not in RUNTIME_FIELDS and getattr(stored, f.name) != getattr(now, f.name)]
+
+
 def is_complete(run_dir: str | Path) -> bool:
     """Whether ``run_dir`` holds a finished run."""
     return (Path(run_dir) / DONE_FILE).is_file()

@@ -144,10 +144,18 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr, *, 
     ``pool``: an existing :func:`make_pool` pool to use (it stays open); otherwise one is
     made and closed here (none when ``workers`` is 1: the jobs run in this process).
     """
+    from trainers.api import config_drift
+
     todo = [j for j in jobs if not j.done]
     skipped = len(jobs) - len(todo)
     if skipped:
         log(f"{skipped} of {len(jobs)} runs already finished (DONE); skipping them")
+    for job in jobs:
+        drift = config_drift(job.env, job.algo, job.seed, job.run_dir, job.overrides)
+        if drift:
+            state = "finished and reused as it is" if job.done else "resumed with its own config"
+            log(f"warning: {job.run_dir} was trained with other values of {drift} than the config now gives; "
+                f"it is {state} (delete the folder to train it afresh)")
     failures: dict[str, str] = {}
     if not todo:
         return failures

@@ -111,6 +111,13 @@ def test_reproduce_end_to_end_then_resume_then_evaluate(tmp_path: Path, capsys: 
     assert train_all(more, 1, logs.append) == {}
     assert logs[0] == "4 of 6 runs already finished (DONE); skipping them" and len(logs) == 4
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
+    # a finished run trained with another config is reused, and the log says so
+    changed = replace(protocol, overrides={**protocol.overrides, "max_kl": 0.02}).jobs(out / "runs")
+    logs.clear()
+    assert train_all(changed, 1, logs.append) == {}
+    warnings = [line for line in logs if line.startswith("warning:")]
+    assert len(warnings) == 4 and all("['max_kl']" in w and "reused as it is" in w for w in warnings)
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
     # iamarl evaluate on the finished runs
     code = main(["evaluate", str(out / "runs"), "--episodes", "10", "--out", str(tmp_path / "ev"), "--no-figures"])
