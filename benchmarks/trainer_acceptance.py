@@ -8,7 +8,8 @@ reports the training wall time, then the success rate of the final policies over
 seeded evaluation episodes (deterministic mean actions, and stochastic for comparison)
 with :func:`trainers.quick_eval.quick_success`, and writes ``curves.png`` (success rate and
 per-agent mean episode length against iteration, both stages) into the run folder plus
-``benchmarks/results/trainer_acceptance_<env>.json``.
+``benchmarks/results/trainer_acceptance_<env>.json`` (``..._<env>_s<seed>.json`` for seeds
+other than 0).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import json
 import time
 from pathlib import Path
 
+from simcore.atomic import atomic_write_text
 from trainers.api import resolve_config, train
 from trainers.quick_eval import quick_success
 
@@ -84,7 +86,8 @@ def main() -> None:
         "deterministic": det, "stochastic": sto, "sa_only_deterministic": sa, "episodes": args.episodes,
     }
     RESULTS.mkdir(exist_ok=True)
-    (RESULTS / f"trainer_acceptance_{args.env}.json").write_text(json.dumps(result, indent=2) + "\n")
+    stem = f"trainer_acceptance_{args.env}" + (f"_s{args.seed}" if args.seed else "")
+    atomic_write_text(RESULTS / f"{stem}.json", json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
 
