@@ -10,8 +10,9 @@ Examples::
 
 ``evaluate`` groups its runs by env and algorithm (the seeds of one table cell) and writes
 ``report.md``, the CSVs, ``evaluation.json`` and the figures into ``--out``.
-``reproduce`` trains what is missing (finished runs are skipped, stopped ones resume)
-and then evaluates and reports everything (see :mod:`trainers.evaluation.reproduce`).
+``reproduce`` trains what is missing (finished runs are skipped, stopped ones resume;
+``--no-train`` skips training and reports what has finished) and then evaluates and
+reports everything (see :mod:`trainers.evaluation.reproduce`).
 """
 
 from __future__ import annotations
@@ -77,6 +78,8 @@ def register(subparsers: Any) -> None:
     r.add_argument("--seeds", type=_positive, default=None, help="training seeds 0..N-1 (default 5)")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="trainer config override for every run (repeatable), e.g. stage2_iterations=200")
+    r.add_argument("--no-train", action="store_true",
+                   help="train nothing: report the protocol's finished runs and list the missing ones")
     _common(r, None)
     r.set_defaults(func=run_reproduce)
 
@@ -157,7 +160,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
         protocol = protocol_from_args(args)
         out = args.out or Path("reports") / ("quick" if args.quick else "paper-reproduction")
         command = shlex.join(["iamarl", "reproduce", *_argv_after("reproduce")])
-        report, failures = reproduce(protocol, out, workers=args.jobs, command=command,
+        report, failures = reproduce(protocol, out, workers=args.jobs, command=command, train=not args.no_train,
                                      title="Paper reproduction (quick)" if args.quick else "Paper reproduction")
     except (ValueError, ConfigError, RuntimeError) as error:
         print(f"iamarl reproduce: error: {error}", file=sys.stderr)

@@ -246,7 +246,7 @@ def training_table(jobs: Sequence[TrainJob], out: Path) -> tuple[Path, list[list
 
 
 def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures: dict[str, str],
-                    train_seconds: float) -> list[str]:
+                    train_seconds: float, missing: Sequence[str] = ()) -> list[str]:
     from trainers.api import default_config_file
 
     lines = ["## Protocol", "",
@@ -268,6 +268,8 @@ def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures:
         lines.append("")
     if failures:
         lines += ["**Failed runs (left out of the evaluation):** " + ", ".join(sorted(failures)), ""]
+    if missing:
+        lines += [f"**Not trained yet ({len(missing)} of the protocol's runs, left out):** " + ", ".join(missing), ""]
     return lines
 
 
@@ -279,8 +281,12 @@ def reproduce(
     command: str = "",
     title: str = "Paper reproduction",
     log: Logger = _stderr,
+    train: bool = True,
 ) -> tuple[Path, dict[str, str]]:
-    """Train, evaluate and report ``protocol`` into ``out``; returns (report path, failures)."""
+    """Train, evaluate and report ``protocol`` into ``out``; returns (report path, failures).
+
+    ``train=False`` trains nothing: the report covers the protocol's runs that have
+    finished and lists the others as not trained (an interim report of a long protocol)."""
     start = time.perf_counter()
     workers = workers or os.cpu_count() or 1
     out = Path(out)
@@ -288,9 +294,12 @@ def reproduce(
     jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= (os.cpu_count() or 1))
     pool = make_pool(min(workers, len(jobs))) if workers > 1 else None  # one pool: workers import torch once
     try:
-        failures = train_all(jobs, workers, log, pool=pool)
+        failures = train_all(jobs, workers, log, pool=pool) if train else {}
         train_seconds = time.perf_counter() - start
         finished = [j.run_dir for j in jobs if j.done]
+        missing = [j.label for j in jobs if not j.done and j.label not in failures]
+        if missing:
+            log(f"{len(missing)} of {len(jobs)} runs not trained: {', '.join(missing)}")
         if not finished:
             raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
         log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
@@ -306,7 +315,7 @@ def reproduce(
     torch.set_num_threads(protocol.threads)  # the films' policies run in this process
     written = write_outputs(evaluation, out, gifs=protocol.gifs, log=log)
     train_csv, rows = training_table(jobs, out)
-    notes = _training_notes(protocol, rows, failures, train_seconds)
+    notes = _training_notes(protocol, rows, failures, train_seconds, missing)
     total = time.perf_counter() - start
     provenance = {"command": command or "(python API)", "total wall time": f"{total:.0f} s",
                   "training wall time": f"{train_seconds:.0f} s", "worker processes": workers,

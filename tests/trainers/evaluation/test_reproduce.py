@@ -119,6 +119,14 @@ def test_reproduce_end_to_end_then_resume_then_evaluate(tmp_path: Path, capsys: 
     assert len(warnings) == 4 and all("['max_kl']" in w and "reused as it is" in w for w in warnings)
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
+    # --no-train: an interim report of the finished runs; the missing seed is listed, not trained
+    logs.clear()
+    report, failures = reproduce(replace(protocol, seeds=4), out, workers=1, train=False, log=logs.append)
+    assert failures == {} and not (out / "runs" / "R2-iatrpo-s3").exists()
+    assert "2 of 8 runs not trained: R2/iatrpo seed 3, R2/matrpo seed 3" in logs
+    assert ("Not trained yet (2 of the protocol's runs, left out):** R2/iatrpo seed 3, R2/matrpo seed 3"
+            in report.read_text())
+
     # iamarl evaluate on the finished runs
     code = main(["evaluate", str(out / "runs"), "--episodes", "10", "--out", str(tmp_path / "ev"), "--no-figures"])
     assert code == 0
