@@ -3,13 +3,14 @@
     nice .venv/bin/python benchmarks/trainer_acceptance.py --env C2-fixed [--seed 0] [--run-dir DIR]
     nice .venv/bin/python benchmarks/trainer_acceptance.py --env R2
 
-Trains ``iamarl train --env ENV --algo iatrpo`` (both stages, ``trainers/configs/ENV-iatrpo.toml``),
-reports the training wall time, then the success rate of the final policies over 1000
+Trains ``iamarl train --env ENV --algo iatrpo`` (both stages,
+``trainers/configs/ENV-iatrpo.toml``), reports the training wall time (a finished run
+folder is only evaluated again), then the success rate of the final policies over 1000
 seeded evaluation episodes (deterministic mean actions, and stochastic for comparison)
-with :func:`trainers.quick_eval.quick_success`, and writes ``curves.png`` (success rate and
-per-agent mean episode length against iteration, both stages) into the run folder plus
-``benchmarks/results/trainer_acceptance_<env>.json`` (``..._<env>_s<seed>.json`` for seeds
-other than 0).
+with :func:`trainers.quick_eval.quick_success`, and writes ``curves.png`` (success rate
+and per-agent mean episode length against iteration, both stages) into the run folder
+plus ``benchmarks/results/trainer_acceptance_<env>.json`` (``..._<env>_s<seed>.json`` for
+seeds other than 0).
 """
 
 from __future__ import annotations
@@ -69,9 +70,10 @@ def main() -> None:
     overrides = parse_overrides(args.overrides)
     run_dir = args.run_dir or Path("runs") / f"acceptance-{args.env}-iatrpo-s{args.seed}"
     cfg = resolve_config(args.env, "iatrpo", args.seed, overrides)
+    trained_before = (run_dir / "DONE").is_file()  # then only evaluate it again
     start = time.perf_counter()
     train(args.env, "iatrpo", args.seed, run_dir, overrides or None, progress=False)
-    wall = time.perf_counter() - start
+    wall = None if trained_before else round(time.perf_counter() - start, 1)
     det = quick_success(run_dir, args.episodes, deterministic=True)
     sto = quick_success(run_dir, args.episodes, deterministic=False)
     sa = quick_success(run_dir, args.episodes, deterministic=True, sa_only=True)
@@ -79,7 +81,8 @@ def main() -> None:
         metrics_wall = float(list(csv.DictReader(f))[-1]["wall_time"])
     plot_curves(run_dir / "metrics.csv", run_dir / "curves.png", f"IATRPO on {args.env}, seed {args.seed}")
     result = {
-        "env": args.env, "seed": args.seed, "run_dir": str(run_dir), "call_wall_s": round(wall, 1),
+        "env": args.env, "seed": args.seed, "run_dir": str(run_dir),
+        "train_call_wall_s (null: trained by an earlier call)": wall,
         "train_wall_s (metrics wall_time: rollouts + updates, both stages)": round(metrics_wall, 1),
         "stage1_iterations": cfg.stage1_iterations, "stage2_iterations": cfg.stage2_iterations,
         "num_envs": cfg.num_envs, "rollout_steps": cfg.rollout_steps,

@@ -1,4 +1,4 @@
-"""The quick success-rate check: seeded, one episode per env, first summary of each env kept."""
+"""The quick success-rate check: seeded (mean and sampled actions), one summary per episode."""
 
 from __future__ import annotations
 
@@ -20,3 +20,5 @@ def test_quick_success_is_seeded_and_counts_each_episode_once(tmp_path: Path) ->
     assert 1.0 <= a["mean_length"] <= 150.0
     b = quick_success(run, 30, seed=5, deterministic=False)
     assert 0.0 <= b["success_rate"] <= 1.0
+    assert b == quick_success(run, 30, seed=5, deterministic=False)  # sampled actions are seeded too
+    assert b["mean_length"] != a["mean_length"]  # and really sampled
