@@ -246,7 +246,8 @@ def training_table(jobs: Sequence[TrainJob], out: Path) -> tuple[Path, list[list
 
 
 def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures: dict[str, str],
-                    train_seconds: float, missing: Sequence[str] = ()) -> list[str]:
+                    train_seconds: float | None, missing: Sequence[str] = ()) -> list[str]:
+    """The report's protocol section; ``train_seconds`` None: this call trained nothing (``--no-train``)."""
     from trainers.api import default_config_file
 
     lines = ["## Protocol", "",
@@ -259,8 +260,11 @@ def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures:
                       if (p := default_config_file(e, a)) is not None})
     if configs:
         lines.append(f"- tuned config files used: {', '.join(configs)}")
-    lines += [f"- training wall time (all runs, {protocol.threads} torch thread(s) per run): {train_seconds:.0f} s",
-              ""]
+    if train_seconds is None:
+        lines += ["- training: none in this call (`--no-train`); each run's own training time is below", ""]
+    else:
+        lines += [f"- training wall time (all runs, {protocol.threads} torch thread(s) per run): {train_seconds:.0f} s",
+                  ""]
     if rows:
         lines += ["| env | algo | seed | iterations | training wall time (s) | last training success |",
                   "|---|---|---|---|---|---|"]
@@ -315,10 +319,11 @@ def reproduce(
     torch.set_num_threads(protocol.threads)  # the films' policies run in this process
     written = write_outputs(evaluation, out, gifs=protocol.gifs, log=log)
     train_csv, rows = training_table(jobs, out)
-    notes = _training_notes(protocol, rows, failures, train_seconds, missing)
+    notes = _training_notes(protocol, rows, failures, train_seconds if train else None, missing)
     total = time.perf_counter() - start
     provenance = {"command": command or "(python API)", "total wall time": f"{total:.0f} s",
-                  "training wall time": f"{train_seconds:.0f} s", "worker processes": workers,
+                  "training wall time": f"{train_seconds:.0f} s" if train else "none (--no-train)",
+                  "worker processes": workers,
                   "git commit": _git_commit()}
     report = write_report(evaluation, out / "report.md", title=title, figures=written["figures"],
                           tables=[train_csv, *written["tables"]], provenance=provenance, notes=notes)

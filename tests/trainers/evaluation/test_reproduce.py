@@ -124,8 +124,9 @@ def test_reproduce_end_to_end_then_resume_then_evaluate(tmp_path: Path, capsys: 
     report, failures = reproduce(replace(protocol, seeds=4), out, workers=1, train=False, log=logs.append)
     assert failures == {} and not (out / "runs" / "R2-iatrpo-s3").exists()
     assert "2 of 8 runs not trained: R2/iatrpo seed 3, R2/matrpo seed 3" in logs
-    assert ("Not trained yet (2 of the protocol's runs, left out):** R2/iatrpo seed 3, R2/matrpo seed 3"
-            in report.read_text())
+    text = report.read_text()
+    assert "Not trained yet (2 of the protocol's runs, left out):** R2/iatrpo seed 3, R2/matrpo seed 3" in text
+    assert "training: none in this call (`--no-train`)" in text and "training wall time: none (--no-train)" in text
 
     # iamarl evaluate on the finished runs
     code = main(["evaluate", str(out / "runs"), "--episodes", "10", "--out", str(tmp_path / "ev"), "--no-figures"])
