@@ -41,15 +41,18 @@ def resolve_config(
     return build_config(data, overrides, {"env": env_name, "algo": algo, "seed": seed})
 
 
+def changed_training_fields(a: TrainConfig, b: TrainConfig) -> list[str]:
+    """Fields other than :data:`RUNTIME_FIELDS` whose values differ between ``a`` and ``b``."""
+    return [f.name for f in dataclasses.fields(TrainConfig)
+            if f.name not in RUNTIME_FIELDS and getattr(a, f.name) != getattr(b, f.name)]
+
+
 def _stored_config(run_dir: Path, overrides: Mapping[str, Any] | None) -> TrainConfig:
     stored = build_config(load_toml(run_dir / "config.toml"))
     if not overrides:
         return stored
     merged = build_config(deep_merge(load_toml(run_dir / "config.toml"), overrides))
-    changed = [
-        f.name for f in dataclasses.fields(TrainConfig)
-        if getattr(merged, f.name) != getattr(stored, f.name) and f.name not in RUNTIME_FIELDS
-    ]
+    changed = changed_training_fields(stored, merged)
     if changed:
         raise ConfigError(
             f"cannot change {changed} when resuming {str(run_dir)!r} (only {list(RUNTIME_FIELDS)} may change); "
@@ -104,10 +107,7 @@ def config_drift(
     path = Path(run_dir) / "config.toml"
     if not path.is_file():
         return []
-    stored = build_config(load_toml(path))
-    now = resolve_config(env_name, algo, seed, overrides)
-    return [f.name for f in dataclasses.fields(TrainConfig)
-            if f.name not in RUNTIME_FIELDS and getattr(stored, f.name) != getattr(now, f.name)]
+    return changed_training_fields(build_config(load_toml(path)), resolve_config(env_name, algo, seed, overrides))
 
 
 def is_complete(run_dir: str | Path) -> bool:

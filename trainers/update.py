@@ -24,9 +24,8 @@ an ended episode, or the step after the rollout) it uses the others' mean action
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from types import TracebackType
 
 import numpy as np
 import torch
@@ -215,26 +214,19 @@ def fit_critic(
 class CriticWorker:
     """One background thread that fits the critic while the actor steps (see the module docstring).
 
-    A context manager. The thread shares torch's intra-op thread count (``threads``), so
-    a run with it busies up to twice that many cores. Use it when the process has a second
-    core to itself: the CPU time is about the same, the wall time of an update drops to
-    about the longer of the two halves."""
+    The thread shares torch's intra-op thread count (``threads``), so a run with it busies
+    up to twice that many cores. Use it when the process has a second core to itself: the
+    CPU time is about the same, the wall time of an update drops to about the longer of
+    the two halves. :meth:`close` it when done."""
 
     def __init__(self) -> None:
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="critic")
 
-    def __enter__(self) -> CriticWorker:
-        return self
-
-    def __exit__(self, kind: type[BaseException] | None, err: BaseException | None, tb: TracebackType | None) -> None:
-        self.close()
+    def submit(self, fn: Callable[..., np.ndarray], *args: object) -> Future[np.ndarray]:
+        return self._pool.submit(fn, *args)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True)
-
-    @property
-    def pool(self) -> ThreadPoolExecutor:
-        return self._pool
 
 
 def update(
@@ -270,7 +262,7 @@ def update(
         if while_critic_fits is not None:
             while_critic_fits()
     else:
-        fitted = critic_worker.pool.submit(fit_critic, *critic_args)
+        fitted = critic_worker.submit(fit_critic, *critic_args)
         try:
             stats = trpo_step(model, obs, actions, adv, mask, s)
             if while_critic_fits is not None:
