@@ -50,6 +50,11 @@ class TrainConfig:
     # TRPO
     max_kl: float = bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update")
     stage2_max_kl: float = bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)")
+    stage2_min_log_std: float = bounded(
+        -5.0, -5.0, 2.0,
+        doc="iatrpo: stage 2 starts its log-std at max(SA log-std, this), per action dimension, so "
+            "the MA module explores even when stage 1 has shrunk the noise (-5, the default, keeps the SA's)",
+    )
     cg_iters: int = bounded(10, 1, None, doc="conjugate-gradient iterations")
     cg_damping: float = bounded(0.1, 0.0, None, doc="Fisher damping")
     fvp_subsample: int = bounded(5, 1, None, doc="Fisher-vector products on every k-th sample")

@@ -241,7 +241,10 @@ def train_phase(
         cfg.algo, phase.stage, env.layout, env.num_agents, hidden=cfg.hidden, init_log_std=cfg.init_log_std,
         obs_clip=cfg.obs_clip, normalize=cfg.normalize_obs, base=base_spec, squash_mean=cfg.squash_mean,
     )
-    model = stage2_from_stage1(stage1, spec) if phase.stage == 2 and stage1 is not None else ActorCritic(spec)
+    if phase.stage == 2 and stage1 is not None:
+        model = stage2_from_stage1(stage1, spec, cfg.stage2_min_log_std)
+    else:
+        model = ActorCritic(spec)
     optimizer = critic_optimizer(model, cfg.vf_stepsize)
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed))
     rng = np.random.default_rng(rng_seed)

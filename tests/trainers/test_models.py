@@ -67,6 +67,19 @@ def test_stage2_starts_exactly_at_the_stage1_policy_and_value() -> None:
     assert float(m1.detach().abs().sum()) > 0
 
 
+def test_stage2_min_log_std_raises_only_the_low_log_stds_and_keeps_the_mean() -> None:
+    stage1 = _trained_stage1()
+    with torch.no_grad():
+        stage1.log_std.copy_(torch.tensor([[[-2.0, 0.5]], [[-0.5, -3.0]]]))
+    stage2 = stage2_from_stage1(stage1, _spec("iatrpo", 2, base=stage1.spec), min_log_std=-1.0)
+    x = torch.randn(2, 16, stage1.spec.obs_dim)
+    m1, _ = stage1.mean_log_std(x)
+    m2, s2 = stage2.mean_log_std(x)
+    torch.testing.assert_close(s2, torch.tensor([[[-1.0, 0.5]], [[-0.5, -1.0]]]), rtol=0, atol=0)
+    torch.testing.assert_close(m2, m1, rtol=0, atol=0)
+    assert stage1.log_std[0, 0, 0].item() == -2.0  # the SA module's own log-std is untouched
+
+
 def test_stage2_update_leaves_the_frozen_sa_module_unchanged() -> None:
     stage1 = _trained_stage1()
     stage2 = stage2_from_stage1(stage1, _spec("iatrpo", 2, base=stage1.spec))
