@@ -33,8 +33,8 @@ import robotnav  # noqa: F401  (registers the Gymnasium ids)
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.registry import make_scenario
 from trainers.models import ActorCritic, build_spec
-from trainers.rollout import Collector, Rollout
-from trainers.update import CriticWorker, UpdateSettings, critic_optimizer, update
+from trainers.rollout import Collector
+from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
 
 ENV_ID = "robotnav/R2-solo-v0"
 
@@ -53,18 +53,13 @@ def ours(
                               vf_minibatches=8)
     rng = np.random.default_rng(seed)
     worker = CriticWorker() if critic_thread else None
-    prefetched: list[Rollout] = []
-
-    def prefetch() -> None:  # as the trainer does: the next rollout while the critic fits
-        prefetched.append(collector.collect(model))
-
+    loop = Iterations(model, opt, collector, settings, rng, worker)  # as the trainer runs its iterations
     try:
-        update(model, opt, collector.collect(model), settings, rng, worker)  # warm-up
+        loop.step(prefetch_next=False)  # warm-up
         start, cpu = time.perf_counter(), time.process_time()
         samples = 0
         for i in range(iterations):
-            buf = prefetched.pop() if prefetched else collector.collect(model)
-            stats = update(model, opt, buf, settings, rng, worker, prefetch if i + 1 < iterations else None)
+            _, stats = loop.step(prefetch_next=i + 1 < iterations)
             samples += int(stats["samples"].sum())
         return samples / (time.perf_counter() - start), samples / (time.process_time() - cpu)
     finally:

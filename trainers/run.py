@@ -50,8 +50,8 @@ from simcore.atomic import atomic_write_bytes
 from simcore.registry import make_batched
 from trainers.config import TrainConfig, config_to_toml
 from trainers.models import ActorCritic, ModelSpec, build_spec, stage2_from_stage1
-from trainers.rollout import Collector, Rollout
-from trainers.update import CriticWorker, UpdateSettings, critic_optimizer, update
+from trainers.rollout import Collector
+from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
 
 TIMING_COLUMNS = ("samples_per_s", "iteration_time", "wall_time")
 MODEL_FILE = "model.pt"
@@ -275,19 +275,13 @@ def train_phase(
             latest,
         )
 
-    prefetched: list[Rollout] = []  # the next iteration's rollout, collected while the critic fitted
-
-    def prefetch() -> None:
-        prefetched.append(collector.collect(model))
-
+    iterations = Iterations(model, optimizer, collector, settings, rng, critic_worker)
     for it in range(start, phase.iterations):
         t0 = time.perf_counter()
-        buf = prefetched.pop() if prefetched else collector.collect(model)
         done_now = it + 1 == phase.iterations
         out_of_budget = budget[0] is not None and budget[0] <= 1
         saves = done_now or out_of_budget or (it + 1) % cfg.checkpoint_every == 0
-        # a checkpoint must hold the collector before the next rollout, so no prefetch before one
-        stats = update(model, optimizer, buf, settings, rng, critic_worker, None if saves else prefetch)
+        buf, stats = iterations.step(prefetch_next=not saves)  # no prefetch before a checkpoint
         dt = time.perf_counter() - t0
         samples = int(stats["samples"].sum())
         counters["env_steps"] += cfg.rollout_steps * cfg.num_envs

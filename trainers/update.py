@@ -32,7 +32,7 @@ import torch
 from torch import Tensor
 
 from trainers.models import ActorCritic
-from trainers.rollout import Rollout
+from trainers.rollout import Collector, Rollout
 from trainers.trpo import (
     conjugate_gradient,
     diag_gaussian_entropy,
@@ -272,3 +272,37 @@ def update(
         stats["value_loss"] = value_loss
     stats["samples"] = mask.sum(-1).numpy()
     return stats
+
+
+class Iterations:
+    """TRPO iterations on one collector, each collecting the next rollout while its critic fits.
+
+    ``step(prefetch_next=True)`` learns from the pending rollout (collected by the step
+    before, or now) and, during the critic fit, collects the next one; the results are
+    the same as collecting each rollout at the start of its own iteration (the rollout
+    reads only the actor, which has stepped by then). Pass ``prefetch_next=False`` before
+    a checkpoint: the collector's saved state must be the one before the next rollout."""
+
+    def __init__(
+        self,
+        model: ActorCritic,
+        optimizer: torch.optim.Optimizer,
+        collector: Collector,
+        settings: UpdateSettings,
+        rng: np.random.Generator,
+        critic_worker: CriticWorker | None = None,
+    ) -> None:
+        self.model, self.optimizer, self.collector = model, optimizer, collector
+        self.settings, self.rng, self.critic_worker = settings, rng, critic_worker
+        self._next: Rollout | None = None
+
+    def _collect_next(self) -> None:
+        self._next = self.collector.collect(self.model)
+
+    def step(self, prefetch_next: bool = True) -> tuple[Rollout, dict[str, np.ndarray]]:
+        """One iteration: its rollout and the update's statistics."""
+        buf = self._next if self._next is not None else self.collector.collect(self.model)
+        self._next = None
+        stats = update(self.model, self.optimizer, buf, self.settings, self.rng, self.critic_worker,
+                       self._collect_next if prefetch_next else None)
+        return buf, stats
