@@ -17,9 +17,11 @@ network output (``squash_mean``), so the mean lies inside the action box ``[-1, 
 sample is not squashed (the env clips it). Without the tanh a trained SA mean saturates
 far outside the box (|mean| of 1.3-4 seen on C2-fixed), where the clipping hides any
 change of the mean from the env, and the stage-2 MA output (added to the SA mean, not
-squashed) gets no learning signal until it has pulled the mean back into the box. Stage 2 holds the stage-1
-model as ``base`` (parameters frozen, normaliser frozen); its MA output layers start at
-zero and its log-std starts at the SA log-std, so the stage-2 policy and value equal the
+squashed) gets no learning signal until it has pulled the mean back into the box.
+
+Stage 2 holds the stage-1 model as ``base`` (parameters frozen, normaliser frozen); its
+MA output layers start at zero and its log-std starts at the SA log-std (raised to the
+config's ``stage2_min_log_std`` where lower), so the stage-2 mean and value equal the
 stage-1 ones exactly at the start. In the centralised (MATRPO) critic an inactive other's
 action is zeroed (the others part of the observation already says who is present).
 """
