@@ -53,7 +53,8 @@ class TrainConfig:
     stage2_min_log_std: float = bounded(
         -5.0, -5.0, 2.0,
         doc="iatrpo: stage 2 starts its log-std at max(SA log-std, this), per action dimension, so "
-            "the MA module explores even when stage 1 has shrunk the noise (-5, the default, keeps the SA's)",
+            "the MA module explores even when stage 1 has shrunk the noise (the default -5, the lowest "
+            "init_log_std, leaves every SA log-std >= -5 as it is)",
     )
     cg_iters: int = bounded(10, 1, None, doc="conjugate-gradient iterations")
     cg_damping: float = bounded(0.1, 0.0, None, doc="Fisher damping")

@@ -228,15 +228,16 @@ def build_spec(
     return ModelSpec(actor_cols=own + others, critic_cols=own + others, residual=True, base=base, **common)
 
 
-def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float = -5.0) -> ActorCritic:
+def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float | None = None) -> ActorCritic:
     """The stage-2 model around a copy of the trained stage-1 model (frozen), starting at its policy.
 
-    Its log-std starts at the SA log-std, raised to ``min_log_std`` where it is lower (the
-    mean, and so the deterministic policy, still equals the SA one at the start)."""
+    Its log-std starts at the SA log-std, raised to ``min_log_std`` where it is lower (None:
+    the SA log-std as it is). The mean, and so the deterministic policy, equals the SA one
+    at the start either way."""
     model = ActorCritic(spec)
     assert model.base is not None
     model.base.load_state_dict(stage1.state_dict())
     model.base.freeze()
     with torch.no_grad():
-        model.log_std.copy_(stage1.log_std.clamp(min=min_log_std))
+        model.log_std.copy_(stage1.log_std if min_log_std is None else stage1.log_std.clamp(min=min_log_std))
     return model
