@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from simcore.config import ConfigError
-from trainers.config import TrainConfig, build_config, deep_merge, load_toml
+from trainers.config import TrainConfig, build_config, load_toml
 from trainers.run import DONE_FILE, RunError, run_training
 
 RUNTIME_FIELDS = ("threads", "critic_thread", "checkpoint_every", "tensorboard")
@@ -48,10 +48,11 @@ def changed_training_fields(a: TrainConfig, b: TrainConfig) -> list[str]:
 
 
 def _stored_config(run_dir: Path, overrides: Mapping[str, Any] | None) -> TrainConfig:
-    stored = build_config(load_toml(run_dir / "config.toml"))
+    data = load_toml(run_dir / "config.toml")
+    stored = build_config(data)
     if not overrides:
         return stored
-    merged = build_config(deep_merge(load_toml(run_dir / "config.toml"), overrides))
+    merged = build_config(data, overrides)
     changed = changed_training_fields(stored, merged)
     if changed:
         raise ConfigError(
