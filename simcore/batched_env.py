@@ -41,6 +41,19 @@ noise.
 Solo mode (``solo=True``) is the curriculum's first stage: every agent is alone in its
 own copy of the world, so there are no agent-agent collisions and the others part of
 every observation is zero.
+
+Other road users (``entities=``, an :class:`~simcore.entities.EntityProvider`): each env
+has ``provider.capacity`` entity slots (``self.entities``, an
+:class:`~simcore.entities.EntityBatch`), which the provider fills at every episode start
+(after the starts are drawn) and every step (after the agents moved). The world then
+tests every moving agent against every entity (collision kind ``"traffic"``: the agent
+breaks with ``-collision_penalty``, as for the course; precedence course, traffic, other
+agent), and, when ``provider.observed``, lets each agent observe its K nearest road users
+among the other agents and the entities (:mod:`simcore.observation`; K may then be up to
+``N - 1 + capacity``). The provider's random draws are its own, so the world's draw order
+above is the same with or without entities. Without a provider (or with capacity 0)
+nothing of this runs; in solo mode the provider is not used (stage 1 is the empty road).
+The episode summary then also holds ``broken_traffic``.
 """
 
 from __future__ import annotations
@@ -50,7 +63,8 @@ from typing import Any
 
 import numpy as np
 
-from simcore.geometry import boxes_overlap, circles_overlap, outside_bounds
+from simcore.entities import EntityBatch, EntityProvider, NoEntities
+from simcore.geometry import boxes_overlap, circles_overlap, entity_hits, outside_bounds
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
 from simcore.observation import (
     ObservationLayout,
@@ -79,6 +93,7 @@ class BatchedMultiAgentEnv:
         seed: int | None = None,
         autoreset: bool = True,
         agent_indices: Sequence[int] | None = None,
+        entities: EntityProvider | None = None,
     ) -> None:
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -95,13 +110,22 @@ class BatchedMultiAgentEnv:
         self.agent_indices = indices
         self.agent_names = tuple(scenario.agent_names[i] for i in indices)
         self.num_agents = n = len(indices)
+        if entities is not None and not isinstance(entities, EntityProvider):
+            raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
+        self.provider: EntityProvider = NoEntities() if entities is None or solo else entities
+        m = self.provider.capacity
+        EntityBatch(0, m)  # checks the capacity (an integer >= 0) with a named error
+        self.observe_entities = bool(m > 0 and self.provider.observed)
+        max_k = n - 1 + (m if self.observe_entities else 0)
         k = n - 1 if scenario.num_observed_others is None else scenario.num_observed_others
-        if not 0 <= k <= n - 1:
-            raise ValueError(f"num_observed_others must be in [0, {n - 1}] for {n} agents, got {k}")
+        if not 0 <= k <= max_k:
+            seen = f"{n} agents and {m} observed entity slots" if self.observe_entities else f"{n} agents"
+            raise ValueError(f"num_observed_others must be in [0, {max_k}] for {seen}, got {k}")
         self.layout = ObservationLayout(k)
         self.rng = np.random.default_rng(seed)
         e = num_envs
-        work = self._work = _StepWork(e, n, self.layout)
+        work = self._work = _StepWork(e, n, self.layout, m)
+        self.entities = work.entities_ext.rows(slice(0, e))
         # state, goals and obs are the first E rows of buffers with room for E restarted
         # envs, so a step observes the continuing and the restarted envs in one pass
         self.state = work.state_ext[:e]
@@ -111,6 +135,7 @@ class BatchedMultiAgentEnv:
         self.reached = np.zeros((e, n), dtype=bool)
         self.broken_course = np.zeros((e, n), dtype=bool)
         self.broken_agent = np.zeros((e, n), dtype=bool)
+        self.broken_traffic = np.zeros((e, n), dtype=bool)
         self.steps = np.zeros(e, dtype=np.int64)
         self.episode_return = np.zeros((e, n))
         self.reach_step = np.full((e, n), -1, dtype=np.int64)
@@ -124,6 +149,8 @@ class BatchedMultiAgentEnv:
             "broken_course": np.zeros((e, n), dtype=bool),
             "broken_agent": np.zeros((e, n), dtype=bool),
         }
+        if m > 0:
+            self._summary["broken_traffic"] = np.zeros((e, n), dtype=bool)
 
     # ------------------------------------------------------------------ helpers
     def _visible(self, rows: np.ndarray | None = None) -> np.ndarray:
@@ -148,10 +175,32 @@ class BatchedMultiAgentEnv:
     def _observe(self) -> None:
         """Observe every env (one draw of observation noise for all of them)."""
         noise = self.scenario.noise
+        visible, pool = self._visible(), None
+        if self.observe_entities:
+            visible, pool = self._pool(visible)
         write_observations(
-            self.obs, self.state, self.goals, self._visible(), self.layout,
-            noise.own_observation, noise.others_observation, self.rng, scratch=self._work.scratch,
+            self.obs, self.state, self.goals, visible, self.layout,
+            noise.own_observation, noise.others_observation, self.rng, scratch=self._work.scratch, pool=pool,
         )  # fmt: skip
+
+    def _pool(self, agent_visible: np.ndarray, restarted: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """The observable road users ``[E + R, N + M, 5]`` (agents, then entity slots) of
+        the E envs and of the ``restarted`` envs waiting after them in the work rows, and
+        who sees whom ``[E + R, N, N + M]``: the agents as in ``agent_visible``, an entity
+        when its slot is filled and the observer is active (every agent of a new episode)."""
+        work, n, e = self._work, self.num_agents, self.num_envs
+        pool = work.pool_ext[: e + restarted]
+        visible = work.pool_visible_ext[: e + restarted]
+        pool[:e, :n] = self.state
+        pool[:e, n:] = self.entities.state
+        visible[:, :, :n] = agent_visible
+        np.logical_and(self.active[:, :, None], self.entities.mask[:, None, :], out=visible[:e, :, n:])
+        if restarted:
+            new = work.entities_ext.rows(slice(e, e + restarted))
+            pool[e:, :n] = work.state_ext[e : e + restarted]
+            pool[e:, n:] = new.state
+            visible[e:, :, n:] = new.mask[:, None, :]
+        return visible, pool
 
     def _observe_and_restart(self, rows: np.ndarray) -> None:
         """Observe every env and restart the finished ``rows``, in the documented draw order
@@ -172,10 +221,18 @@ class BatchedMultiAgentEnv:
         self._visible()  # rows [:e]
         self._sample_starts(work.state_ext[e : e + r], work.goals_ext[e : e + r])
         visible[e:] = False if self.solo else work.off_diagonal
+        pool = None
+        if self.provider.capacity:
+            restarted = work.entities_ext.rows(slice(e, e + r))
+            restarted.clear()
+            self.provider.reset(work.state_ext[e : e + r], work.goals_ext[e : e + r], rows, restarted)
+            restarted.check()
+            if self.observe_entities:
+                visible, pool = self._pool(visible, r)
         draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[e:], others[e:])
         assemble_observations(
             work.obs_ext[: e + r], work.state_ext[: e + r], work.goals_ext[: e + r], visible, self.layout,
-            own, others, scratch=work.scratch,
+            own, others, scratch=work.scratch, pool=pool,
         )  # fmt: skip
         if self.obs.base is not work.obs_ext:
             self.obs[...] = work.obs_ext[:e]
@@ -214,6 +271,7 @@ class BatchedMultiAgentEnv:
         self.reached[rows] = False
         self.broken_course[rows] = False
         self.broken_agent[rows] = False
+        self.broken_traffic[rows] = False
         self.steps[rows] = 0
         self.episode_return[rows] = 0.0
         self.reach_step[rows] = -1
@@ -221,11 +279,14 @@ class BatchedMultiAgentEnv:
     def get_state(self) -> dict[str, Any]:
         """Copies of every episode array, the episode summary and the generator state:
         enough for :meth:`set_state` to continue this env exactly (checkpoints)."""
-        return {
+        state: dict[str, Any] = {
             "arrays": {k: v.copy() for k, v in vars(self).items() if isinstance(v, np.ndarray)},
             "summary": {k: v.copy() for k, v in self._summary.items()},
             "rng": self.rng.bit_generator.state,
         }
+        if self.provider.capacity:
+            state["entities"] = self.entities.copy_state()
+        return state
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`get_state` returned (arrays must match this env's shapes)."""
@@ -238,6 +299,8 @@ class BatchedMultiAgentEnv:
         for key, value in state["summary"].items():
             self._summary[key][...] = np.asarray(value)
         self.rng.bit_generator.state = state["rng"]
+        if "entities" in state:
+            self.entities.load_state(state["entities"])
 
     def distance_to_goal(self) -> np.ndarray:
         """``[E, N]`` Euclidean distance of every agent's centre to its goal."""
@@ -248,8 +311,14 @@ class BatchedMultiAgentEnv:
         """Start a new episode in every env; ``seed`` re-seeds the generator."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.provider.seed(seed)
         self._sample_starts(self.state, self.goals)
-        self._clear_episodes(np.arange(self.num_envs))
+        rows = np.arange(self.num_envs)
+        self._clear_episodes(rows)
+        if self.provider.capacity:
+            self.entities.clear()
+            self.provider.reset(self.state, self.goals, rows, self.entities)
+            self.entities.check()
         self._observe()
         return self.obs, {"active": self.active.copy()}
 
@@ -280,17 +349,31 @@ class BatchedMultiAgentEnv:
         advance(self.state, controls, scenario.kinematics, moving)
         running = (moving @ work.ones) > 0.0  # envs still in an episode (always all, with autoreset)
         self.steps += running
+        entities = self.entities
+        if self.provider.capacity:
+            self.provider.step(self.state, moving, entities)
+            entities.check()
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
         hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
         hit_agent = work.no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
-        rewards, reached, broke = step_rewards(
-            self.distance_to_goal(), hit_course, hit_agent, moving, scenario.reward
-        )
+        hit_env = hit_course
+        if self.provider.capacity:
+            hit_traffic = entity_hits(
+                self.state, moving, scenario.shape, entities.state, entities.half_length, entities.half_width,
+                entities.mask,
+            )  # fmt: skip
+            hit_traffic &= ~hit_course
+            hit_env = hit_course | hit_traffic
+        rewards, reached, broke = step_rewards(self.distance_to_goal(), hit_env, hit_agent, moving, scenario.reward)
         self.reached |= reached
-        broke_course = broke & hit_course
-        self.broken_course |= broke_course
-        self.broken_agent |= broke ^ broke_course
+        broke_env = broke & hit_env
+        if self.provider.capacity:
+            self.broken_course |= broke_env & hit_course
+            self.broken_traffic |= broke_env & hit_traffic
+        else:
+            self.broken_course |= broke_env
+        self.broken_agent |= broke ^ broke_env
         terminated = reached | broke
         self.active &= ~terminated
         np.copyto(self.reach_step, self.steps[:, None], where=reached)
@@ -317,11 +400,17 @@ class BatchedMultiAgentEnv:
             summary["reached"][rows] = self.reached[rows]
             summary["broken_course"][rows] = self.broken_course[rows]
             summary["broken_agent"][rows] = self.broken_agent[rows]
+            if self.provider.capacity:
+                summary["broken_traffic"][rows] = self.broken_traffic[rows]
             if self.autoreset:  # the restarted envs' states and first observations sit after row E
                 e = self.num_envs
                 self.state[rows] = work.state_ext[e : e + len(rows)]
                 self.goals[rows] = work.goals_ext[e : e + len(rows)]
                 self.obs[rows] = work.obs_ext[e : e + len(rows)]
+                if self.provider.capacity:
+                    restarted = work.entities_ext.rows(slice(e, e + len(rows)))
+                    for name in ("state", "half_length", "half_width", "mask"):
+                        getattr(entities, name)[rows] = getattr(restarted, name)
                 self._clear_episodes(rows)
             else:
                 self.active[rows] = False
@@ -340,7 +429,7 @@ class _StepWork:
     """Work arrays and constants of :class:`BatchedMultiAgentEnv` (kept off the env itself,
     whose own ndarray attributes are exactly its state, e.g. for checkpoints)."""
 
-    def __init__(self, e: int, n: int, layout: ObservationLayout) -> None:
+    def __init__(self, e: int, n: int, layout: ObservationLayout, m: int = 0) -> None:
         self.state_ext = np.zeros((2 * e, n, STATE_DIM))
         self.goals_ext = np.zeros((2 * e, n, 2))
         self.obs_ext = np.zeros((2 * e, n, layout.size))
@@ -350,6 +439,11 @@ class _StepWork:
         self.controls = np.zeros((e, n, ACTION_DIM))
         self.moving = np.zeros((e, n), dtype=bool)
         self.no_hits = np.zeros((e, n), dtype=bool)
+        # other road users: E rows of entity slots plus E for restarted envs, and the pool
+        # of observable road users (agents, then entities) with who sees whom
+        self.entities_ext = EntityBatch(2 * e, m)
+        self.pool_ext = np.zeros((2 * e, n + m, STATE_DIM)) if m else np.zeros((0, n, STATE_DIM))
+        self.pool_visible_ext = np.zeros((2 * e, n, n + m), dtype=bool) if m else np.zeros((0, n, n), dtype=bool)
         self.off_diagonal = ~np.eye(n, dtype=bool)
         self.off_diagonal_flat = self.off_diagonal.ravel()
         self.observer_of_flat = np.repeat(np.arange(n), n)  # row i of the flattened [N, N]

@@ -101,3 +101,74 @@ def pairwise_overlap(x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: S
     hit[..., i, j] = pair
     hit[..., j, i] = pair
     return hit
+
+
+def circle_box_overlap(
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: float,
+    bx: np.ndarray,
+    by: np.ndarray,
+    bh: np.ndarray,
+    half_length: float | np.ndarray,
+    half_width: float | np.ndarray,
+) -> np.ndarray:
+    """True where circles (centre cx, cy) overlap oriented boxes (all arguments broadcast):
+    the box point nearest the centre, found in the box's frame, is within ``radius``."""
+    dx, dy = cx - bx, cy - by
+    c, s = np.cos(bh), np.sin(bh)
+    u = dx * c + dy * s
+    v = -dx * s + dy * c
+    gap_u = u - np.clip(u, -half_length, half_length)
+    gap_v = v - np.clip(v, -half_width, half_width)
+    return gap_u * gap_u + gap_v * gap_v < radius * radius
+
+
+def entity_hits(
+    state: np.ndarray,
+    moving: np.ndarray,
+    shape: ShapeConfig,
+    entity_state: np.ndarray,
+    half_length: np.ndarray,
+    half_width: np.ndarray,
+    mask: np.ndarray,
+) -> np.ndarray:
+    """``[E, N]`` moving agents (footprint ``shape``) overlapping any masked entity box.
+
+    Args:
+        state: ``[E, N, 5]`` agents; moving: ``[E, N]``.
+        entity_state: ``[E, M, 5]``; half_length, half_width, mask: ``[E, M]``.
+
+    Only pairs whose bounding circles touch go to the exact test (an exact prefilter:
+    two footprints can only overlap if their circumscribed circles do), so the cost is
+    one distance per pair plus the exact test of the few near pairs.
+    """
+    hits = np.zeros(moving.shape, dtype=bool)
+    if mask.shape[-1] == 0:
+        return hits
+    x, y, heading = state[..., 0], state[..., 1], state[..., 4]
+    ex, ey, eh = entity_state[..., 0], entity_state[..., 1], entity_state[..., 4]
+    dx = x[:, :, None] - ex[:, None, :]
+    dy = y[:, :, None] - ey[:, None, :]
+    if shape.kind == "circle":
+        agent_radius = shape.radius
+    else:
+        hl, hw = 0.5 * shape.length, 0.5 * shape.width
+        agent_radius = float(np.hypot(hl, hw))
+    reach = np.hypot(half_length, half_width)[:, None, :] + agent_radius
+    near = dx * dx + dy * dy <= reach * reach
+    near &= mask[:, None, :]
+    near &= moving[:, :, None]
+    if not near.any():
+        return hits
+    e, i, j = np.nonzero(near)
+    if shape.kind == "circle":
+        overlap = circle_box_overlap(
+            x[e, i], y[e, i], shape.radius, ex[e, j], ey[e, j], eh[e, j], half_length[e, j], half_width[e, j]
+        )
+    else:
+        overlap = boxes_overlap(
+            x[e, i], y[e, i], heading[e, i], ex[e, j], ey[e, j], eh[e, j], hl, hw, half_length[e, j], half_width[e, j]
+        )
+    hits[e[overlap], i[overlap]] = True
+    return hits

@@ -13,6 +13,12 @@ others     7 K    per slot: dx, dy, v, w, cos h, sin h, present (noisy: others n
 The others part holds the K nearest *active* other agents (K = N - 1 by default), listed
 in agent-index order, so with K = N - 1 slot ``j`` always describes the same agent. A
 slot with no active agent (done, absent, or solo mode) is all zeros with present = 0.
+
+With other road users (entities, :mod:`simcore.entities`) the candidates are the agents
+followed by the entity slots (a *pool* of N + M road users): each agent observes its K
+nearest visible road users among them, listed in pool order (agents first). When no
+entity is visible this is exactly the agents-only observation (same slots, same values,
+same draws). Entities have no goal; their ``w`` column is whatever their provider sets.
 Noise is uniform: own x, y, v, w, heading each ``U(-own, own)``; each observer draws its
 own ``U(-others, others)`` for every observed other's x, y, v, w, heading.
 """
@@ -69,20 +75,22 @@ def fixed_slots(n: int) -> np.ndarray:
 
 
 def select_others(
-    state: np.ndarray, visible: np.ndarray, num_others: int
+    state: np.ndarray, visible: np.ndarray, num_others: int, pool: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``[E, N, K]`` of each agent's K nearest visible others, in index order.
 
-    ``visible[e, i, j]`` says whether agent i may observe agent j. Returns the indices and
-    a ``present`` mask (False where fewer than K others are visible).
+    ``visible[e, i, j]`` says whether agent i may observe road user j of ``pool``
+    (``[E, P, 5]``; default: the agents themselves, P = N). Returns the indices into the
+    pool and a ``present`` mask (False where fewer than K others are visible).
     """
     n = state.shape[-2]
-    if num_others == n - 1:
+    if pool is None and num_others == n - 1:
         slots = fixed_slots(n)
         present = visible[..., np.arange(n)[:, None], slots]
         return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
-    dx = state[..., None, :, X] - state[..., :, None, X]
-    dy = state[..., None, :, Y] - state[..., :, None, Y]
+    pool = state if pool is None else pool
+    dx = pool[..., None, :, X] - state[..., :, None, X]
+    dy = pool[..., None, :, Y] - state[..., :, None, Y]
     dist = np.where(visible, dx * dx + dy * dy, np.inf)
     nearest = np.argsort(dist, axis=-1, kind="stable")[..., :num_others]
     nearest.sort(axis=-1)
@@ -172,8 +180,10 @@ def write_observations(
     rng: np.random.Generator,
     *,
     scratch: ObservationScratch | None = None,
+    pool: np.ndarray | None = None,
 ) -> None:
-    """Fill ``out[E, N, layout.size]`` from the true ``state[E, N, 5]`` and ``goals[E, N, 2]``.
+    """Fill ``out[E, N, layout.size]`` from the true ``state[E, N, 5]`` and ``goals[E, N, 2]``
+    (and, with ``pool [E, P, 5]``, the other road users; see :func:`assemble_observations`).
 
     Draws, in this order, own noise ``[E, N, 5]`` then others noise ``[E, N, K, 5]`` from
     ``rng`` (the order is part of the parity contract between hosts). ``scratch`` (optional)
@@ -185,7 +195,7 @@ def write_observations(
     own = scratch.get("own_noise", own_shape)
     others = scratch.get("others_noise", others_shape)
     draw_observation_noise(rng, own_noise, others_noise, own, others)
-    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch)
+    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch, pool=pool)
 
 
 def assemble_observations(
@@ -198,9 +208,13 @@ def assemble_observations(
     others_noise: np.ndarray,
     *,
     scratch: ObservationScratch | None = None,
+    pool: np.ndarray | None = None,
 ) -> None:
     """:func:`write_observations` with the noise already drawn (no random draws);
     ``own_noise`` is overwritten (it becomes the noisy own state).
+
+    ``pool`` (``[E, P, 5]``, optional) is the set of observable road users, the agents
+    followed by the entities; ``visible`` is then ``[E, N, P]``.
 
     Implementation note: numpy is slow on operations whose innermost axis is short (the
     5 state columns, the K slots), so everything is computed column by column on arrays
@@ -227,18 +241,19 @@ def assemble_observations(
         return
     m = n * k  # (agent, slot) entries, flattened
     noise = others_noise
-    if k == n - 1:  # fixed slots
+    if pool is None and k == n - 1:  # fixed slots
         slots, flat = _fixed_slot_index(n)
         present = visible.reshape(*batch, n * n)[..., flat]
         seen_index: np.ndarray | None = None
     else:
-        nearest, present = select_others(state, visible, k)
+        nearest, present = select_others(state, visible, k, pool)
         seen_index = nearest.reshape(*batch, m)
         present = present.reshape(*batch, m)
     observer = _observer_index(n, k)
     # with one slot the others part of ``out`` is itself a [.., N, 7] array whose columns
     # flatten to one axis, so it is written in place; otherwise in a contiguous block
     direct = k == 1
+    source = state if pool is None else pool
     block = out[..., OWN_DIM + GOAL_DIM :] if direct else scratch.get("block", (*batch, m, OTHER_DIM))
 
     def gather(col: int) -> np.ndarray:
@@ -246,7 +261,7 @@ def assemble_observations(
         (fancy indexing: faster than ``np.take`` here, especially with ``out=``)."""
         if seen_index is None:
             return state[..., slots, col]
-        return np.take_along_axis(state[..., col], seen_index, axis=-1)
+        return np.take_along_axis(source[..., col], seen_index, axis=-1)
 
     for col in (X, Y, V, W):
         np.add(gather(col), noise[..., col], out=block[..., col])
