@@ -7,6 +7,10 @@ rules); they add only dict/tuple bookkeeping.
 * :class:`ParallelView`: PettingZoo's parallel API. ``agents`` lists the agents still
   active; an agent leaves the list on the step it terminates (reached or broken) or is
   truncated. ``step`` wants an action for every agent in ``agents`` and rejects others.
+  Each agent's info holds ``reached``, ``broken``, ``collision`` (the kind: ``"course"``,
+  ``"traffic"``, ``"agent"`` or ``""``) and, on the episode's last step, ``success``.
+  ``entities=`` passes an :class:`~simcore.entities.EntityProvider` (other road users)
+  to the world.
 * :class:`SingleAgentView`: one agent alone in solo mode (the curriculum's first stage)
   as a ``gymnasium.Env``; its observation is the own-and-goal part of the shared layout,
   which any single-agent library (e.g. stable-baselines3) can train on.
@@ -23,6 +27,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from simcore.entities import EntityProvider
 from simcore.scenario import Scenario
 
 RenderFn = Callable[[BatchedMultiAgentEnv, list[np.ndarray]], np.ndarray]
@@ -66,6 +71,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         render_mode: str | None = None,
         render_fn: RenderFn | None = None,
         name: str = "iamarl",
+        entities: EntityProvider | None = None,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -73,7 +79,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         self.scenario = scenario
         self.render_mode = render_mode
         self._render_fn = render_fn
-        self.batched = BatchedMultiAgentEnv(scenario, 1, autoreset=False)
+        self.batched = BatchedMultiAgentEnv(scenario, 1, autoreset=False, entities=entities)
         self.possible_agents = list(scenario.agent_names)
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -125,14 +131,22 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         info_d: dict[str, dict[str, Any]] = {}
         for a in live:
             i = self._index[a]
-            info_d[a] = {
-                "reached": bool(self.batched.reached[0, i]),
-                "broken": bool(self.batched.broken_course[0, i] or self.batched.broken_agent[0, i]),
-            }
+            kind = self.collision_kind(i)
+            info_d[a] = {"reached": bool(self.batched.reached[0, i]), "broken": bool(kind), "collision": kind}
             if info["done"][0]:
                 info_d[a]["success"] = bool(info["success"][0])
         self.agents = [a for a in live if not (term_d[a] or trunc_d[a])]
         return obs_d, rew_d, term_d, trunc_d, info_d
+
+    def collision_kind(self, index: int) -> str:
+        """What agent ``index`` broke on in this episode: ``"course"``, ``"traffic"``
+        (another road user), ``"agent"`` (another learned agent) or ``""`` (not broken)."""
+        world = self.batched
+        kinds = (("course", world.broken_course), ("traffic", world.broken_traffic), ("agent", world.broken_agent))
+        for kind, flags in kinds:
+            if flags[0, index]:
+                return kind
+        return ""
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

@@ -15,6 +15,7 @@ import pytest
 from pettingzoo.test import parallel_api_test
 
 import sumo_scenarios
+from simcore.geometry import entity_hits
 from simcore.kinematics import HEADING, V, X, Y
 from simcore.observation import OTHER_DIM, ObservationLayout
 from sumo_scenarios.env import SumoLaneChangeEnv
@@ -123,8 +124,22 @@ def test_traffic_reacts_to_the_learned_cars(env: SumoLaneChangeEnv) -> None:
 def test_traffic_collision_breaks_the_car_and_removes_it(
     env: SumoLaneChangeEnv, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """A traffic vehicle that SUMO reports on top of the bottom car is the world's
+    entity collision: kind "traffic", the road-edge penalty, the car leaves SUMO."""
     env.reset(seed=3)
-    monkeypatch.setattr(env, "_traffic_hits", lambda: np.array([[True, False]]))
+    provider = env.provider
+    pull = provider._pull_traffic
+
+    def pull_and_add_one_on_the_bottom_car(api: object) -> None:
+        pull(api)
+        snap = provider.traffic
+        snap.ids = [*snap.ids, "ghost"]
+        snap.state = np.concatenate([snap.state, env.cars[0, :1]])
+        snap.half_length = np.append(snap.half_length, 0.6)
+        snap.half_width = np.append(snap.half_width, 0.25)
+        snap.radius = np.hypot(snap.half_length, snap.half_width)
+
+    monkeypatch.setattr(provider, "_pull_traffic", pull_and_add_one_on_the_bottom_car)
     _, rewards, terminated, _, infos = env.step(cruise(env, 0.0))
     monkeypatch.undo()
     assert terminated == {"bottom": True, "top": False}
@@ -136,24 +151,30 @@ def test_traffic_collision_breaks_the_car_and_removes_it(
 
 
 def test_traffic_box_test_uses_each_vehicle_size(env: SumoLaneChangeEnv) -> None:
+    """The world's agent-versus-entity test with the SUMO cars' boxes and a 4.5 m x 1.8 m
+    vehicle (1.286 x 0.514 units) just behind, then turned across the lane."""
     env.reset(seed=3)
-    snap = env.traffic
-    car = env.cars[0, 0]
-    # put one 4.5 m x 1.8 m vehicle (1.286 x 0.514 units) just behind the bottom car
+    car = env.cars[:, :1]
+    moving = np.ones((1, 1), dtype=bool)
+    shape = env.lane.shape
+    vehicle = np.zeros((1, 1, 5))
+    half_length, half_width, mask = np.array([[0.643]]), np.array([[0.257]]), np.ones((1, 1), dtype=bool)
+
+    def hits() -> bool:
+        return bool(entity_hits(car, moving, shape, vehicle, half_length, half_width, mask)[0, 0])
+
     gap = 0.05
-    snap.keep(np.zeros(snap.count, dtype=bool))
-    snap.ids = ["t"]
-    snap.state = np.array([[car[X] - 0.3 - 0.643 - gap, car[Y], 1.0, 0.0, 0.0]])
-    snap.half_length, snap.half_width = np.array([0.643]), np.array([0.257])
-    snap.radius = np.hypot(snap.half_length, snap.half_width)
+    vehicle[0, 0, Y] = car[0, 0, Y]
     for g, expected in ((gap, False), (-gap, True)):
-        snap.state[0, X] = car[X] - 0.3 - 0.643 - g
-        assert env._traffic_hits()[0, 0] == expected
-    snap.state[0, HEADING] = np.pi / 2  # turned across the lane: now 0.257 long in x
-    snap.state[0, X] = car[X] - 0.3 - 0.257 - gap
-    assert not env._traffic_hits()[0, 0]
-    snap.state[0, X] += 2 * gap
-    assert env._traffic_hits()[0, 0]
+        vehicle[0, 0, X] = car[0, 0, X] - 0.3 - 0.643 - g
+        assert hits() == expected
+    vehicle[0, 0, HEADING] = np.pi / 2  # turned across the lane: now 0.257 long in x
+    vehicle[0, 0, X] = car[0, 0, X] - 0.3 - 0.257 - gap
+    assert not hits()
+    vehicle[0, 0, X] += 2 * gap
+    assert hits()
+    mask[:] = False
+    assert not hits()
 
 
 def test_actions_are_checked(env: SumoLaneChangeEnv) -> None:
