@@ -14,7 +14,16 @@ each car's ``act`` writes into the action batch the world steps. A step is one c
 ``world.step``: clip, action noise, the bicycle kernel, road-edge and car-car collisions,
 the paper's reward, observations with noise. So this host and the batched twin
 (``lanechange.batched_env``) draw the same random numbers in the same order and give the
-same trajectories from the same seed and actions (``tests/lanechange/test_parity.py``).
+same trajectories from the same seed and actions (``tests/lanechange/test_lanechange_parity.py``).
+
+Other road users. Every vehicle on ``road.vehicles`` that is not a learned car (e.g.
+highway-env's ``IDMVehicle``) is an entity of the world (:mod:`lanechange.road_users`):
+the learned cars collide with it (collision kind ``"traffic"``, the road-edge penalty) and
+see it among their K nearest others, in the world step shared with the batched and SUMO
+hosts. Put them on the road per episode by overriding :meth:`LaneChangeEnv.create_road_users`
+(called at every reset, like highway-env's ``_create_vehicles``), or after a reset with
+:meth:`LaneChangeEnv.add_vehicle`; at most ``entity_capacity`` (host config, default 16)
+at once. highway-env steps them (``act`` then ``step``) after the learned cars moved.
 
 highway-env multi-agent conventions:
 
@@ -52,7 +61,8 @@ from highway_env.envs.common.action import ActionType
 from highway_env.envs.common.observation import ObservationType
 from highway_env.vehicle.graphics import VehicleGraphics
 
-from lanechange.road import HostConfig, MetreFrame, make_road, split_config
+from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
+from lanechange.road_users import RoadVehicles
 from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
 from lanechange.vehicle import GoalLandmark, KernelVehicle
 from simcore.adapters import TrailRecorder, action_space, observation_space
@@ -163,7 +173,9 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.scenario = LaneChangeScenario.from_config(self.lane_config)
         self.frame = MetreFrame(self.host_config.metres_per_unit, self.lane_config.road_width)
         previous = self.world
-        self.world = BatchedMultiAgentEnv(self.scenario, 1, autoreset=False)
+        capacity = self.host_config.entity_capacity
+        self.road_users = RoadVehicles(self, capacity) if capacity else None
+        self.world = BatchedMultiAgentEnv(self.scenario, 1, autoreset=False, entities=self.road_users)
         if previous is not None:
             self.world.rng = previous.rng  # keep the random stream across a reconfiguration
         hz = 1.0 / self.lane_config.kinematics.dt
@@ -235,9 +247,10 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     def _sync_flags(self) -> None:
         """Crashed cars in highway-env's crash colour, reached goals marked hit."""
         world = self.world
-        broken = (world.broken_course[0] | world.broken_agent[0]).tolist()
+        broken = (world.broken_course[0] | world.broken_agent[0] | world.broken_traffic[0]).tolist()
         for vehicle, goal, colour, crashed, hit in zip(
-            self.road.vehicles, self.road.objects, self.agent_colours, broken, world.reached[0].tolist(), strict=True
+            self.controlled_vehicles, self.road.objects, self.agent_colours, broken, world.reached[0].tolist(),
+            strict=True,
         ):
             vehicle.crashed = crashed
             vehicle.color = VehicleGraphics.RED if crashed else colour
@@ -264,9 +277,32 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         obs, info = super().reset(seed=seed, options=options)
         return obs, info
 
+    def create_road_users(self) -> list[Any]:
+        """The other vehicles an episode starts with (none here): override to add traffic,
+        as highway-env's ``_create_vehicles`` (:meth:`add_vehicle` shows how to make one)."""
+        return []
+
+    def add_vehicle(
+        self, paper_lane: int, x: float, speed: float = 0.0, vehicle_class: Any = None
+    ) -> Any:
+        """Put a highway-env vehicle (default ``IDMVehicle``) on paper lane ``paper_lane``
+        (0 = bottom) at ``x`` with ``speed`` (paper units); it is an entity from the next
+        step on. Returns the vehicle."""
+        if vehicle_class is None:
+            from highway_env.vehicle.behavior import IDMVehicle
+
+            vehicle_class = IDMVehicle
+        s = self.frame.metres_per_unit
+        lane_index = highway_lane_index(self.lane_config, paper_lane)
+        vehicle = vehicle_class.make_on_lane(self.road, lane_index, longitudinal=x * s, speed=speed * s)
+        self.road.vehicles.append(vehicle)
+        return vehicle
+
     def _reset(self) -> None:
         if self._scene_world is not self.world:
             self._build_scene()
+        self.road.vehicles = list(self.controlled_vehicles)
+        self.road.vehicles.extend(self.create_road_users())
         self.world.reset(seed=self._reset_seed)
         self._reset_seed = None
         self._actions[:] = 0.0
@@ -301,7 +337,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
             rewards, terminated, truncated, active = np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), world.active[0]
         else:
             rewards, terminated, truncated, active = self._last
-        broken = world.broken_course[0] | world.broken_agent[0]
+        broken = world.broken_course[0] | world.broken_agent[0] | world.broken_traffic[0]
         info: dict[str, Any] = {
             "speed": self.vehicle.speed,
             "crashed": bool(broken.any()),
@@ -312,6 +348,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
             "agents_active": tuple(active.tolist()),
             "agents_reached": tuple(world.reached[0].tolist()),
             "agents_broken": tuple(broken.tolist()),
+            "agents_hit_traffic": tuple(world.broken_traffic[0].tolist()),
         }
         if self._last is not None:
             info["clipped_actions"] = self._clipped

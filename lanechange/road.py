@@ -39,7 +39,7 @@ ROAD_NODES = ("0", "1")
 
 @dataclass(frozen=True)
 class HostConfig:
-    """Rendering and unit knobs of the highway-env host (they never change the task)."""
+    """Rendering, unit and capacity knobs of the highway-env host (they never change the task)."""
 
     metres_per_unit: float = bounded(8.0, 0.0, None, lo_open=True, doc="highway-env metres per paper unit")
     screen_width: int = bounded(900, 64, 4096, doc="viewer width (px)")
@@ -47,6 +47,9 @@ class HostConfig:
     show_trajectories: bool = dataclasses.field(default=True, metadata={"doc": "draw each car's path so far"})
     real_time_rendering: bool = dataclasses.field(
         default=False, metadata={"doc": "human mode: wait so that one step lasts dt seconds"}
+    )
+    entity_capacity: int = bounded(
+        16, 0, 4096, doc="most other (non-learned) vehicles on the road at once; 0: none allowed"
     )
 
 
