@@ -271,7 +271,8 @@ class BatchedMultiAgentEnv:
         self.reached[rows] = False
         self.broken_course[rows] = False
         self.broken_agent[rows] = False
-        self.broken_traffic[rows] = False
+        if self.provider.capacity:  # never set without entities
+            self.broken_traffic[rows] = False
         self.steps[rows] = 0
         self.episode_return[rows] = 0.0
         self.reach_step[rows] = -1
