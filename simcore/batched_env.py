@@ -125,6 +125,9 @@ class BatchedMultiAgentEnv:
         self.rng = np.random.default_rng(seed)
         e = num_envs
         work = self._work = _StepWork(e, n, self.layout, m)
+        shape = scenario.shape
+        if shape.kind == "box":
+            work.box_reach_squared = shape.length * shape.length + shape.width * shape.width
         self.entities = work.entities_ext.rows(slice(0, e))
         # state, goals and obs are the first E rows of buffers with room for E restarted
         # envs, so a step observes the continuing and the restarted envs in one pass
@@ -258,8 +261,19 @@ class BatchedMultiAgentEnv:
         if shape.kind == "circle":
             pair = circles_overlap(xi, yi, xj, yj, 2.0 * shape.radius)
         else:
+            # the box test only for pairs whose circumscribed circles touch (an exact
+            # prefilter: boxes can only overlap then), elementwise, so the same bits
             hl, hw = 0.5 * shape.length, 0.5 * shape.width
-            pair = boxes_overlap(xi, yi, state[:, i, HEADING], xj, yj, state[:, j, HEADING], hl, hw, hl, hw)
+            dx, dy = xi - xj, yi - yj
+            near = dx * dx + dy * dy <= work.box_reach_squared
+            pair = np.zeros(near.shape, dtype=bool)
+            if near.any():
+                rows, cols = np.nonzero(near)
+                pi, pj = i[cols], j[cols]
+                pair[rows, cols] = boxes_overlap(
+                    xi[rows, cols], yi[rows, cols], state[rows, pi, HEADING],
+                    xj[rows, cols], yj[rows, cols], state[rows, pj, HEADING], hl, hw, hl, hw,
+                )  # fmt: skip
         pair &= moving[:, i]
         pair &= moving[:, j]
         hit: np.ndarray = (pair @ work.pair_members) > 0.0
@@ -440,6 +454,7 @@ class _StepWork:
         self.controls = np.zeros((e, n, ACTION_DIM))
         self.moving = np.zeros((e, n), dtype=bool)
         self.no_hits = np.zeros((e, n), dtype=bool)
+        self.box_reach_squared = 0.0  # (2 x half diagonal)^2 of box footprints, set by the env
         # other road users: E rows of entity slots plus E for restarted envs, and the pool
         # of observable road users (agents, then entities) with who sees whom
         self.entities_ext = EntityBatch(2 * e, m)

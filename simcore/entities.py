@@ -68,8 +68,8 @@ class EntityBatch:
         if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 0:
             raise EntityError(f"entity capacity must be an integer >= 0, got {capacity!r}")
         self.state = np.zeros((num_envs, int(capacity), STATE_DIM))
-        self.half_length = np.zeros((num_envs, int(capacity)))
-        self.half_width = np.zeros((num_envs, int(capacity)))
+        self.half_length = np.ones((num_envs, int(capacity)))  # empty slots keep a positive size
+        self.half_width = np.ones((num_envs, int(capacity)))
         self.mask = np.zeros((num_envs, int(capacity)), dtype=bool)
 
     @classmethod
@@ -103,8 +103,9 @@ class EntityBatch:
         half_width: float | np.ndarray,
     ) -> None:
         """Set env ``env``'s entities to ``state [K, 5]`` with sizes (scalars or ``[K]``):
-        they fill the first K slots, the rest are emptied. K above the capacity, a wrong
-        shape or a non-finite value raises :class:`EntityError`."""
+        they fill the first K slots, the rest are emptied. K above the capacity or a wrong
+        shape raises :class:`EntityError`; the values are checked by :meth:`check` (which
+        the world calls after every provider call)."""
         state = np.asarray(state, dtype=np.float64)
         if state.ndim != 2 or state.shape[1] != STATE_DIM:
             raise EntityError(f"entity state must have shape (count, {STATE_DIM}), got {state.shape}")
@@ -114,9 +115,11 @@ class EntityBatch:
                 f"{count} entities in env {env} exceed the entity capacity {self.capacity}; "
                 f"raise the capacity (e.g. entity_capacity=...) of the env or host"
             )
-        lengths = np.broadcast_to(np.asarray(half_length, dtype=np.float64), (count,))
-        widths = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (count,))
-        _check_values(f"entities of env {env}", state, lengths, widths)
+        lengths = np.asarray(half_length, dtype=np.float64)
+        widths = np.asarray(half_width, dtype=np.float64)
+        for name, sizes in (("half_length", lengths), ("half_width", widths)):
+            if sizes.ndim and sizes.shape != (count,):
+                raise EntityError(f"entity {name} must be a scalar or have shape ({count},), got {sizes.shape}")
         self.state[env, :count] = state
         self.half_length[env, :count] = lengths
         self.half_width[env, :count] = widths
@@ -126,10 +129,16 @@ class EntityBatch:
     def check(self) -> None:
         """Raise :class:`EntityError` unless every masked slot holds finite values and
         positive sizes (the world calls this after each provider call)."""
-        if self.capacity == 0 or not self.mask.any():
+        if self.capacity == 0:
+            return
+        hl, hw = self.half_length, self.half_width
+        # the fast path, a few passes: a sum is finite when every term is (a sum that
+        # overflows, or a bad value in an empty slot, gets the exact check below); empty
+        # slots keep a positive size (1 at the start, then whatever was written there)
+        if np.isfinite(self.state.sum() + hl.sum() + hw.sum()) and hl.min() > 0.0 and hw.min() > 0.0:
             return
         m = self.mask
-        _check_values("entities", self.state[m], self.half_length[m], self.half_width[m], where=np.argwhere(m))
+        _check_values("entities", self.state[m], hl[m], hw[m], where=np.argwhere(m))
 
     def copy_state(self) -> dict[str, np.ndarray]:
         """Copies of the arrays (for checkpoints)."""

@@ -159,6 +159,7 @@ class SumoTraffic(EntityProvider):
         self._cars = np.zeros((lane.num_agents, STATE_DIM))  # the learned cars' states of the last call
         self._constants: Any = None
         self._vars: list[int] = []
+        self._vehicle_constants: dict[str, tuple[float, float, float]] = {}  # length, width, max speed
 
     # ------------------------------------------------------------------ provider hooks
     def seed(self, seed: int | None) -> None:
@@ -225,14 +226,14 @@ class SumoTraffic(EntityProvider):
             extra=self._sumo_options,
         )
         self.sim.start_or_load(args)
+        self._vehicle_constants.clear()  # ids repeat between episodes
         api = self.sim.api
         if self._constants is None:
             tc = self.sim._module.constants
             self._constants = tc
-            self._vars = [
-                tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH,
-                tc.VAR_ALLOWED_SPEED, tc.VAR_MAXSPEED,
-            ]  # fmt: skip
+            # what changes every step is subscribed; a vehicle's size and maximum speed are
+            # read once, when it departs (fewer values for libsumo to convert each step)
+            self._vars = [tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_ALLOWED_SPEED]
         return api
 
     def front_xy_angle(self, i: int) -> tuple[float, float, float]:
@@ -255,24 +256,23 @@ class SumoTraffic(EntityProvider):
 
     def _pull_traffic(self, api: Any) -> None:
         """Subscribe new traffic vehicles and read every traffic vehicle's pose and speed."""
+        constants = self._vehicle_constants
         for vid in api.simulation.getDepartedIDList():
             if not vid.startswith("learned."):
                 api.vehicle.subscribe(vid, self._vars)
+                vehicle = api.vehicle
+                constants[vid] = (vehicle.getLength(vid), vehicle.getWidth(vid), vehicle.getMaxSpeed(vid))
         results = api.vehicle.getAllSubscriptionResults()
-        tc = self._constants
         if not results:
             self.traffic = TrafficSnapshot()
             return
+        tc = self._constants
+        pos, spd, ang, allowed = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_ALLOWED_SPEED
         snap = self.traffic
         snap.ids = list(results)
-        pos, spd, ang, length, width, allowed, vmax = (
-            tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_LENGTH, tc.VAR_WIDTH, tc.VAR_ALLOWED_SPEED,
-            tc.VAR_MAXSPEED,
-        )  # fmt: skip
         raw = np.array(
-            [(*r[pos], r[spd], r[ang], r[length], r[width], r[allowed], r[vmax]) for r in results.values()],
-            dtype=np.float64,
-        )
+            [(*r[pos], r[spd], r[ang], *constants[vid], r[allowed]) for vid, r in results.items()], dtype=np.float64
+        )  # columns: x, y, speed, angle, length, width, max speed, allowed speed (SUMO units)
         heading = np.radians(90.0 - raw[:, 3])
         half_length_m = 0.5 * raw[:, 4]
         state = np.zeros((len(raw), STATE_DIM))
@@ -285,7 +285,7 @@ class SumoTraffic(EntityProvider):
         snap.half_width = 0.5 * raw[:, 5] / self._m
         snap.radius = np.hypot(snap.half_length, snap.half_width)
         snap.speed_mps = raw[:, 2]
-        snap.desired_mps = np.minimum(raw[:, 6], raw[:, 7])
+        snap.desired_mps = np.minimum(raw[:, 7], raw[:, 6])
 
     def _clear_start(self, api: Any) -> None:
         """Remove traffic inside the start clearance of each learned car."""

@@ -54,14 +54,16 @@ def test_write_fills_the_first_slots_and_empties_the_rest() -> None:
     [
         (np.ones((4, 5)), 0.5, "exceed the entity capacity 3"),
         (np.ones((2, 4)), 0.5, r"shape \(count, 5\)"),
-        (np.array([[0.0, np.nan, 0, 0, 0]]), 0.5, "state must be finite; got .*nan.* at row 0"),
+        (np.array([[0.0, np.nan, 0, 0, 0]]), 0.5, r"state must be finite; got .*nan.* at slot \(0, 0\)"),
         (np.ones((1, 5)), 0.0, "half_length must be > 0"),
         (np.ones((1, 5)), np.inf, "half_length must be finite"),
     ],
 )
 def test_bad_entities_get_a_named_error(state: np.ndarray, half_length: float, message: str) -> None:
+    batch = EntityBatch(1, 3)
     with pytest.raises(EntityError, match=message):
-        EntityBatch(1, 3).write(0, state, half_length, 0.1)
+        batch.write(0, state, half_length, 0.1)
+        batch.check()  # values are checked here (the world calls it after every provider call)
 
 
 @pytest.mark.parametrize("capacity", [-1, 1.5, True])
