@@ -14,7 +14,7 @@ otherwise                      ``-d / distance_divisor`` (``distance_sign="negat
 =============================  ==============================================
 
 The printed paper rewards distance (``+d/1000``), which would pay an agent for staying
-away; DESIGN.md treats that as a typo, so ``negative`` is the default and the literal
+away; we read that as a sign typo, so ``negative`` is the default and the literal
 reading stays selectable. A broken or reached agent is frozen and leaves the world: it is
 no longer an obstacle, it gets no further reward, and its later steps are masked out.
 An episode succeeds when every agent reached its goal.

@@ -80,6 +80,17 @@ def test_a_provider_writing_non_finite_values_is_caught_by_the_world(make_toy: C
         env.step(np.zeros((2, 2, 2)))
 
 
+def test_a_provider_that_replaces_an_array_with_another_shape_is_caught(make_toy: Callable) -> None:
+    class Reshaping(Misbehaving):
+        def step(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
+            out.state = np.zeros((1, 3, 5))
+
+    env = BatchedMultiAgentEnv(make_toy(2), 1, seed=0, entities=Reshaping(0.0))
+    env.reset()
+    with pytest.raises(EntityError, match=r"entity array 'state' must keep its shape \(1, 2, 5\), got \(1, 3, 5\)"):
+        env.step(np.zeros((1, 2, 2)))
+
+
 def test_the_world_wants_a_provider(make_toy: Callable) -> None:
     with pytest.raises(TypeError, match="EntityProvider"):
         BatchedMultiAgentEnv(make_toy(2), 1, entities=object())  # type: ignore[arg-type]
