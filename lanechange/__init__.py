@@ -38,7 +38,10 @@ Entry points:
 * :func:`batched_env` – the :class:`~simcore.batched_env.BatchedMultiAgentEnv` for training
   (the same kernel, rules and noise streams as the highway-env host);
 * :func:`make_scenario` – the scenario object itself;
-* :class:`lanechange.highway_host.LaneChangeEnv` – the highway-env environment class.
+* :class:`lanechange.highway_host.LaneChangeEnv` – the highway-env environment class;
+* :data:`lanechange.domain.DOMAIN` – the scenarios, views and renderer as a
+  :class:`simcore.domain.Domain` (found by the core through the ``iamarl.domains`` entry
+  point ``lanechange``).
 
 Pictures of an episode (GIF and five-frame filmstrip): ``python -m lanechange.pictures``.
 """
@@ -71,12 +74,12 @@ def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario:
 
 
 def _scenario_and_renderer(variant: str, config: dict[str, Any]) -> tuple[LaneChangeScenario, Any]:
-    from lanechange.render import WorldRenderer
-    from lanechange.road import HostConfig, split_config
+    from lanechange.domain import DOMAIN
+    from lanechange.road import split_config
 
     task, host = split_config(config)
-    from_dict(HostConfig, host)  # validate now, not at the first render
-    return make_scenario(variant, **task), WorldRenderer(host)
+    scenario = make_scenario(variant, **task)
+    return scenario, DOMAIN.renderer(scenario, **host)
 
 
 def parallel_env(variant: str = "C2", render_mode: str | None = None, **config: Any) -> Any:

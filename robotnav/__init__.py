@@ -19,7 +19,9 @@ Entry points:
 
 * :func:`parallel_env` – the PettingZoo ``ParallelEnv``;
 * :func:`batched_env` – the :class:`~simcore.batched_env.BatchedMultiAgentEnv` for training;
-* :func:`make_scenario` – the scenario object itself.
+* :func:`make_scenario` – the scenario object itself;
+* :data:`robotnav.domain.DOMAIN` – all of the above as a :class:`simcore.domain.Domain`
+  (found by the core through the ``iamarl.domains`` entry point ``robotnav``).
 """
 
 from __future__ import annotations

@@ -7,16 +7,29 @@ dataclass fields merge recursively instead of being replaced (the cautionary tal
 highway-env issue #723, where nested defaults were silently dropped), unknown keys are an
 error that lists the allowed keys, and every value is type- and range-checked with a
 message that names the field and its allowed range.
+
+It also holds the two plain-data helpers every package shares: :func:`read_toml` (the one
+``tomllib`` import, with the ``tomli`` fallback of Python 3.10) and :func:`deep_merge`
+(nested mappings merged table by table).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import types
 import typing
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any, TypeVar
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+TOMLDecodeError = tomllib.TOMLDecodeError
 
 T = TypeVar("T")
 
@@ -173,4 +186,21 @@ def to_dict(config: Any) -> dict[str, Any]:
             continue
         else:
             out[field.name] = value
+    return out
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The TOML file at ``path`` as a dict (``OSError`` if unreadable, :data:`TOMLDecodeError` if malformed)."""
+    with Path(path).open("rb") as f:
+        return tomllib.load(f)
+
+
+def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
     return out

@@ -1,27 +1,29 @@
-"""The four environments of the paper by name, for the trainer and the command line.
+"""Scenarios and batched envs by env name, the one place a run's ``(env name, env config)`` becomes a world.
 
-``make_scenario("C2-fixed", **config)`` and ``make_batched("R3", num_envs, ...)`` import
-the domain package lazily, so the core stays free of domain imports.
+``make_scenario("C2-fixed", **config)`` and ``make_batched("R3", num_envs, ...)`` find the
+env's domain in the registry of :mod:`simcore.domain` (entry points, loaded lazily), so the
+core names no domain package. :data:`ENVIRONMENTS` is the live ``{env name: domain name}``
+view of that registry (for command-line choices and config validation).
 """
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Mapping
 from typing import Any
 
 from simcore.batched_env import BatchedMultiAgentEnv
+from simcore.domain import EnvNames, domain_of
 from simcore.scenario import Scenario
 
-ENVIRONMENTS: dict[str, str] = {"C2": "lanechange", "C2-fixed": "lanechange", "R2": "robotnav", "R3": "robotnav"}
+ENVIRONMENTS: Mapping[str, str] = EnvNames()
 
 
 def make_scenario(name: str, **config: Any) -> Scenario:
-    """Build the named scenario; ``config`` overrides its domain config."""
-    if name not in ENVIRONMENTS:
-        raise ValueError(f"unknown environment {name!r}; choose one of {sorted(ENVIRONMENTS)}")
-    module = importlib.import_module(ENVIRONMENTS[name])
-    scenario: Scenario = module.make_scenario(name, **config)
-    return scenario
+    """Build the named scenario; ``config`` overrides its domain config.
+
+    An unknown name raises :class:`~simcore.domain.DomainError` (a ``ValueError``) listing the known ones.
+    """
+    return domain_of(name).make_scenario(name, **config)
 
 
 def make_batched(
