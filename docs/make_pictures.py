@@ -6,7 +6,7 @@ Usage (after the acceptance runs of ``benchmarks/trainer_acceptance.py``)::
         runs/acceptance-C2-fixed-iatrpo-s0:docs/images/lanechange_C2-fixed_iatrpo
 
 Each ``RUN:STEM`` writes ``STEM-filmstrip.png`` and ``STEM.gif`` of the first successful
-episode from seed 0 on (see :func:`trainers.evaluation.films.save_episode_pictures`).
+episode from seed 0 on (see :func:`evaluation.films.save_episode_pictures`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from trainers.evaluation.films import save_episode_pictures
+from evaluation.films import save_episode_pictures
+from evaluation.protocols import scenario_of
 from trainers.policy import load_run
 
 
@@ -27,7 +28,7 @@ def main(pairs: list[str]) -> int:
         if not sep or not stem:
             raise SystemExit(f"expected RUN:STEM, got {pair!r}")
         run = load_run(run_dir)
-        paths, seed, success = save_episode_pictures(run.env_name, run.env_config, run.policies, Path(stem), seed=0)
+        paths, seed, success = save_episode_pictures(scenario_of(run), run.policies, Path(stem), seed=0)
         print(f"{run_dir}: seed {seed} ({'success' if success else 'no success'}) -> {', '.join(map(str, paths))}")
     return 0
 

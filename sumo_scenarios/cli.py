@@ -1,58 +1,19 @@
-"""``iamarl sumo-eval`` (trained lane-change policies in SUMO traffic) and ``iamarl sumo-net``.
-
-``iamarl sumo-eval RUN --traffic medium --episodes 200`` loads the run's final policies
-(``trainers.policy.load_run``, imported only here), builds the run's scenario (the shipped
-scenario file of its env, ``C2`` or ``C2-fixed``, with the run's ``env_config`` applied;
-or ``--scenario FILE``) and evaluates them at each traffic level
-(:mod:`sumo_scenarios.evaluate`). ``--traffic all`` sweeps every level of the file;
-``--traffic light,heavy`` picks some. Results go to ``RUN/sumo_eval/`` (or ``--out``):
-``sumo_eval.md`` (printed too), ``.csv``, ``.json``, ``sumo_eval_episodes.csv`` and the
-figure ``sumo_eval.png``.
+"""``iamarl sumo-net``: generate a scenario's SUMO network and routes (the host's own command).
 
 ``iamarl sumo-net SCENARIO`` generates (or, with ``--force``, regenerates) the scenario's
-SUMO network and routes in the cache and prints where they are.
+SUMO network and routes in the cache and prints where they are. Evaluating trained
+policies in SUMO traffic (``iamarl sumo-eval``) is the application layer's
+(:mod:`iamarl.sumo_eval_cli`): this package imports neither the trainer nor the evaluation.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
-
-LANE_CHANGE_ENVS = ("C2", "C2-fixed")
-
-
-def _load_run(run_dir: str) -> Any:
-    """The trained run (lazy import: the trainer stack loads only for this command)."""
-    from trainers.policy import load_run
-
-    return load_run(run_dir)
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser(
-        "sumo-eval",
-        help="evaluate trained lane-change policies in SUMO traffic",
-        description="Run a trained C2 / C2-fixed run's final policies in SUMO background traffic and report "
-        "success, collisions by kind, minimum gap and time-to-collision, traffic speed and the delay the "
-        "learned cars impose, per traffic level (table + plots).",
-    )
-    p.add_argument("run", help="run folder (as written by `iamarl train`)")
-    p.add_argument(
-        "--traffic", default="medium", help="traffic level, comma-separated levels, or 'all' (default: medium)"
-    )
-    p.add_argument("--episodes", type=int, default=200, help="episodes per level (default: 200)")
-    p.add_argument("--scenario", default=None, help="scenario name or .toml file (default: the run's env)")
-    p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo")
-    p.add_argument("--seed", type=int, default=0, help="evaluation seed (episode starts and SUMO seeds)")
-    p.add_argument("--out", default=None, help="output folder (default: RUN/sumo_eval)")
-    p.add_argument("--ttc-threshold", type=float, default=1.5, help="TTC conflict threshold in s (default: 1.5)")
-    p.add_argument("--no-baseline", action="store_true", help="skip the no-learned-cars replay (no imposed delay)")
-    p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: ~/.cache/iamarl/sumo)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.set_defaults(func=sumo_eval_main)
-
     n = subparsers.add_parser("sumo-net", help="generate a scenario's SUMO network and routes")
     n.add_argument("scenario", help="scenario name (C2, C2-fixed) or .toml file")
     n.add_argument("--force", action="store_true", help="regenerate even if cached")
@@ -60,78 +21,10 @@ def register(subparsers: Any) -> None:
     n.set_defaults(func=sumo_net_main)
 
 
-def _error(message: str) -> int:
+def fail(message: str) -> int:
+    """Print ``iamarl: error: message`` to stderr; returns the exit code 2."""
     print(f"iamarl: error: {message}", file=sys.stderr)
     return 2
-
-
-def _levels(spec: str, available: tuple[str, ...]) -> list[str]:
-    if spec == "all":
-        return list(available)
-    levels = [s.strip() for s in spec.split(",") if s.strip()]
-    unknown = [s for s in levels if s not in available]
-    if unknown or not levels:
-        raise ValueError(f"--traffic {spec!r}: unknown level(s) {unknown}; choose from {list(available)} or 'all'")
-    return levels
-
-
-def sumo_eval_main(args: argparse.Namespace) -> int:
-    from sumo_scenarios.backend import SumoError
-    from sumo_scenarios.evaluate import evaluate_policies, write_report
-    from sumo_scenarios.scenario_file import ScenarioFileError, load_scenario
-
-    if args.episodes < 1:
-        return _error(f"--episodes must be >= 1, got {args.episodes}")
-    if args.ttc_threshold <= 0:
-        return _error(f"--ttc-threshold must be > 0, got {args.ttc_threshold}")
-    try:
-        run = _load_run(args.run)
-    except (OSError, RuntimeError, ValueError) as error:
-        return _error(str(error))
-    if args.scenario is None and run.env_name not in LANE_CHANGE_ENVS:
-        return _error(
-            f"sumo-eval evaluates lane-change runs ({', '.join(LANE_CHANGE_ENVS)}); this run is {run.env_name!r}"
-        )
-    try:
-        scenario = load_scenario(args.scenario or run.env_name, dict(run.env_config))
-        levels = _levels(args.traffic, scenario.level_names)
-    except (ScenarioFileError, ValueError, FileNotFoundError) as error:
-        return _error(str(error))
-    out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
-    progress, bar = _progress(not args.no_progress, len(levels) * args.episodes)
-    try:
-        results = evaluate_policies(
-            scenario, run.policies, levels, args.episodes, seed=args.seed, backend=args.backend,
-            cache_dir=args.cache_dir, baseline=not args.no_baseline, ttc_threshold_s=args.ttc_threshold,
-            progress=progress,
-        )  # fmt: skip
-    except (SumoError, ValueError) as error:
-        return _error(str(error))
-    finally:
-        if bar is not None:
-            bar.close()
-    title = f"SUMO evaluation of {Path(args.run).name} ({getattr(run, 'algo', '?')}, {scenario.name})"
-    meta = {"run": str(args.run), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
-            "backend": args.backend, "seed": args.seed, "episodes": args.episodes}  # fmt: skip
-    paths = write_report(results, out_dir, title=title, ttc_threshold_s=args.ttc_threshold, meta=meta)
-    print(paths["markdown"].read_text(encoding="utf-8"))
-    for kind, path in paths.items():
-        print(f"{kind:>9}: {path}")
-    return 0
-
-
-def _progress(enabled: bool, total: int) -> tuple[Any, Any]:
-    if not enabled:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, unit="episode", file=sys.stderr)
-
-    def update(level: str, done: int) -> None:
-        bar.set_description(level)
-        bar.update(1)
-
-    return update, bar
 
 
 def sumo_net_main(args: argparse.Namespace) -> int:
@@ -142,7 +35,7 @@ def sumo_net_main(args: argparse.Namespace) -> int:
     try:
         files = ensure_network(load_scenario(args.scenario), args.cache_dir, force=args.force)
     except (ScenarioFileError, SumoError, ValueError, FileNotFoundError) as error:
-        return _error(str(error))
+        return fail(str(error))
     print(f"directory: {files.directory}")
     print(f"  network: {files.net}")
     for level, path in files.routes.items():

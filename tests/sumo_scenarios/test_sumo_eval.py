@@ -18,9 +18,10 @@ import pytest
 from PIL import Image
 
 import sumo_scenarios
-from sumo_scenarios import cli as sumo_cli
-from sumo_scenarios.evaluate import evaluate_policies, write_report
-from trainers.cli import main
+from evaluation.sumo.levels import evaluate_policies
+from evaluation.sumo.report import write_sumo_report
+from iamarl import sumo_eval_cli as sumo_cli
+from iamarl.cli import main
 
 
 class GoalSeeker:
@@ -104,7 +105,7 @@ def test_report_files(tmp_path: Path, cache_dir: Path) -> None:
     sf = sumo_scenarios.load_scenario("C2", {"max_steps": 40})
     results = evaluate_policies(sf, [GoalSeeker("bottom"), GoalSeeker("top")], ["none", "light"], 2,
                                 cache_dir=str(cache_dir))  # fmt: skip
-    paths = write_report(results, tmp_path / "out", title="test", meta={"run": "x"})
+    paths = write_sumo_report(results, tmp_path / "out", title="test", meta={"run": "x"})
     table = paths["markdown"].read_text()
     assert table.count("\n| none |") == 1 and table.count("\n| light |") == 1
     with paths["csv"].open() as f:

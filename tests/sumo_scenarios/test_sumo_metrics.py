@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from evaluation.sumo.safety import box_corners, box_gap, time_to_collision
 from simcore.geometry import boxes_overlap
-from sumo_scenarios.metrics import box_corners, box_gap, time_to_collision
 
 
 def perimeter(x: float, y: float, h: float, hl: float, hw: float, per_edge: int = 150) -> np.ndarray:

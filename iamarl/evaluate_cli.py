@@ -12,7 +12,7 @@ Examples::
 ``report.md``, the CSVs, ``evaluation.json`` and the figures into ``--out``.
 ``reproduce`` trains what is missing (finished runs are skipped, stopped ones resume;
 ``--no-train`` skips training and reports what has finished) and then evaluates and
-reports everything (see :mod:`trainers.evaluation.reproduce`).
+reports everything (see :mod:`iamarl.reproduce`).
 """
 
 from __future__ import annotations
@@ -25,10 +25,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from evaluation.compromise import SA_WORLDS
+from evaluation.mixed import DEFAULT_TEAMS
+from evaluation.pipeline import ALGO_ORDER, ENV_ORDER
+from iamarl.reproduce import DONE_FILE, QUICK, Protocol
 from simcore.config import ConfigError
-from trainers.evaluation.compromise import SA_WORLDS
-from trainers.evaluation.pipeline import ALGO_ORDER, ENV_ORDER
-from trainers.evaluation.reproduce import DONE_FILE, QUICK, Protocol
 
 
 def _positive(text: str) -> int:
@@ -45,7 +46,8 @@ def _common(p: argparse.ArgumentParser, episodes_default: int | None) -> None:
     p.add_argument("--episodes", type=_positive, default=episodes_default,
                    help="evaluation episodes per run and per mixed team" +
                         (f" (default {episodes_default})" if episodes_default else ""))
-    p.add_argument("--mixed-teams", type=_positive, default=None, help="mixed teams per group (default 20)")
+    p.add_argument("--mixed-teams", type=_positive, default=None,
+                   help=f"mixed teams per group (default {DEFAULT_TEAMS})")
     p.add_argument("--threads", type=_positive, default=1, help="torch threads per process (default 1)")
     p.add_argument("--no-gifs", action="store_true", help="skip the GIFs (filmstrips are still drawn)")
 
@@ -101,9 +103,9 @@ def find_runs(paths: list[Path]) -> list[Path]:
 
 
 def run_evaluate(args: argparse.Namespace) -> int:
-    from trainers.evaluation.pipeline import write_outputs
-    from trainers.evaluation.report import success_tables, write_report
-    from trainers.evaluation.reproduce import evaluate_dirs
+    from evaluation.pipeline import write_outputs
+    from evaluation.report import success_tables, write_report
+    from iamarl.reproduce import evaluate_dirs
 
     start = time.perf_counter()
     try:
@@ -114,7 +116,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
                                     "`iamarl train --run-dir RUN --resume` or leave them out")
         evaluation = evaluate_dirs(
             dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
-            frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or 20,
+            frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,
             sa_world=args.sa_world)
         import torch
 
@@ -154,7 +156,7 @@ def protocol_from_args(args: argparse.Namespace) -> Protocol:
 
 
 def run_reproduce(args: argparse.Namespace) -> int:
-    from trainers.evaluation.reproduce import reproduce
+    from iamarl.reproduce import reproduce
 
     try:
         protocol = protocol_from_args(args)

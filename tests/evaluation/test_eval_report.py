@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from evaluation_fakes import fake_runs
 
+from evaluation.metrics import run_metrics
+from evaluation.pipeline import evaluate_runs, group_runs, write_outputs
+from evaluation.report import pct, write_report
+from evaluation.rollout import run_episodes
 from simcore.registry import make_scenario
-from trainers.evaluation.metrics import run_metrics
-from trainers.evaluation.pipeline import evaluate_runs, group_runs, write_outputs
-from trainers.evaluation.report import pct, write_report
-from trainers.evaluation.rollout import run_episodes
 
 EPISODES = 40
 

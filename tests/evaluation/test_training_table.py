@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from trainers.evaluation.files import read_csv_columns
-from trainers.evaluation.reproduce import TrainJob, training_table
+from evaluation.files import read_csv_columns
+from iamarl.reproduce import TrainJob, training_table
 from trainers.run import DONE_FILE
 
 

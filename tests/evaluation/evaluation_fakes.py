@@ -4,7 +4,8 @@
 controller: steer towards the goal and hold a cruise speed. Its "multi-agent" part slows
 down by ``yield_factor`` while another agent is observed within ``yield_radius``, so the
 full policy and its single-agent module (``sa_only=True``) take different paths when
-agents meet, as an IATRPO policy would.
+agents meet, as an IATRPO policy would. ``replay`` is ``trajectory_change`` on a named
+env's default scenario.
 """
 
 from __future__ import annotations
@@ -16,7 +17,16 @@ from typing import Any
 
 import numpy as np
 
+from evaluation.compromise import TrajectoryChange, trajectory_change
 from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM
+from simcore.registry import make_scenario
+
+
+def replay(env_name: str, policies: Any, episodes: int, *, sa_world: str = "solo", **kwargs: Any) -> TrajectoryChange:
+    """``trajectory_change`` of ``env_name``'s default scenario (and its ``solo_goals="own"`` twin for solo)."""
+    sa_scenario = make_scenario(env_name, solo_goals="own") if sa_world == "solo" else None
+    return trajectory_change(make_scenario(env_name), policies, episodes, sa_world=sa_world, sa_scenario=sa_scenario,
+                             **kwargs)
 
 
 @dataclass

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trainers.evaluation.metrics import (
+from evaluation.metrics import (
     EpisodeOutcomes,
     aggregate,
     first_arrival,

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from trainers.evaluation.frechet import frechet_distance, frechet_distance_batch
+from evaluation.frechet import frechet_distance, frechet_distance_batch
 
 
 def reference(p: np.ndarray, q: np.ndarray) -> float:

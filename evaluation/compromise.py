@@ -17,9 +17,9 @@ Where the SA-only replay happens (``sa_world``, a decision the paper leaves open
 * ``"solo"`` (default): every agent alone in its own copy of the world (stage-1
   conditions), so its SA path is the one it would drive without anybody else; the paper's
   dashed SA paths run through the other agents ("the single agent trajectory is in
-  collision with the other agent"), which only a world without the others produces. The
-  scenario's ``solo_goals`` is set to ``"own"`` so that solo mode keeps each agent's own
-  goal and draws no extra random numbers.
+  collision with the other agent"), which only a world without the others produces. This
+  replay runs in ``sa_scenario``, the same scenario with ``solo_goals = "own"``, so that
+  solo mode keeps each agent's own goal and draws no extra random numbers.
 * ``"shared"``: all agents on their SA modules in the multi-agent world, where collisions
   stop them.
 
@@ -30,16 +30,16 @@ unchanged.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from simcore.registry import make_scenario
-from trainers.evaluation.frechet import frechet_distance_batch
-from trainers.evaluation.protocols import Policy
-from trainers.evaluation.rollout import DEFAULT_BATCH_SIZE, Rollout, run_episodes
+from evaluation.frechet import frechet_distance_batch
+from evaluation.protocols import Policy
+from evaluation.rollout import DEFAULT_BATCH_SIZE, Rollout, run_episodes
+from simcore.scenario import Scenario
 
 SA_WORLDS = ("solo", "shared")
 
@@ -82,23 +82,31 @@ class TrajectoryChange:
 
 
 def trajectory_change(
-    env_name: str,
-    env_config: Mapping[str, Any],
+    scenario: Scenario,
     policies: Sequence[Policy],
     episodes: int,
     *,
     seed: int,
     sa_world: str = "solo",
+    sa_scenario: Scenario | None = None,
     batch_size: int = DEFAULT_BATCH_SIZE,
 ) -> TrajectoryChange:
-    """Replay ``episodes`` seeded episodes under the full and the SA-only policies (see module docstring)."""
+    """Replay ``episodes`` seeded episodes under the full and the SA-only policies (see module docstring).
+
+    ``sa_scenario`` (``sa_world="solo"`` only, required there): ``scenario`` with
+    ``solo_goals = "own"``, e.g. ``evaluation.protocols.scenario_of(run, solo_goals="own")``.
+    """
     if sa_world not in SA_WORLDS:
         raise ValueError(f"sa_world must be one of {SA_WORLDS}, got {sa_world!r}")
-    scenario = make_scenario(env_name, **dict(env_config))
+    if sa_world == "solo" and (sa_scenario is None or sa_scenario.solo_goals != "own"
+                               or sa_scenario.name != scenario.name):
+        raise ValueError("sa_world='solo' needs sa_scenario: the same scenario with solo_goals='own'")
+    if sa_world == "shared" and sa_scenario is not None:
+        raise ValueError("sa_scenario goes with sa_world='solo' only (the shared replay runs in scenario)")
     full = run_episodes(scenario, policies, episodes, seed=seed, record=True, batch_size=batch_size)
     if sa_world == "solo":
-        solo_scenario = make_scenario(env_name, **{**dict(env_config), "solo_goals": "own"})
-        single = run_episodes(solo_scenario, policies, episodes, seed=seed, solo=True, sa_only=True,
+        assert sa_scenario is not None
+        single = run_episodes(sa_scenario, policies, episodes, seed=seed, solo=True, sa_only=True,
                               record=True, batch_size=batch_size)
     else:
         single = run_episodes(scenario, policies, episodes, seed=seed, sa_only=True, record=True,

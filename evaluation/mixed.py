@@ -16,10 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from evaluation.metrics import EpisodeOutcomes
+from evaluation.protocols import Run
+from evaluation.rollout import DEFAULT_BATCH_SIZE, run_episodes
 from simcore.scenario import Scenario
-from trainers.evaluation.metrics import EpisodeOutcomes
-from trainers.evaluation.protocols import Run
-from trainers.evaluation.rollout import DEFAULT_BATCH_SIZE, run_episodes
 
 DEFAULT_TEAMS = 20
 

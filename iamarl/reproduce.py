@@ -37,10 +37,12 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from evaluation.files import read_csv_columns, to_floats, write_csv
+from evaluation.mixed import DEFAULT_TEAMS
+from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
+from evaluation.report import write_report
+from simcore.config import TOMLDecodeError, read_toml
 from simcore.registry import ENVIRONMENTS
-from trainers.evaluation.files import read_csv_columns, to_floats, write_csv
-from trainers.evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
-from trainers.evaluation.report import write_report
 
 Logger = Callable[[str], None]
 DONE_FILE = "DONE"  # trainers.run.DONE_FILE (not imported here: that pulls torch into the parent early)
@@ -58,7 +60,7 @@ class Protocol:
     algos: tuple[str, ...] = ALGO_ORDER
     seeds: int = 5
     episodes: int = 1000
-    mixed_teams: int = 20
+    mixed_teams: int = DEFAULT_TEAMS
     eval_seed: int = 0
     overrides: dict[str, Any] = field(default_factory=dict)
     gifs: bool = True
@@ -191,14 +193,9 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
 
 def _group_of(run_dir: Path) -> str:
     """The (env, env config, algo) key of a run folder, from its ``config.toml``."""
-    if sys.version_info >= (3, 11):
-        import tomllib
-    else:  # pragma: no cover
-        import tomli as tomllib
     try:
-        with (run_dir / "config.toml").open("rb") as f:
-            config = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as error:
+        config = read_toml(run_dir / "config.toml")
+    except (OSError, TOMLDecodeError) as error:
         raise ValueError(f"cannot read the run config {run_dir / 'config.toml'}: {error}") from None
     return json.dumps([config.get("env"), config.get("env_config", {}), config.get("algo")], sort_keys=True)
 
@@ -335,7 +332,7 @@ def _git_commit() -> str:
     import subprocess
 
     try:
-        root = Path(__file__).resolve().parents[2]
+        root = Path(__file__).resolve().parents[1]
         sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
                              text=True, timeout=10, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],

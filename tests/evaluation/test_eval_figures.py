@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
-from evaluation_fakes import GoalSeeker, write_metrics_csv
+from evaluation_fakes import GoalSeeker, replay, write_metrics_csv
 
-from simcore.registry import make_scenario
-from trainers.evaluation.compromise import trajectory_change
-from trainers.evaluation.figures import (
+from evaluation.figures import (
     agent_colours,
     plot_compromise,
     plot_first_arrival,
     plot_training_curves,
     plot_trajectories,
 )
+from simcore.registry import make_scenario
 
 
 def rows(path: Path) -> list[dict[str, str]]:
@@ -30,9 +30,13 @@ def is_png(path: Path) -> bool:
 
 
 def test_colours_come_from_the_domain() -> None:
-    assert agent_colours("R3", ("left", "right", "bottom")) == {
-        "left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
-    assert agent_colours("C2", ("bottom", "top")) == {"bottom": "tab:orange", "top": "tab:blue"}
+    assert agent_colours(make_scenario("R3")) == {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
+    assert agent_colours(make_scenario("C2")) == {"bottom": "tab:orange", "top": "tab:blue"}
+
+
+def test_a_scenario_of_no_domain_gets_the_fallback_colours() -> None:
+    scenario = dataclasses.replace(make_scenario("R3"), name="R3-unregistered")
+    assert agent_colours(scenario) == {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
 
 
 def test_training_curves_average_seeds_and_mark_stage_two(tmp_path: Path) -> None:
@@ -40,7 +44,7 @@ def test_training_curves_average_seeds_and_mark_stage_two(tmp_path: Path) -> Non
     iatrpo = [write_metrics_csv(tmp_path / f"i{s}.csv", agents, iterations=10, seed=s, stages=True) for s in (0, 1)]
     matrpo = [write_metrics_csv(tmp_path / "m0.csv", agents, iterations=6, seed=2)]
     png, data = plot_training_curves({"iatrpo": iatrpo, "matrpo": matrpo}, agents,
-                                     agent_colours("C2-fixed", agents), tmp_path / "curves.png", "C2-fixed")
+                                     agent_colours(make_scenario("C2-fixed")), tmp_path / "curves.png", "C2-fixed")
     assert is_png(png)
     table = rows(data)
     assert len(table) == 2 * 10 + 2 * 6
@@ -58,7 +62,7 @@ def test_missing_column_is_named(tmp_path: Path) -> None:
 
 
 def test_bars_write_percentages(tmp_path: Path) -> None:
-    colours = agent_colours("R2", ("left", "right"))
+    colours = agent_colours(make_scenario("R2"))
     data = {"iatrpo": {"left": (0.5, 0.1), "right": (0.5, 0.1)}, "matrpo": {"left": (0.9, 0.05), "right": (0.1, 0.05)}}
     png, table = plot_first_arrival(data, colours, tmp_path / "first.png", "R2")
     assert is_png(png)
@@ -71,14 +75,14 @@ def test_bars_write_percentages(tmp_path: Path) -> None:
 
 def test_trajectory_plot_holds_both_policies(tmp_path: Path) -> None:
     policies = [GoalSeeker(a) for a in ("left", "right", "bottom")]
-    change = trajectory_change("R3", {}, policies, 8, seed=0)
+    change = replay("R3", policies, 8, seed=0)
     e = change.showcase_episode()
     assert change.full.trajectories is not None and change.single.trajectories is not None
     full = [change.full.trajectories.path(e, a) for a in range(3)]
     single = [change.single.trajectories.path(e, a) for a in range(3)]
     scenario = make_scenario("R3")
     png, table = plot_trajectories(scenario, full, single, change.full.goals[e],
-                                   agent_colours("R3", scenario.agent_names), tmp_path / "traj.png", "R3")
+                                   agent_colours(scenario), tmp_path / "traj.png", "R3")
     assert is_png(png)
     table_rows = rows(table)
     assert len(table_rows) == sum(len(p) for p in full + single)
@@ -88,10 +92,10 @@ def test_trajectory_plot_holds_both_policies(tmp_path: Path) -> None:
 def test_filmstrip_and_gif_of_a_successful_episode(tmp_path: Path) -> None:
     from PIL import Image
 
-    from trainers.evaluation.films import save_episode_pictures
+    from evaluation.films import save_episode_pictures
 
     policies = [GoalSeeker("left", cruise=0.7), GoalSeeker("right", cruise=0.9)]
-    paths, seed, success = save_episode_pictures("R2", {"max_steps": 80}, policies, tmp_path / "R2-iatrpo",
+    paths, seed, success = save_episode_pictures(make_scenario("R2", max_steps=80), policies, tmp_path / "R2-iatrpo",
                                                  seed=0, tries=10)
     assert success and 0 <= seed < 10
     strip, gif = paths

@@ -1,9 +1,10 @@
 """Filmstrips and GIFs of final policies, drawn by each domain's own renderer.
 
-:func:`save_episode_pictures` plays one episode of the domain's PettingZoo view
-(``robotnav.parallel_env`` / ``lanechange.parallel_env`` with ``render_mode="rgb_array"``)
-with the given policies and writes it with :mod:`simcore.pictures` as a five-frame
-filmstrip (the paper's Figures 2 and 3) and a GIF. The episode is the first of seeds
+:func:`save_episode_pictures` plays one episode of a scenario in the PettingZoo view
+(:class:`simcore.adapters.ParallelView`, ``render_mode="rgb_array"``), drawn by the
+renderer of the scenario's domain (:meth:`simcore.domain.Domain.renderer`), with the
+given policies and writes it with :mod:`simcore.pictures` as a five-frame filmstrip (the
+paper's Figures 2 and 3) and a GIF. The episode is the first of seeds
 ``seed, seed + 1, ...`` (at most ``tries``) in which every agent reaches its goal, found
 first without rendering; if none succeeds the last one tried is drawn and the caller is
 told so. The view's one-env batch draws its own random numbers, so this episode is not
@@ -12,7 +13,6 @@ one of the batched evaluation's episodes.
 
 from __future__ import annotations
 
-import importlib
 import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,17 +20,21 @@ from typing import Any
 
 import numpy as np
 
+from evaluation.protocols import Policy
+from simcore.adapters import ParallelView
+from simcore.domain import domain_of
 from simcore.pictures import record_episode, save_filmstrip, save_gif
-from simcore.registry import ENVIRONMENTS
-from trainers.evaluation.protocols import Policy
+from simcore.scenario import Scenario
 
 
-def _view(env_name: str, env_config: Mapping[str, Any], render_mode: str | None) -> Any:
+def _view(scenario: Scenario, render_mode: str | None) -> ParallelView:
     # frames only, never a window: keep pygame (highway-env's viewer) headless
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
-    module = importlib.import_module(ENVIRONMENTS[env_name])
-    return module.parallel_env(env_name, render_mode=render_mode, **dict(env_config))
+    domain = domain_of(scenario.name)
+    renderer = domain.renderer(scenario) if render_mode is not None else None
+    name = f"{domain.name}_{scenario.name}_v0"
+    return ParallelView(scenario, render_mode=render_mode, render_fn=renderer, name=name)
 
 
 def _policy_fn(policies: Sequence[Policy], agents: Sequence[str]) -> Any:
@@ -52,8 +56,7 @@ def _succeeds(view: Any, act: Any, seed: int) -> bool:
 
 
 def save_episode_pictures(
-    env_name: str,
-    env_config: Mapping[str, Any],
+    scenario: Scenario,
     policies: Sequence[Policy],
     stem: Path,
     *,
@@ -65,14 +68,14 @@ def save_episode_pictures(
     """Write ``<stem>-filmstrip.png`` and (``gif``) ``<stem>.gif``; returns (paths, seed, success)."""
     if tries < 1 or gif_stride < 1:
         raise ValueError(f"tries and gif_stride must be >= 1, got {tries} and {gif_stride}")
-    probe = _view(env_name, env_config, None)
+    probe = _view(scenario, None)
     act = _policy_fn(policies, probe.possible_agents)
     chosen, success = seed + tries - 1, False
     for s in range(seed, seed + tries):
         if _succeeds(probe, act, s):
             chosen, success = s, True
             break
-    frames = record_episode(_view(env_name, env_config, "rgb_array"), act, seed=chosen)
+    frames = record_episode(_view(scenario, "rgb_array"), act, seed=chosen)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"))]
     if gif:

@@ -15,7 +15,7 @@ function returns the paths it wrote.
 
 from __future__ import annotations
 
-import importlib
+import contextlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,26 +25,29 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
 
-from simcore.registry import ENVIRONMENTS
+from evaluation.files import read_csv_columns, to_floats, write_csv
+from simcore.domain import DomainError, domain_of
 from simcore.scenario import Scenario
-from trainers.evaluation.files import read_csv_columns, to_floats, write_csv
 
 FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:gray", "tab:green", "tab:red", "tab:purple")
 DPI = 120
 
 
-def agent_colours(env_name: str, agent_names: Sequence[str]) -> dict[str, str]:
-    """The domain's agent colours (``robotnav.AGENT_COLOURS``, ``lanechange.AGENT_COLOURS``)."""
+def agent_colours(scenario: Scenario) -> dict[str, str]:
+    """A colour per agent of ``scenario``: its domain's (:attr:`simcore.domain.Domain.agent_colours`),
+    else from :data:`FALLBACK_COLOURS` (a scenario of no registered domain, an agent it gives none)."""
     colours: Mapping[str, str] = {}
-    if env_name in ENVIRONMENTS:
-        colours = getattr(importlib.import_module(ENVIRONMENTS[env_name]), "AGENT_COLOURS", {})
-    return {a: colours.get(a, FALLBACK_COLOURS[i % len(FALLBACK_COLOURS)]) for i, a in enumerate(agent_names)}
+    with contextlib.suppress(DomainError):
+        colours = domain_of(scenario.name).agent_colours
+    fallback = FALLBACK_COLOURS
+    return {a: colours.get(a, fallback[i % len(fallback)]) for i, a in enumerate(scenario.agent_names)}
 
 
-def _save(fig: Figure, png: Path) -> Path:
+def save_figure(fig: Figure, png: Path, *, dpi: int = DPI, tight: bool = True) -> Path:
+    """Write ``fig`` as the PNG ``png`` atomically (a temporary file moved into place); returns ``png``."""
     png.parent.mkdir(parents=True, exist_ok=True)
     tmp = png.with_name(f".{png.stem}.tmp.png")
-    fig.savefig(tmp, dpi=DPI, bbox_inches="tight")
+    fig.savefig(tmp, dpi=dpi, bbox_inches="tight" if tight else None)
     tmp.replace(png)
     return png
 
@@ -111,7 +114,7 @@ def plot_training_curves(
     fig.suptitle(title)
     csv_path = png.with_suffix(".csv")
     write_csv(csv_path, ["algo", "agent", "iteration", "mean_ep_len", "std_ep_len", "seeds"], rows)
-    return [_save(fig, png), csv_path]
+    return [save_figure(fig, png), csv_path]
 
 
 # ------------------------------------------------------------------ bars
@@ -145,7 +148,7 @@ def _grouped_bars(
     ax.legend(fontsize=8)
     csv_path = png.with_suffix(".csv")
     write_csv(csv_path, ["group", "agent", f"{value_name}_mean_pct", f"{value_name}_std_pct"], rows)
-    return [_save(fig, png), csv_path]
+    return [save_figure(fig, png), csv_path]
 
 
 def plot_first_arrival(
@@ -215,4 +218,4 @@ def plot_trajectories(
     ax.legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     csv_path = png.with_suffix(".csv")
     write_csv(csv_path, ["agent", "policy", "step", "x", "y"], rows)
-    return [_save(fig, png), csv_path]
+    return [save_figure(fig, png), csv_path]

@@ -4,11 +4,11 @@
 group are the training seeds of one table cell - and for every run plays the same
 ``episodes`` seeded episodes (common random numbers: every run and every team meets the
 same starts and noise). Per group it reports mean ± std over seeds of every metric of
-:func:`trainers.evaluation.metrics.run_metrics`; for IATRPO runs the trajectory change
-(:mod:`trainers.evaluation.compromise`; its full-policy replay *is* the evaluation, so
+:func:`evaluation.metrics.run_metrics`; for IATRPO runs the trajectory change
+(:mod:`evaluation.compromise`; its full-policy replay *is* the evaluation, so
 it costs one extra rollout, the SA-only one); for groups with at least as many seeds as
-agents the mixed teams (:mod:`trainers.evaluation.mixed`). :func:`write_outputs` then
-writes the CSVs, the JSON and the figures; :mod:`trainers.evaluation.report` the markdown.
+agents the mixed teams (:mod:`evaluation.mixed`). :func:`write_outputs` then
+writes the CSVs, the JSON and the figures; :mod:`evaluation.report` the markdown.
 """
 
 from __future__ import annotations
@@ -24,21 +24,21 @@ from typing import Any
 
 import numpy as np
 
-from simcore.registry import make_scenario
-from trainers.evaluation.compromise import TrajectoryChange, trajectory_change
-from trainers.evaluation.figures import (
+from evaluation.compromise import TrajectoryChange, trajectory_change
+from evaluation.figures import (
     agent_colours,
     plot_compromise,
     plot_first_arrival,
     plot_training_curves,
     plot_trajectories,
 )
-from trainers.evaluation.files import write_csv, write_json
-from trainers.evaluation.films import save_episode_pictures
-from trainers.evaluation.metrics import aggregate, mean_std, place_shares, run_metrics
-from trainers.evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed
-from trainers.evaluation.protocols import Run
-from trainers.evaluation.rollout import DEFAULT_BATCH_SIZE, Rollout, run_episodes
+from evaluation.files import write_csv, write_json
+from evaluation.films import save_episode_pictures
+from evaluation.metrics import aggregate, mean_std, place_shares, run_metrics
+from evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed
+from evaluation.protocols import Run, scenario_of
+from evaluation.rollout import DEFAULT_BATCH_SIZE, Rollout, run_episodes
+from simcore.scenario import Scenario
 
 Logger = Callable[[str], None]
 ALGO_ORDER = ("matrpo", "iatrpo", "independent")
@@ -69,6 +69,7 @@ class GroupResult:
     algo: str
     env_config: dict[str, Any]
     agent_names: tuple[str, ...]
+    scenario: Scenario = field(repr=False)  # built once from the env and env config (scenario_of)
     runs: list[RunResult] = field(default_factory=list)
     metrics_csvs: list[Path] = field(default_factory=list)
     mixed: list[tuple[tuple[int, ...], float]] = field(default_factory=list)  # (team seeds, success)
@@ -178,16 +179,18 @@ def evaluate_runs(
             "the report's Tables I and II show only the first")
     for members in grouped:
         first = members[0]
-        scenario = make_scenario(first.env_name, **dict(first.env_config))
-        group = GroupResult(first.env_name, first.algo, dict(first.env_config), tuple(scenario.agent_names))
+        scenario = scenario_of(first)
+        sa_scenario = scenario_of(first, solo_goals="own") if sa_world == "solo" else None
+        group = GroupResult(first.env_name, first.algo, dict(first.env_config), tuple(scenario.agent_names),
+                            scenario)
         for run in members:
             tic = time.perf_counter()
             if len(run.policies) != scenario.num_agents:
                 raise ValueError(f"run {run.run_dir} has {len(run.policies)} policies for {scenario.num_agents} agents")
             change: TrajectoryChange | None = None
             if frechet and run.algo == "iatrpo":
-                change = trajectory_change(run.env_name, run.env_config, run.policies, episodes, seed=seed,
-                                           sa_world=sa_world, batch_size=batch_size)
+                change = trajectory_change(scenario, run.policies, episodes, seed=seed, sa_world=sa_world,
+                                           sa_scenario=sa_scenario, batch_size=batch_size)
                 rollout = change.full
             else:
                 rollout = run_episodes(scenario, run.policies, episodes, seed=seed,
@@ -242,7 +245,7 @@ def write_outputs(
             if not g.showcase_policies:
                 continue
             tic = time.perf_counter()
-            paths, seed, success = save_episode_pictures(g.env_name, g.env_config, g.showcase_policies,
+            paths, seed, success = save_episode_pictures(g.scenario, g.showcase_policies,
                                                          out / "figures" / f"{_slug(g)}-episode",
                                                          seed=evaluation.seed, gif=gifs)
             written["figures"] += paths
@@ -309,7 +312,7 @@ def write_figures(evaluation: Evaluation, out: Path) -> list[Path]:
     for env in envs:
         groups = [g for g in evaluation.groups if g.env_name == env]
         agents = groups[0].agent_names
-        colours = agent_colours(env, agents)
+        colours = agent_colours(groups[0].scenario)
         curves = {g.algo: g.metrics_csvs for g in groups if all(p.is_file() for p in g.metrics_csvs)}
         if curves:
             written += plot_training_curves(curves, agents, colours, out / f"{env}-training.png",
@@ -328,7 +331,7 @@ def write_figures(evaluation: Evaluation, out: Path) -> list[Path]:
 
 
 def _trajectory_figure(group: GroupResult, png: Path) -> list[Path]:
-    scenario = make_scenario(group.env_name, **group.env_config)
+    scenario = group.scenario
     show = group.showcase
     if isinstance(show, TrajectoryChange):
         e = show.showcase_episode()
@@ -344,8 +347,7 @@ def _trajectory_figure(group: GroupResult, png: Path) -> list[Path]:
     paths = [full.path(e, a) for a in range(len(group.agent_names))]
     outcome = "success" if show_success(show, e) else "failure"
     title = f"{group.label} seed {group.runs[0].seed}, episode {e} ({outcome})"
-    return plot_trajectories(scenario, paths, sa_paths, goals, agent_colours(group.env_name, group.agent_names),
-                             png, title)
+    return plot_trajectories(scenario, paths, sa_paths, goals, agent_colours(scenario), png, title)
 
 
 def show_success(show: Rollout | TrajectoryChange, episode: int) -> bool:

@@ -1,11 +1,12 @@
 """``report.md``: the evaluation's tables beside the paper's numbers, its figures and provenance.
 
 Tables I and II put our success rates (mean ± std over training seeds, population std
-as in the paper, see :mod:`trainers.evaluation.metrics`) next to the published ones
-(DESIGN.md section 1); cells the paper does not have read "-", cells it reports as not
-applicable "NA". The per-group tables give every metric; the interaction and trajectory
-change sections quote the paper's own numbers from its text. Everything is a fraction
-internally and printed in percent here.
+as in the paper, see :mod:`evaluation.metrics`) next to the published ones (the
+paper's Tables I and II, :data:`PAPER_TABLE_I` and :data:`PAPER_TABLE_II`); cells the
+paper does not have read "-", cells it reports as not applicable "NA". The per-group
+tables give every metric; the interaction and trajectory change sections quote the
+paper's own numbers from its text. Everything is a fraction internally and printed in
+percent here.
 """
 
 from __future__ import annotations
@@ -17,8 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from trainers.evaluation.files import write_text
-from trainers.evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, GroupResult
+from evaluation.files import write_text
+from evaluation.markdown import markdown_table
+from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, GroupResult
 
 Cell = tuple[float, float] | None  # (mean %, std %); None = "NA" in the paper
 
@@ -75,12 +77,6 @@ def _envs_algos(evaluation: Evaluation) -> tuple[list[str], list[str]]:
     return envs, algos
 
 
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
-    return lines
-
-
 def success_tables(evaluation: Evaluation) -> list[str]:
     """Tables I and II, ours beside the paper's."""
     envs, algos = _envs_algos(evaluation)
@@ -101,7 +97,7 @@ def success_tables(evaluation: Evaluation) -> list[str]:
                 row.append(_ours(group, mixed))
                 row.append(paper_cell(paper, env, algo))
             rows.append(row)
-        lines += [f"### {title}", "", *_table(header, rows), ""]
+        lines += [f"### {title}", "", *markdown_table(header, rows), ""]
     lines.append("Ours: mean ± std over training seeds (seeds; mixed: teams) of the success rate over "
                  f"{evaluation.episodes} seeded evaluation episodes. Paper: 5 seeds, 1000 episodes, 20 teams.")
     return lines
@@ -155,11 +151,11 @@ def detail_tables(evaluation: Evaluation) -> list[str]:
             ])
     return [
         "### Episodes", "",
-        *_table(["env", "algo", "seeds", "success", "course collision", "agent collision", "time-out",
+        *markdown_table(["env", "algo", "seeds", "success", "course collision", "agent collision", "time-out",
                  "episode length (steps)"], episode_rows),
         "",
         "### Agents", "",
-        *_table(["env", "algo", "agent", "reached", "hit course", "hit agent", "time-out", "first to arrive",
+        *markdown_table(["env", "algo", "agent", "reached", "hit course", "hit agent", "time-out", "first to arrive",
                  "second to arrive", "reach step"], agent_rows),
         "",
         "Episodes: share of episodes in which any agent collided with the course, with another agent, or was "
@@ -182,7 +178,8 @@ def interaction_section(evaluation: Evaluation) -> list[str]:
     if rows:
         lines += [
             "### Trajectory change (compromise)", "",
-            *_table(["env", "algo", "agent", "mean Fréchet distance SA-only vs full", "share of the change"], rows),
+            *markdown_table(["env", "algo", "agent", "mean Fréchet distance SA-only vs full", "share of the change"],
+                            rows),
             "",
             f"Each episode is replayed with the SA modules alone ({evaluation.sa_world} world) from the same start "
             "and noise; the share is an agent's mean distance over the sum of all agents' means, mean ± std over "

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from evaluation_fakes import GoalSeeker, Scripted
 
+from evaluation.metrics import run_metrics
+from evaluation.rollout import run_episodes
 from simcore.registry import make_scenario
-from trainers.evaluation.metrics import run_metrics
-from trainers.evaluation.rollout import run_episodes
 
 
 def seekers(names: tuple[str, ...]) -> list[GoalSeeker]:

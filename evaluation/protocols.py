@@ -2,7 +2,10 @@
 
 These mirror the trainer's ``trainers.policy.AgentPolicy`` and ``LoadedRun`` so that the
 evaluation code (and its tests, with small fake policies) depends only on the interface;
-``trainers.policy.load_run`` is imported only where a run folder is read from disk.
+the application layer (:mod:`iamarl`) reads run folders with ``trainers.policy.load_run``
+and hands the runs in. :func:`scenario_of` is the one place the evaluation turns a run's
+``(env name, env config)`` into a :class:`~simcore.scenario.Scenario`; everything below it
+takes Scenario objects.
 """
 
 from __future__ import annotations
@@ -11,6 +14,10 @@ from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from simcore.config import deep_merge
+from simcore.registry import make_scenario
+from simcore.scenario import Scenario
 
 
 @runtime_checkable
@@ -38,3 +45,8 @@ class Run(Protocol):
     seed: int
     policies: list[Any]  # Policy, in agent-index order
     metrics_csv: Path
+
+
+def scenario_of(run: Run, **overrides: Any) -> Scenario:
+    """The scenario ``run`` was trained on (its env and env config), with ``overrides`` merged in."""
+    return make_scenario(run.env_name, **deep_merge(run.env_config, overrides))

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from evaluation_fakes import GoalSeeker, fake_runs
 
+from evaluation.mixed import evaluate_mixed, mixed_teams
 from simcore.registry import make_scenario
-from trainers.evaluation.mixed import evaluate_mixed, mixed_teams
 
 
 @pytest.mark.parametrize(("seeds", "agents", "expected"), [(5, 2, 20), (5, 3, 20), (3, 3, 6), (2, 2, 2), (7, 2, 20)])

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from trainers.cli import build_parser, main
-from trainers.evaluation.cli import find_runs, protocol_from_args
-from trainers.evaluation.reproduce import QUICK, Protocol
+from iamarl.cli import build_parser, main
+from iamarl.evaluate_cli import find_runs, protocol_from_args
+from iamarl.reproduce import QUICK, Protocol
 
 TINY = {"num_envs": 8, "rollout_steps": 20, "iterations": 2, "stage1_iterations": 1, "stage2_iterations": 1,
         "checkpoint_every": 1, "tensorboard": False, "hidden": [16, 16], "env_config": {"max_steps": 50}}
@@ -78,7 +78,7 @@ def test_find_runs_and_its_errors(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_reproduce_end_to_end_then_resume_then_evaluate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     pytest.importorskip("trainers.api")
-    from trainers.evaluation.reproduce import reproduce, train_all
+    from iamarl.reproduce import reproduce, train_all
 
     protocol = Protocol(envs=("R2",), algos=("iatrpo", "matrpo"), seeds=2, episodes=20, mixed_teams=2,
                         overrides=TINY, gifs=False)
@@ -145,7 +145,7 @@ def test_evaluate_reports_bad_folders(tmp_path: Path, capsys: pytest.CaptureFixt
 
 
 def test_parallel_evaluation_groups_by_the_run_config_not_the_folder_name(tmp_path: Path) -> None:
-    from trainers.evaluation.reproduce import _group_of
+    from iamarl.reproduce import _group_of
 
     def run(name: str, text: str) -> Path:
         (tmp_path / name).mkdir()
