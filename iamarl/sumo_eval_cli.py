@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
 from sumo_scenarios.cli import fail
 
 LANE_CHANGE_ENVS = ("C2", "C2-fixed")
@@ -48,7 +49,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (episode starts and SUMO seeds)")
     p.add_argument("--out", default=None, help="output folder (default: RUN/sumo_eval)")
-    p.add_argument("--ttc-threshold", type=float, default=1.5, help="TTC conflict threshold in s (default: 1.5)")
+    p.add_argument("--ttc-threshold", type=float, default=DEFAULT_TTC_THRESHOLD,
+                   help=f"TTC conflict threshold in s (default: {DEFAULT_TTC_THRESHOLD})")
     p.add_argument("--no-baseline", action="store_true", help="skip the no-learned-cars replay (no imposed delay)")
     p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: ~/.cache/iamarl/sumo)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

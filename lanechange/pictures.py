@@ -2,9 +2,11 @@
 
 Frames come from the PettingZoo view (:func:`lanechange.parallel_env`), drawn by
 highway-env's viewer (:mod:`lanechange.render`); :mod:`simcore.pictures` plays the
-episode and writes the files. Until trained policies exist the episode is driven by
-:func:`scripted_policy` (a hand-written steering controller, not a learned policy) or by
-uniform random actions; pass any ``policy_fn`` from a trainer the same way.
+episode and writes the files. The episode is driven by :func:`scripted_policy` (a
+hand-written steering controller, not a learned policy: pictures of the scene without any
+training run) or by uniform random actions; any ``policy_fn`` works the same way.
+Pictures of *trained* policies are the evaluation's (:func:`evaluation.films.save_episode_pictures`,
+``iamarl evaluate`` and ``python docs/make_pictures.py``).
 
 ``python -m lanechange.pictures --variant C2 --seed 3 --out-dir docs/images`` writes
 ``lanechange_C2.gif`` and ``lanechange_C2_filmstrip.png``.

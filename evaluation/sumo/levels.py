@@ -38,11 +38,9 @@ from typing import Any
 import numpy as np
 
 from evaluation.seeding import derived_seed
-from evaluation.sumo.safety import EpisodeRecorder
+from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD, EpisodeRecorder
 from sumo_scenarios.env import COLLISION_KINDS, SumoLaneChangeEnv
 from sumo_scenarios.scenario_file import ScenarioFile
-
-DEFAULT_TTC_THRESHOLD = 1.5  # s, a common conflict threshold for TTC
 
 
 @dataclass

@@ -21,7 +21,8 @@ from matplotlib.figure import Figure
 from evaluation.figures import save_figure
 from evaluation.files import write_csv, write_json, write_text
 from evaluation.markdown import markdown_table
-from evaluation.sumo.levels import DEFAULT_TTC_THRESHOLD, LevelResult
+from evaluation.sumo.levels import LevelResult
+from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
 
 EPISODE_COLUMNS = (
     "level", "episode", "seed", "steps", "success", "reached_bottom", "reached_top",

@@ -33,6 +33,9 @@ import numpy as np
 from simcore.geometry import boxes_overlap
 from simcore.kinematics import HEADING, V, X, Y, travel_direction_and_yaw_rate
 
+DEFAULT_TTC_THRESHOLD = 1.5
+"""s: an episode whose smallest TTC falls below it counts as a conflict (a common threshold)."""
+
 
 def box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, half_length: Any, half_width: Any) -> np.ndarray:
     """``[..., 4, 2]`` corners of oriented boxes, counter-clockwise."""
