@@ -41,7 +41,7 @@ from evaluation.files import read_csv_columns, to_floats, write_csv
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
 from evaluation.report import write_report
-from simcore.config import TOMLDecodeError, read_toml
+from simcore.config import tomllib
 from simcore.registry import ENVIRONMENTS
 
 Logger = Callable[[str], None]
@@ -194,8 +194,9 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
 def _group_of(run_dir: Path) -> str:
     """The (env, env config, algo) key of a run folder, from its ``config.toml``."""
     try:
-        config = read_toml(run_dir / "config.toml")
-    except (OSError, TOMLDecodeError) as error:
+        with (run_dir / "config.toml").open("rb") as f:
+            config = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as error:
         raise ValueError(f"cannot read the run config {run_dir / 'config.toml'}: {error}") from None
     return json.dumps([config.get("env"), config.get("env_config", {}), config.get("algo")], sort_keys=True)
 

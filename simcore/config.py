@@ -8,9 +8,8 @@ highway-env issue #723, where nested defaults were silently dropped), unknown ke
 error that lists the allowed keys, and every value is type- and range-checked with a
 message that names the field and its allowed range.
 
-It also holds the two plain-data helpers every package shares: :func:`read_toml` (the one
-``tomllib`` import, with the ``tomli`` fallback of Python 3.10) and :func:`deep_merge`
-(nested mappings merged table by table).
+It also holds the two helpers every package's config files share: :data:`tomllib` (the
+standard library's TOML reader, or ``tomli`` before Python 3.11) and :func:`deep_merge`.
 """
 
 from __future__ import annotations
@@ -21,7 +20,6 @@ import sys
 import types
 import typing
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any, TypeVar
 
 if sys.version_info >= (3, 11):
@@ -29,7 +27,10 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-TOMLDecodeError = tomllib.TOMLDecodeError
+__all__ = [
+    "ConfigError", "bounded", "check_field", "choice", "deep_merge", "describe_range", "from_dict", "nested",
+    "to_dict", "tomllib", "validate",
+]
 
 T = TypeVar("T")
 
@@ -189,14 +190,8 @@ def to_dict(config: Any) -> dict[str, Any]:
     return out
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    """The TOML file at ``path`` as a dict (``OSError`` if unreadable, :data:`TOMLDecodeError` if malformed)."""
-    with Path(path).open("rb") as f:
-        return tomllib.load(f)
-
-
 def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table."""
+    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table (``extra`` wins)."""
     out = dict(base)
     for key, value in extra.items():
         if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):

@@ -31,7 +31,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from simcore.batched_env import BatchedMultiAgentEnv
-from simcore.config import TOMLDecodeError, read_toml
+from simcore.config import tomllib
 from simcore.scenario import Scenario
 
 ENTRY_POINT_GROUP = "iamarl.domains"
@@ -146,8 +146,9 @@ def _checkout_entry_points() -> dict[str, str]:
     if not pyproject.is_file():
         return {}
     try:
-        project = read_toml(pyproject).get("project", {})
-    except (OSError, TOMLDecodeError):
+        with pyproject.open("rb") as f:
+            project = tomllib.load(f).get("project", {})
+    except (OSError, tomllib.TOMLDecodeError):
         return {}
     if project.get("name") != DISTRIBUTION:
         return {}

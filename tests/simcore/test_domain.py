@@ -70,9 +70,9 @@ def test_the_shipped_domains_come_from_the_entry_points() -> None:
 
 
 def test_the_checkout_declares_what_pyproject_says() -> None:
-    from simcore.config import read_toml
+    from simcore.config import tomllib
 
-    declared = read_toml(registry.Path(registry.__file__).resolve().parents[1] / "pyproject.toml")
+    declared = tomllib.loads((registry.Path(registry.__file__).resolve().parents[1] / "pyproject.toml").read_text())
     assert registry._checkout_entry_points() == declared["project"]["entry-points"]["iamarl.domains"]
 
 
