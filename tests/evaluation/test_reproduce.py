@@ -158,3 +158,17 @@ def test_parallel_evaluation_groups_by_the_run_config_not_the_folder_name(tmp_pa
     assert _group_of(a) == _group_of(b) != _group_of(c)
     with pytest.raises(ValueError, match="cannot read the run config"):
         _group_of(run("broken", "env = \n"))
+
+
+def test_the_iamarl_command_has_every_subcommand_and_the_trainer_its_own() -> None:
+    import argparse
+
+    import trainers.cli
+
+    def commands(parser: argparse.ArgumentParser) -> list[str]:
+        action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        return list(action.choices)
+
+    assert commands(build_parser()) == ["train", "evaluate", "reproduce", "sumo-eval", "sumo-net"]
+    assert commands(trainers.cli.build_parser()) == ["train"]
+    assert main([]) == 2  # no subcommand: the help, exit code 2
