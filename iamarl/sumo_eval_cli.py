@@ -22,8 +22,6 @@ from typing import Any
 from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
 from sumo_scenarios.cli import fail
 
-LANE_CHANGE_ENVS = ("C2", "C2-fixed")
-
 
 def _load_run(run_dir: str) -> Any:
     """The trained run (lazy import: the trainer stack loads only for this command)."""
@@ -71,7 +69,7 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
     from sumo_scenarios.backend import SumoError
-    from sumo_scenarios.scenario_file import ScenarioFileError, load_scenario
+    from sumo_scenarios.scenario_file import ScenarioFileError, load_scenario, shipped_scenarios
 
     if args.episodes < 1:
         return fail(f"--episodes must be >= 1, got {args.episodes}")
@@ -81,10 +79,9 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
         run = _load_run(args.run)
     except (OSError, RuntimeError, ValueError) as error:
         return fail(str(error))
-    if args.scenario is None and run.env_name not in LANE_CHANGE_ENVS:
-        return fail(
-            f"sumo-eval evaluates lane-change runs ({', '.join(LANE_CHANGE_ENVS)}); this run is {run.env_name!r}"
-        )
+    if args.scenario is None and run.env_name not in shipped_scenarios():
+        return fail(f"sumo-eval evaluates lane-change runs of an env with a shipped SUMO scenario "
+                    f"({', '.join(shipped_scenarios())}); this run is {run.env_name!r} (or pass --scenario FILE)")
     try:
         scenario = load_scenario(args.scenario or run.env_name, dict(run.env_config))
         levels = _levels(args.traffic, scenario.level_names)

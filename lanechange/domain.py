@@ -31,6 +31,8 @@ class LaneChangeDomain:
         return lanechange.make_scenario(variant, **config)
 
     def agent_names(self, variant: str) -> tuple[str, ...]:
+        if variant not in VARIANTS:
+            raise ValueError(f"unknown lanechange variant {variant!r}; choose one of {list(VARIANTS)}")
         return AGENT_NAMES
 
     def parallel_env(self, variant: str, render_mode: str | None = None, **config: Any) -> Any:

@@ -76,11 +76,29 @@ def test_the_checkout_declares_what_pyproject_says() -> None:
     assert registry._checkout_entry_points() == declared["project"]["entry-points"]["iamarl.domains"]
 
 
+def test_the_checkout_entry_points_replace_a_stale_install_of_iamarl_only(monkeypatch: pytest.MonkeyPatch) -> None:
+    class Dist:
+        def __init__(self, name: str) -> None:
+            self.name = name
+
+    def point(name: str, value: str, dist: str) -> importlib.metadata.EntryPoint:
+        return importlib.metadata.EntryPoint(name, value, registry.ENTRY_POINT_GROUP)._for(Dist(dist))  # type: ignore[attr-defined]
+
+    installed = [point("robotnav", "old.place:DOMAIN", "iamarl"), point("other", "other_pkg:DOMAIN", "other-dist")]
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda group: installed)
+    got = {p.name: p.value for p in registry.declared_entry_points()}
+    assert got == {"other": "other_pkg:DOMAIN", "lanechange": "lanechange.domain:DOMAIN",
+                   "robotnav": "robotnav.domain:DOMAIN"}
+
+
 def test_unknown_names_are_named_errors() -> None:
     with pytest.raises(DomainError, match=r"unknown environment 'R9'; choose one of \['C2', 'C2-fixed', 'R2', 'R3'\]"):
         make_scenario("R9")
     with pytest.raises(ValueError, match="unknown domain 'nowhere'"):
         get_domain("nowhere")
+    for name, variant in (("lanechange", "R2"), ("robotnav", "C2")):
+        with pytest.raises(ValueError, match=f"unknown {name} variant '{variant}'"):
+            get_domain(name).agent_names(variant)
 
 
 def test_a_user_domain_registers_and_builds(clean_registry: None) -> None:
