@@ -38,7 +38,7 @@ With ``observe = true`` it holds the K nearest road users among the other learne
 the traffic (K = ``num_observed_others``, default 1), the core's entity observation;
 traffic vehicles have ``w = 0``.
 
-Measurements for evaluation (see :mod:`sumo_scenarios.metrics`): :attr:`traffic` holds
+Measurements for evaluation (see :mod:`evaluation.sumo.safety`): :attr:`traffic` holds
 this step's traffic vehicles (paper units, plus desired speeds in m/s) and
 :attr:`traffic_stats` accumulates vehicle-steps, speeds, delay and traffic-only
 collisions over the episode. :meth:`traffic_baseline` replays an episode's traffic
