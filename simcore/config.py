@@ -7,16 +7,30 @@ dataclass fields merge recursively instead of being replaced (the cautionary tal
 highway-env issue #723, where nested defaults were silently dropped), unknown keys are an
 error that lists the allowed keys, and every value is type- and range-checked with a
 message that names the field and its allowed range.
+
+It also holds the two helpers every package's config files share: :data:`tomllib` (the
+standard library's TOML reader, or ``tomli`` before Python 3.11) and :func:`deep_merge`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import types
 import typing
 from collections.abc import Mapping, Sequence
 from typing import Any, TypeVar
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = [
+    "ConfigError", "bounded", "check_field", "choice", "deep_merge", "describe_range", "from_dict", "nested",
+    "to_dict", "tomllib", "validate",
+]
 
 T = TypeVar("T")
 
@@ -173,4 +187,15 @@ def to_dict(config: Any) -> dict[str, Any]:
             continue
         else:
             out[field.name] = value
+    return out
+
+
+def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table (``extra`` wins)."""
+    out = dict(base)
+    for key, value in extra.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
     return out

@@ -3,8 +3,9 @@
 ``train(env_name, algo, seed, run_dir, overrides)`` builds the config (the env x algo file
 from ``trainers/configs/`` if there is one, then ``overrides``), and trains into ``run_dir``. A
 finished run (``run_dir/DONE``) returns at once; a partial one resumes from its last
-checkpoint with the config stored in the folder (overrides may change only the runtime
-fields :data:`RUNTIME_FIELDS`). Safe to call from several processes on different folders.
+checkpoint with the config stored in the folder (overrides may change only the ``[runtime]``
+fields :data:`~trainers.config.RUNTIME_FIELDS`). Safe to call from several processes on
+different folders.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from pathlib import Path
 from typing import Any
 
 from simcore.config import ConfigError
-from trainers.config import TrainConfig, build_config, load_toml
-from trainers.run import DONE_FILE, RunError, run_training
+from trainers.config import RUNTIME_FIELDS, TrainConfig, build_config, load_toml
+from trainers.run import run_training
+from trainers.runfolder import RunError, is_done, is_run_folder, read_config
 
-RUNTIME_FIELDS = ("threads", "critic_thread", "checkpoint_every", "tensorboard")
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 
@@ -48,11 +49,10 @@ def changed_training_fields(a: TrainConfig, b: TrainConfig) -> list[str]:
 
 
 def _stored_config(run_dir: Path, overrides: Mapping[str, Any] | None) -> TrainConfig:
-    data = load_toml(run_dir / "config.toml")
-    stored = build_config(data)
+    stored = read_config(run_dir)
     if not overrides:
         return stored
-    merged = build_config(data, overrides)
+    merged = read_config(run_dir, overrides)
     changed = changed_training_fields(stored, merged)
     if changed:
         raise ConfigError(
@@ -78,12 +78,12 @@ def train(
     """Train ``algo`` on ``env_name`` with ``seed`` into ``run_dir``; returns ``run_dir``.
 
     A complete run folder is returned untouched. An incomplete one is resumed if
-    ``resume`` (else :class:`~trainers.run.RunError`); its env, algo and seed must match.
+    ``resume`` (else :class:`~trainers.runfolder.RunError`); its env, algo and seed must match.
     ``stop_after`` caps the iterations of this call (the run stays resumable).
     """
     root = Path(run_dir)
-    if (root / "config.toml").is_file():
-        if not resume and not (root / DONE_FILE).is_file():
+    if is_run_folder(root):
+        if not resume and not is_done(root):
             raise RunError(f"run folder {str(root)!r} already holds a run; pass --resume to continue it")
         cfg = _stored_config(root, overrides)
         if (cfg.env, cfg.algo, cfg.seed) != (env_name, algo, seed):
@@ -105,12 +105,6 @@ def config_drift(
     Empty when the folder holds no run. A finished run is reused as it is, so this is how
     callers notice that the tuned configs (or their overrides) changed since it was trained.
     """
-    path = Path(run_dir) / "config.toml"
-    if not path.is_file():
+    if not is_run_folder(run_dir):
         return []
-    return changed_training_fields(build_config(load_toml(path)), resolve_config(env_name, algo, seed, overrides))
-
-
-def is_complete(run_dir: str | Path) -> bool:
-    """Whether ``run_dir`` holds a finished run."""
-    return (Path(run_dir) / DONE_FILE).is_file()
+    return changed_training_fields(read_config(run_dir), resolve_config(env_name, algo, seed, overrides))

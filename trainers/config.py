@@ -1,10 +1,29 @@
-"""The training config (one frozen dataclass) and how TOML files and ``--set`` overrides build it.
+"""The training config (one frozen dataclass), its TOML sections, and how files and ``--set`` overrides build it.
 
 Every knob of a run is a field of :class:`TrainConfig`, validated by
 :func:`simcore.config.from_dict` (unknown keys and out-of-range values are errors that
-name the field). Sources are deep-merged in order - defaults, a TOML file, ``key=value``
-overrides (dotted keys reach into tables, e.g. ``env_config.max_steps=300``) - and then
-validated once; the run folder keeps the resolved config as ``config.toml``.
+name the field and its section). Sources are deep-merged in order - defaults, a TOML file,
+``key=value`` overrides (dotted keys reach into tables, e.g. ``env_config.max_steps=300``)
+- and then validated once; the run folder keeps the resolved config as ``config.toml``.
+
+In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
+
+    algo = "iatrpo"       # top level: the run's identity, algo and seed
+    seed = 0
+    [env]                 # name (the field env), config (the field env_config: the env's own overrides)
+    [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
+                          #   stage1_iterations, stage2_iterations, stage1_dir
+    [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
+                          #   gamma, lam, entropy_coef, normalize_advantages, vf_*
+    [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
+                          #   squash_mean, obs_clip
+    [runtime]             # what may change when a run resumes: threads, critic_thread,
+                          #   checkpoint_every, tensorboard
+
+Every source may also be flat (the form of the committed run folders and of ``--set``):
+``max_kl = 0.02`` and ``[trpo] max_kl = 0.02`` (``--set trpo.max_kl=0.02``) are the same
+field, and so are ``env = "R2"`` / ``env.name = "R2"`` and ``env_config.max_steps`` /
+``env.config.max_steps``. Each field's section is in its metadata (:data:`SECTIONS` lists them).
 
 TRPO defaults are OpenAI baselines' MuJoCo ones (max_kl 0.01, cg_iters 10, cg_damping
 0.1, gamma 0.99, lam 0.98, vf_iters 5, vf_stepsize 1e-3 with Adam); batch size
@@ -16,72 +35,79 @@ from __future__ import annotations
 
 import ast
 import dataclasses
-import sys
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from simcore.config import ConfigError, bounded, choice, from_dict, to_dict
+from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
 from simcore.registry import ENVIRONMENTS
-from trainers.models import ALGORITHMS
+from trainers.algorithms import ALGORITHMS
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+TOP = ""  # the section of the top-level keys (algo, seed)
+SECTION_ORDER = (TOP, "env", "schedule", "trpo", "model", "runtime")  # as config_to_toml writes them
+
+
+def _in(section: str, spec: Any, key: str | None = None) -> Any:
+    """``spec`` (a dataclass field) placed in TOML section ``section``, written there as ``key`` (default: its name)."""
+    meta = {**spec.metadata, "section": section}
+    if key is not None:
+        meta["key"] = key
+    return field(default=spec.default, default_factory=spec.default_factory, metadata=meta)
 
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """One training run: env, algorithm, schedule, TRPO and model hyper-parameters."""
+    """One training run: env, algorithm, schedule, TRPO and model hyper-parameters (sections: module docstring)."""
 
-    env: str = choice("C2-fixed", tuple(ENVIRONMENTS), doc="environment name")
-    algo: str = choice("iatrpo", ALGORITHMS, doc="iatrpo (curriculum), matrpo or independent")
-    seed: int = bounded(0, 0, None, doc="seed of the env generator and torch")
-    env_config: dict[str, Any] = field(default_factory=dict, metadata={"doc": "overrides of the env's config"})
-    # schedule
-    num_envs: int = bounded(64, 1, None, doc="parallel envs in the batched env")
-    rollout_steps: int = bounded(128, 1, None, doc="env steps per env per iteration")
-    iterations: int = bounded(100, 0, None, doc="matrpo / independent: TRPO iterations")
-    stage1_iterations: int = bounded(60, 0, None, doc="iatrpo: stage-1 (solo, SA) iterations")
-    stage2_iterations: int = bounded(60, 0, None, doc="iatrpo: stage-2 (MA) iterations")
-    stage1_dir: str = field(default="", metadata={"doc": "iatrpo: load stage 1 from this folder (skip it)"})
-    # TRPO
-    max_kl: float = bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update")
-    stage2_max_kl: float = bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)")
-    stage2_min_log_std: float = bounded(
+    env: str = _in("env", choice("C2-fixed", tuple(ENVIRONMENTS), doc="environment name"), key="name")
+    algo: str = _in(TOP, choice("iatrpo", ALGORITHMS, doc="matrpo, iatrpo (curriculum) or independent"))
+    seed: int = _in(TOP, bounded(0, 0, None, doc="seed of the env generator and torch"))
+    env_config: dict[str, Any] = _in(  # noqa: RUF009 (_in returns a field with a default_factory)
+        "env", field(default_factory=dict, metadata={"doc": "overrides of the env's config"}), key="config")
+    num_envs: int = _in("schedule", bounded(64, 1, None, doc="parallel envs in the batched env"))
+    rollout_steps: int = _in("schedule", bounded(128, 1, None, doc="env steps per env per iteration"))
+    iterations: int = _in("schedule", bounded(100, 0, None, doc="matrpo / independent: TRPO iterations"))
+    stage1_iterations: int = _in("schedule", bounded(60, 0, None, doc="iatrpo: stage-1 (solo, SA) iterations"))
+    stage2_iterations: int = _in("schedule", bounded(60, 0, None, doc="iatrpo: stage-2 (MA) iterations"))
+    stage1_dir: str = _in(
+        "schedule", field(default="", metadata={"doc": "iatrpo: load stage 1 from this folder (skip it)"}))
+    max_kl: float = _in("trpo", bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update"))
+    stage2_max_kl: float = _in("trpo", bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)"))
+    stage2_min_log_std: float = _in("model", bounded(
         -5.0, -5.0, 2.0,
         doc="iatrpo: stage 2 starts its log-std at max(SA log-std, this), per action dimension, so "
             "the MA module explores even when stage 1 has shrunk the noise (the default -5, the lowest "
             "init_log_std, leaves every SA log-std >= -5 as it is)",
-    )
-    cg_iters: int = bounded(10, 1, None, doc="conjugate-gradient iterations")
-    cg_damping: float = bounded(0.1, 0.0, None, doc="Fisher damping")
-    fvp_subsample: int = bounded(5, 1, None, doc="Fisher-vector products on every k-th sample")
-    backtracks: int = bounded(10, 1, None, doc="line-search halvings")
-    gamma: float = bounded(0.99, 0.0, 1.0, doc="discount")
-    lam: float = bounded(0.98, 0.0, 1.0, doc="GAE lambda")
-    entropy_coef: float = bounded(0.0, 0.0, None, doc="entropy bonus in the surrogate")
-    normalize_advantages: bool = field(default=True, metadata={"doc": "standardise advantages per agent"})
-    vf_iters: int = bounded(5, 0, None, doc="critic epochs per iteration")
-    vf_stepsize: float = bounded(1e-3, 0.0, None, lo_open=True, doc="critic Adam learning rate")
-    vf_minibatches: int = bounded(8, 1, None, doc="critic minibatches per epoch")
-    # model
-    hidden: tuple[int, ...] = bounded((128, 128), 1, None, doc="hidden layer sizes of actor and critic")
-    init_log_std: float = bounded(0.0, -5.0, 2.0, doc="initial log-std of the Gaussian policy")
-    normalize_obs: bool = field(default=True, metadata={"doc": "running observation normalisation"})
-    squash_mean: bool = field(default=True, metadata={"doc": "tanh on the action mean (keeps it in the box)"})
-    obs_clip: float = bounded(10.0, 0.0, None, lo_open=True, doc="clip of normalised inputs")
-    # runtime
-    threads: int = bounded(1, 1, 64, doc="torch intra-op threads")
-    critic_thread: bool = field(
+    ))
+    cg_iters: int = _in("trpo", bounded(10, 1, None, doc="conjugate-gradient iterations"))
+    cg_damping: float = _in("trpo", bounded(0.1, 0.0, None, doc="Fisher damping"))
+    fvp_subsample: int = _in("trpo", bounded(5, 1, None, doc="Fisher-vector products on every k-th sample"))
+    backtracks: int = _in("trpo", bounded(10, 1, None, doc="line-search halvings"))
+    gamma: float = _in("trpo", bounded(0.99, 0.0, 1.0, doc="discount"))
+    lam: float = _in("trpo", bounded(0.98, 0.0, 1.0, doc="GAE lambda"))
+    entropy_coef: float = _in("trpo", bounded(0.0, 0.0, None, doc="entropy bonus in the surrogate"))
+    normalize_advantages: bool = _in(
+        "trpo", field(default=True, metadata={"doc": "standardise advantages per agent"}))
+    vf_iters: int = _in("trpo", bounded(5, 0, None, doc="critic epochs per iteration"))
+    vf_stepsize: float = _in("trpo", bounded(1e-3, 0.0, None, lo_open=True, doc="critic Adam learning rate"))
+    vf_minibatches: int = _in("trpo", bounded(8, 1, None, doc="critic minibatches per epoch"))
+    hidden: tuple[int, ...] = _in("model", bounded((128, 128), 1, None, doc="hidden layer sizes of actor and critic"))
+    init_log_std: float = _in("model", bounded(0.0, -5.0, 2.0, doc="initial log-std of the Gaussian policy"))
+    normalize_obs: bool = _in("model", field(default=True, metadata={"doc": "running observation normalisation"}))
+    squash_mean: bool = _in(
+        "model", field(default=True, metadata={"doc": "tanh on the action mean (keeps it in the box)"}))
+    obs_clip: float = _in("model", bounded(10.0, 0.0, None, lo_open=True, doc="clip of normalised inputs"))
+    threads: int = _in("runtime", bounded(1, 1, 64, doc="torch intra-op threads"))
+    critic_thread: bool = _in("runtime", field(
         default=True,
         metadata={"doc": "fit the critic on a second thread during the actor step and the next rollout "
                          "(same results, about 1.6x faster with a second core free)"},
-    )
-    checkpoint_every: int = bounded(5, 1, None, doc="iterations between checkpoints")
-    tensorboard: bool = field(default=True, metadata={"doc": "write TensorBoard events if available"})
+    ))
+    checkpoint_every: int = _in("runtime", bounded(5, 1, None, doc="iterations between checkpoints"))
+    tensorboard: bool = _in(
+        "runtime", field(default=True, metadata={"doc": "write TensorBoard events if available"}))
 
     def __post_init__(self) -> None:
         if not isinstance(self.env_config, Mapping):
@@ -94,14 +120,51 @@ class TrainConfig:
         return self.max_kl, (self.stage2_max_kl or self.max_kl)
 
 
-def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    """``base`` with ``extra`` merged in, recursing into tables."""
-    out = dict(base)
-    for key, value in extra.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = deep_merge(out[key], value)
+def _sections() -> dict[str, dict[str, str]]:
+    out: dict[str, dict[str, str]] = {section: {} for section in SECTION_ORDER}
+    for f in dataclasses.fields(TrainConfig):
+        out[f.metadata["section"]][f.metadata.get("key", f.name)] = f.name
+    return out
+
+
+SECTIONS: dict[str, dict[str, str]] = _sections()
+"""Section (``""``: the top level) -> {key in that section: :class:`TrainConfig` field}, in TOML order."""
+_QUALIFIED = {name: f"{section}.{key}" if section else key for section, keys in SECTIONS.items()
+              for key, name in keys.items()}
+RUNTIME_FIELDS: tuple[str, ...] = tuple(SECTIONS["runtime"].values())
+"""The fields a resumed run may change (the ``[runtime]`` section)."""
+
+
+def qualified_name(name: str) -> str:
+    """Where field ``name`` sits in a sectioned TOML file (``max_kl`` -> ``trpo.max_kl``, ``env`` -> ``env.name``)."""
+    return _QUALIFIED[name]
+
+
+def flatten(source: Mapping[str, Any]) -> dict[str, Any]:
+    """A flat ``{field: value}`` of a flat, sectioned or mixed mapping; unknown keys are errors.
+
+    A section's table is recognised by its name (``env`` is the section when it holds a
+    table, the env name when it holds a string)."""
+    out: dict[str, Any] = {}
+    unknown: list[str] = []
+    for key, value in source.items():
+        keys = SECTIONS.get(key) if key != TOP else None
+        if keys is not None and isinstance(value, Mapping):
+            pairs = [(f"{key}.{sub}", keys.get(sub), v) for sub, v in value.items()]
         else:
-            out[key] = value
+            pairs = [(key, key if key in _QUALIFIED else None, value)]
+        for where, name, v in pairs:
+            if name is None:
+                unknown.append(where)
+            elif name in out:
+                raise ConfigError(f"config field {qualified_name(name)!r} is given twice (flat and in its section)")
+            else:
+                out[name] = v
+    if unknown:
+        allowed = "; ".join(f"[{s}] {sorted(keys)}" if s else f"top level {sorted(keys)}"
+                            for s, keys in SECTIONS.items())
+        raise ConfigError(f"unknown config key(s) {unknown} for TrainConfig; allowed keys: {allowed} "
+                          "(each also flat, e.g. max_kl, env, env_config)")
     return out
 
 
@@ -121,7 +184,7 @@ def parse_value(text: str) -> Any:
 
 
 def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
-    """``["a=1", "env_config.max_steps=300"]`` -> nested dict."""
+    """``["a=1", "env_config.max_steps=300", "trpo.max_kl=0.02"]`` -> nested dict."""
     out: dict[str, Any] = {}
     for item in items:
         if "=" not in item:
@@ -141,28 +204,46 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
+    """The table of TOML file ``path`` (a :class:`ConfigError` naming it if it is missing or malformed)."""
     p = Path(path)
     if not p.is_file():
         raise ConfigError(f"config file {str(p)!r} does not exist")
-    with p.open("rb") as f:
-        return tomllib.load(f)
+    try:
+        with p.open("rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"config file {str(p)!r} is not valid TOML: {error}") from None
 
 
 def build_config(*sources: Mapping[str, Any] | None) -> TrainConfig:
-    """Deep-merge ``sources`` (later wins) and validate them into a :class:`TrainConfig`."""
+    """Deep-merge ``sources`` (each flat or sectioned; later wins) and validate them into a :class:`TrainConfig`."""
     merged: dict[str, Any] = {}
     for src in sources:
         if src:
-            merged = deep_merge(merged, src)
-    return from_dict(TrainConfig, merged)
+            merged = deep_merge(merged, flatten(src))
+    try:
+        return from_dict(TrainConfig, merged)
+    except ConfigError as error:
+        raise ConfigError(_with_sections(str(error))) from None
+
+
+def _with_sections(message: str) -> str:
+    """``'TrainConfig.max_kl'`` in a validation message -> ``'trpo.max_kl'`` (the name a TOML file uses)."""
+    return re.sub(r"'TrainConfig\.(\w+)'", lambda m: f"'{_QUALIFIED.get(m.group(1), m.group(1))}'", message)
 
 
 def config_to_toml(config: TrainConfig) -> str:
-    """The resolved config as TOML text (scalars first, then the ``env_config`` table)."""
+    """The resolved config as sectioned TOML text (see the module docstring)."""
     data = to_dict(config)
-    env_config = data.pop("env_config", {})
-    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items()]
-    lines += _toml_table("env_config", env_config)
+    lines: list[str] = []
+    for section, keys in SECTIONS.items():
+        scalars = {key: data[name] for key, name in keys.items() if not isinstance(data[name], Mapping)}
+        tables = {key: data[name] for key, name in keys.items() if isinstance(data[name], Mapping)}
+        if section:
+            lines += ["", f"[{section}]"]
+        lines += [f"{key} = {_toml_value(value)}" for key, value in scalars.items()]
+        for key, table in tables.items():
+            lines += _toml_table(f"{section}.{key}" if section else key, table)
     return "\n".join(lines) + "\n"
 
 
@@ -189,7 +270,3 @@ def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
     for key, value in nested:
         lines += _toml_table(f"{name}.{key}", value)
     return lines
-
-
-def config_fields() -> list[str]:
-    return [f.name for f in dataclasses.fields(TrainConfig)]

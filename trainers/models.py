@@ -24,52 +24,23 @@ MA output layers start at zero and its log-std starts at the SA log-std (raised 
 config's ``stage2_min_log_std`` where lower), so the stage-2 mean and value equal the
 stage-1 ones exactly at the start. In the centralised (MATRPO) critic an inactive other's
 action is zeroed (the others part of the observation already says who is present).
+
+Which columns each model reads is each algorithm's choice (``model_spec`` of
+:mod:`trainers.algorithms`); :func:`build_spec` looks the algorithm up by name.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import dataclass
-from typing import Any
-
 import torch
 from torch import Tensor, nn
 
+from simcore.batched_env import ACTION_DIM
 from simcore.observation import ObservationLayout
+from trainers.algorithms import get_algorithm
+from trainers.model_spec import ModelSettings, ModelSpec
 from trainers.networks import RunningNorm, StackedMLP
 
-ACTION_DIM = 2
-ALGORITHMS = ("iatrpo", "matrpo", "independent")
-
-
-@dataclass(frozen=True)
-class ModelSpec:
-    """Everything needed to rebuild an :class:`ActorCritic` (stored in checkpoints)."""
-
-    num_agents: int
-    obs_dim: int
-    actor_cols: tuple[int, ...]
-    critic_cols: tuple[int, ...]
-    central_critic: bool = False
-    central_extra: int = 0  # centralised critic: width of the others' observations and actions
-    hidden: tuple[int, ...] = (128, 128)
-    init_log_std: float = 0.0
-    obs_clip: float = 10.0
-    normalize: bool = True
-    residual: bool = False  # heads start at zero (the IATRPO MA module)
-    squash_mean: bool = True  # tanh on the (non-residual) action mean, keeping it inside the action box
-    base: ModelSpec | None = None
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ModelSpec:
-        data = dict(data)
-        base = data.pop("base", None)
-        for key in ("actor_cols", "critic_cols", "hidden"):
-            data[key] = tuple(data[key])
-        return cls(**data, base=None if base is None else cls.from_dict(base))
+__all__ = ["ActorCritic", "ModelSpec", "build_spec", "stage2_from_stage1"]
 
 
 class _Identity(nn.Module):
@@ -198,34 +169,10 @@ def build_spec(
     base: ModelSpec | None = None,
     squash_mean: bool = True,
 ) -> ModelSpec:
-    """The model of ``algo`` (and IATRPO ``stage``) on observations of ``layout``."""
-    if algo not in ALGORITHMS:
-        raise ValueError(f"algo must be one of {list(ALGORITHMS)}, got {algo!r}")
-    full = tuple(range(layout.size))
-    own = tuple(range(layout.own.start, layout.own.stop))
-    own_goal = tuple(range(layout.own_and_goal.start, layout.own_and_goal.stop))
-    others = tuple(range(layout.others.start, layout.others.stop))
-    common: dict[str, Any] = {
-        "num_agents": num_agents,
-        "obs_dim": layout.size,
-        "hidden": hidden,
-        "init_log_std": init_log_std,
-        "obs_clip": obs_clip,
-        "normalize": normalize,
-        "squash_mean": squash_mean,
-    }
-    if algo == "independent":
-        return ModelSpec(actor_cols=full, critic_cols=full, **common)
-    if algo == "matrpo":
-        extra = (num_agents - 1) * (layout.size + ACTION_DIM)
-        return ModelSpec(
-            actor_cols=full, critic_cols=full, central_critic=num_agents > 1, central_extra=extra, **common
-        )
-    if stage == 1:
-        return ModelSpec(actor_cols=own_goal, critic_cols=own_goal, **common)
-    if base is None:
-        raise ValueError("IATRPO stage 2 needs the stage-1 model spec as base")
-    return ModelSpec(actor_cols=own + others, critic_cols=own + others, residual=True, base=base, **common)
+    """The model of ``algo`` (and its phase ``stage``) on ``layout`` observations (see :mod:`trainers.algorithms`)."""
+    settings = ModelSettings(hidden=hidden, init_log_std=init_log_std, obs_clip=obs_clip, normalize=normalize,
+                             squash_mean=squash_mean)
+    return get_algorithm(algo).model_spec(stage, layout, num_agents, settings, base)
 
 
 def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float | None = None) -> ActorCritic:

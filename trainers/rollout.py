@@ -1,7 +1,7 @@
 """Rollout collection on a batched env: every agent of every env in one forward pass.
 
 :class:`Collector` steps a :class:`~simcore.batched_env.BatchedMultiAgentEnv` for
-``steps`` steps and fills a preallocated :class:`Rollout` (time-major ``[T, E, N, ...]``).
+``steps`` steps and fills a preallocated :class:`RolloutBuffer` (time-major ``[T, E, N, ...]``).
 Episodes run across iterations (the env is never reset between them); the update
 bootstraps where a rollout cuts an episode. Actions are sampled from the Gaussian; the
 unclipped sample is stored (its log-probability is what TRPO's ratio needs) and the
@@ -26,12 +26,12 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from simcore.batched_env import BatchedMultiAgentEnv
-from trainers.models import ACTION_DIM, ActorCritic
+from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from trainers.models import ActorCritic
 
 
 @dataclass
-class Rollout:
+class RolloutBuffer:
     """Preallocated time-major buffers of one iteration."""
 
     obs: Tensor  # [T + 1, E, N, D] (the last row is the observation after the last step)
@@ -45,7 +45,7 @@ class Rollout:
     episodes: dict[str, np.ndarray] = field(default_factory=dict)  # summaries of episodes ended this iteration
 
     @classmethod
-    def empty(cls, steps: int, envs: int, agents: int, obs_dim: int) -> Rollout:
+    def empty(cls, steps: int, envs: int, agents: int, obs_dim: int) -> RolloutBuffer:
         t, e, n, d = steps, envs, agents, obs_dim
         return cls(
             obs=torch.zeros(t + 1, e, n, d),
@@ -86,14 +86,15 @@ class Collector:
         self.steps = steps
         self.generator = generator
         e, n = env.num_envs, env.num_agents
-        self.buffers = (Rollout.empty(steps, e, n, env.layout.size), Rollout.empty(steps, e, n, env.layout.size))
+        d = env.layout.size
+        self.buffers = (RolloutBuffer.empty(steps, e, n, d), RolloutBuffer.empty(steps, e, n, d))
         self._next_buffer = 0
         obs, info = env.reset()
         self.obs = torch.from_numpy(obs.astype(np.float32))
         self.active = torch.from_numpy(info["active"].copy())
         self.agent_steps = np.zeros((e, n), dtype=np.int64)
 
-    def collect(self, model: ActorCritic) -> Rollout:
+    def collect(self, model: ActorCritic) -> RolloutBuffer:
         """The next ``steps`` steps; the returned buffer is overwritten by the collect after next."""
         buf = self.buffers[self._next_buffer]
         self._next_buffer ^= 1

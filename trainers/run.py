@@ -1,25 +1,7 @@
-"""A training run: its phases, run folder, metrics, checkpoints, resume and final policy.
+"""A training run: its phases (from the run's algorithm), metrics, checkpoints, resume and final policy.
 
-Run folder layout (``run_dir``)::
-
-    config.toml            the resolved TrainConfig
-    metrics.csv            one row per iteration of every phase (column ``stage``: 0 for
-                           matrpo / independent, 1 and 2 for the IATRPO stages)
-    tb/                    TensorBoard events (only if torch.utils.tensorboard imports)
-    stage1/                IATRPO stage 1: checkpoints/, final/, DONE
-    checkpoints/latest.pt  full training state of the last phase (atomic)
-    checkpoints/best.pt    policy of the iteration with the best success rate so far
-    final/model.pt         the final policy (see :mod:`trainers.policy`)
-    DONE                   written last: the run is complete
-
-Metrics columns: ``iteration`` (global, 1-based, continuing across IATRPO stages),
-``stage``, cumulative ``env_steps`` / ``agent_steps`` (active agent-steps) and
-``wall_time`` (seconds of rollouts + updates since the start of the run, accumulated
-across stages and resumes), ``episodes`` ended this iteration and their ``success_rate``,
-per agent ``return_<a>``, ``ep_len_<a>`` (steps the agent was active), ``reach_<a>``,
-``kl_<a>``, ``value_loss_<a>``; then the means ``kl``, ``entropy``, ``value_loss``,
-``step_fraction`` (accepted line-search fraction), ``samples_per_s`` and
-``iteration_time``. Episode columns are ``nan`` where no episode ended in the iteration.
+The run folder's layout and ``metrics.csv`` columns are :mod:`trainers.runfolder`'s; the
+phases and each phase's model are the algorithm's (:mod:`trainers.algorithms`).
 
 A phase (one TRPO training of one model) checkpoints every ``checkpoint_every``
 iterations, at its end and when a call's iteration budget runs out. A checkpoint holds
@@ -34,96 +16,49 @@ and minibatch seed from ``numpy.random.SeedSequence([s, stage])``.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from simcore.atomic import atomic_write_bytes
 from simcore.registry import make_batched
-from trainers.config import TrainConfig, config_to_toml
-from trainers.models import ActorCritic, ModelSpec, build_spec, stage2_from_stage1
+from trainers.algorithms import Phase, get_algorithm
+from trainers.checkpoints import (
+    atomic_torch_save,
+    load_checkpoint,
+    load_model_file,
+    model_payload,
+    pretrained_model_path,
+)
+from trainers.config import TrainConfig
+from trainers.model_spec import ModelSettings
+from trainers.models import ActorCritic, stage2_from_stage1
 from trainers.rollout import Collector
+from trainers.runfolder import (
+    DONE_FILE,
+    MODEL_FILE,
+    TIMING_COLUMNS,
+    MetricsLog,
+    RunError,
+    best_model_path,
+    final_model_path,
+    is_done,
+    latest_checkpoint_path,
+    mark_done,
+    metric_columns,
+    metrics_path,
+    model_meta,
+    write_config,
+)
 from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
 
-TIMING_COLUMNS = ("samples_per_s", "iteration_time", "wall_time")
-MODEL_FILE = "model.pt"
-DONE_FILE = "DONE"
-
-
-class RunError(RuntimeError):
-    """A run folder is missing, incomplete or inconsistent (the message says what)."""
-
-
-# ---------------------------------------------------------------------- files
-def atomic_torch_save(obj: Any, path: Path) -> None:
-    buffer = io.BytesIO()
-    torch.save(obj, buffer)
-    atomic_write_bytes(path, buffer.getvalue())
-
-
-def model_payload(model: ActorCritic, meta: dict[str, Any]) -> dict[str, Any]:
-    return {"spec": model.spec.to_dict(), "state": model.state_dict(), **meta}
-
-
-def load_model_file(path: Path) -> tuple[ActorCritic, dict[str, Any]]:
-    """The model stored by :func:`model_payload` and its metadata."""
-    if not path.is_file():
-        raise RunError(f"model file {str(path)!r} does not exist")
-    payload = torch.load(path, map_location="cpu", weights_only=True)
-    model = ActorCritic(ModelSpec.from_dict(payload["spec"]))
-    model.load_state_dict(payload["state"])
-    model.eval()
-    meta = {k: v for k, v in payload.items() if k not in ("spec", "state")}
-    return model, meta
-
-
-# ---------------------------------------------------------------------- metrics
-class MetricsLog:
-    """``metrics.csv``: appended row by row; truncated to a checkpoint's iteration on resume."""
-
-    def __init__(self, path: Path, columns: list[str]) -> None:
-        self.path = path
-        self.columns = columns
-        if not path.exists():
-            atomic_write_bytes(path, (",".join(columns) + "\n").encode())
-
-    def truncate(self, last_iteration: int) -> None:
-        with self.path.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-        kept = [r for r in rows if int(r["iteration"]) <= last_iteration]
-        out = io.StringIO()
-        writer = csv.DictWriter(out, self.columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(kept)
-        atomic_write_bytes(self.path, out.getvalue().encode())
-
-    def append(self, row: dict[str, Any]) -> None:
-        with self.path.open("a", newline="") as f:
-            csv.DictWriter(f, self.columns, lineterminator="\n").writerow({k: _fmt(row.get(k)) for k in self.columns})
-
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "nan" if math.isnan(value) else f"{value:.6g}"
-    return str(value)
-
-
-def metric_columns(agents: tuple[str, ...]) -> list[str]:
-    cols = ["iteration", "stage", "env_steps", "agent_steps", "episodes", "success_rate"]
-    for a in agents:
-        cols += [f"return_{a}", f"ep_len_{a}", f"reach_{a}", f"kl_{a}", f"value_loss_{a}"]
-    cols += ["kl", "entropy", "value_loss", "step_fraction", *TIMING_COLUMNS]
-    return cols
+__all__ = [  # the run-folder names are re-exported for code that imported them from here
+    "DONE_FILE", "MODEL_FILE", "TIMING_COLUMNS", "RunError", "load_model_file", "run_training", "train_phase",
+]
 
 
 def _tensorboard(run_dir: Path, enabled: bool) -> Any:
@@ -134,46 +69,6 @@ def _tensorboard(run_dir: Path, enabled: bool) -> Any:
     except ImportError:  # tensorboard is optional
         return None
     return SummaryWriter(str(run_dir / "tb"))
-
-
-# ---------------------------------------------------------------------- phases
-@dataclass(frozen=True)
-class Phase:
-    """One TRPO training of one model."""
-
-    stage: int  # 0: single-stage algorithm; 1, 2: IATRPO stages
-    directory: Path
-    iterations: int
-    solo: bool
-    max_kl: float
-    offset: int  # global iteration number before this phase
-
-
-def plan_phases(cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-    if cfg.algo != "iatrpo":
-        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
-    kl1, kl2 = cfg.stage_max_kl
-    phases = []
-    offset = 0
-    if not cfg.stage1_dir:
-        phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
-        offset = cfg.stage1_iterations
-    phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset))
-    return phases
-
-
-def stage1_model_path(stage1_dir: str | Path) -> Path:
-    """The stage-1 final model inside a stage-1 folder or an IATRPO run folder."""
-    root = Path(stage1_dir)
-    for candidate in (root / "final" / MODEL_FILE, root / "stage1" / "final" / MODEL_FILE):
-        if candidate.is_file():
-            _, meta = load_model_file(candidate)
-            if meta.get("stage") == 1:
-                return candidate
-    raise RunError(
-        f"no finished IATRPO stage 1 under {str(root)!r} (looked for final/{MODEL_FILE} and "
-        f"stage1/final/{MODEL_FILE} with stage 1)"
-    )
 
 
 def _seeds(seed: int, stage: int) -> tuple[int, int, int, int]:
@@ -217,7 +112,7 @@ class Progress:
 def train_phase(
     cfg: TrainConfig,
     phase: Phase,
-    stage1: ActorCritic | None,
+    previous: ActorCritic | None,
     metrics: MetricsLog | None,
     progress: Progress,
     budget: list[int | None],
@@ -228,6 +123,8 @@ def train_phase(
 ) -> ActorCritic | None:
     """Train (or resume) one phase; returns its final model, or None if the budget ran out.
 
+    ``previous`` is the previous phase's final model, which a phase ``on_previous`` wraps.
+
     ``carry`` holds the previous phase's step and wall-time counters, so the metrics'
     ``env_steps``, ``agent_steps`` and ``wall_time`` accumulate over the whole run. With
     ``critic_worker`` the critic fits on its thread while the actor steps and the next
@@ -236,29 +133,29 @@ def train_phase(
     env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **cfg.env_config)
     agents = env.agent_names
     torch.manual_seed(init_seed)
-    base_spec = stage1.spec if stage1 is not None else None
-    spec = build_spec(
-        cfg.algo, phase.stage, env.layout, env.num_agents, hidden=cfg.hidden, init_log_std=cfg.init_log_std,
-        obs_clip=cfg.obs_clip, normalize=cfg.normalize_obs, base=base_spec, squash_mean=cfg.squash_mean,
-    )
-    if phase.stage == 2 and stage1 is not None:
-        model = stage2_from_stage1(stage1, spec, cfg.stage2_min_log_std)
+    algorithm = get_algorithm(cfg.algo)
+    model_settings = ModelSettings(hidden=cfg.hidden, init_log_std=cfg.init_log_std, obs_clip=cfg.obs_clip,
+                                   normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean)
+    if phase.on_previous:
+        if previous is None:
+            raise RunError(f"phase {phase.stage} of {cfg.algo} builds on the previous phase's model, which is missing")
+        spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings, previous.spec)
+        model = stage2_from_stage1(previous, spec, cfg.stage2_min_log_std)
     else:
+        spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings)
         model = ActorCritic(spec)
     optimizer = critic_optimizer(model, cfg.vf_stepsize)
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed))
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
-    meta = {"env": cfg.env, "algo": cfg.algo, "seed": cfg.seed, "stage": phase.stage, "agents": list(agents),
-            "env_config": dict(cfg.env_config)}
-    ckpt_dir = phase.directory / "checkpoints"
-    latest = ckpt_dir / "latest.pt"
+    meta = model_meta(cfg, phase.stage, agents)
+    latest = latest_checkpoint_path(phase.directory)
     counters: dict[str, Any] = {"env_steps": 0, "agent_steps": 0, "wall_time": 0.0}
     counters.update({k: v for k, v in (carry or {}).items() if k in counters})
     counters["best"] = -1.0
     start = 0
     if latest.is_file():
-        state = torch.load(latest, map_location="cpu", weights_only=True)
+        state = load_checkpoint(latest)
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         collector.load_state_dict(state["collector"])
@@ -314,7 +211,8 @@ def train_phase(
         success = row["success_rate"]
         if not math.isnan(success) and success > counters["best"]:
             counters["best"] = success
-            atomic_torch_save(model_payload(model, {**meta, "iteration": row["iteration"]}), ckpt_dir / "best.pt")
+            atomic_torch_save(model_payload(model, {**meta, "iteration": row["iteration"]}),
+                              best_model_path(phase.directory))
         if budget[0] is not None:
             budget[0] -= 1
         if saves:
@@ -324,7 +222,7 @@ def train_phase(
     if phase.iterations == 0:
         save_latest(0)
     atomic_torch_save(model_payload(model, {**meta, "iteration": phase.offset + phase.iterations}),
-                      phase.directory / "final" / MODEL_FILE)
+                      final_model_path(phase.directory))
     return model
 
 
@@ -341,40 +239,39 @@ def run_training(
     ``stop_after`` caps the iterations done by this call (the run checkpoints and can be
     resumed); it is how tests and time-sliced jobs interrupt a run cleanly.
     """
-    if (run_dir / DONE_FILE).is_file():
+    if is_done(run_dir):
         return True
     torch.set_num_threads(cfg.threads)
     run_dir.mkdir(parents=True, exist_ok=True)
-    config_path = run_dir / "config.toml"
-    if not config_path.is_file():
-        atomic_write_bytes(config_path, config_to_toml(cfg).encode())
-    phases = plan_phases(cfg, run_dir)
+    if not (run_dir / "config.toml").is_file():
+        write_config(run_dir, cfg)
+    algorithm = get_algorithm(cfg.algo)
+    phases = algorithm.phases(cfg, run_dir)
     probe = make_batched(cfg.env, 1, seed=0, **cfg.env_config)
-    metrics = MetricsLog(run_dir / "metrics.csv", metric_columns(probe.agent_names))
+    metrics = MetricsLog(metrics_path(run_dir), metric_columns(probe.agent_names))
     done_before = _completed_iterations(phases)
     bar = Progress(sum(p.iterations for p in phases), done_before, progress)
     tb = _tensorboard(run_dir, cfg.tensorboard)
     budget: list[int | None] = [stop_after]
-    stage1: ActorCritic | None = None
-    if cfg.algo == "iatrpo" and cfg.stage1_dir:
-        stage1, _ = load_model_file(stage1_model_path(cfg.stage1_dir))
+    previous: ActorCritic | None = None
+    pretrained = algorithm.pretrained(cfg)
+    if pretrained is not None:
+        previous, _ = load_model_file(pretrained_model_path(pretrained))
     worker = CriticWorker() if cfg.critic_thread else None
     try:
         carry: dict[str, Any] | None = None
         for phase in phases:
-            final = phase.directory / "final" / MODEL_FILE
-            if (phase.directory / DONE_FILE).is_file() and final.is_file():
-                stage1, _ = load_model_file(final)
-                latest = phase.directory / "checkpoints" / "latest.pt"
-                carry = torch.load(latest, map_location="cpu", weights_only=True)["counters"]
+            final = final_model_path(phase.directory)
+            if is_done(phase.directory) and final.is_file():
+                previous, _ = load_model_file(final)
+                carry = load_checkpoint(latest_checkpoint_path(phase.directory))["counters"]
                 continue
-            model = train_phase(cfg, phase, stage1, metrics, bar, budget, tb, on_iteration, carry, worker)
+            model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, on_iteration, carry, worker)
             if model is None:
                 return False
-            atomic_write_bytes(phase.directory / DONE_FILE, b"done\n")
-            stage1 = model
-            carry = torch.load(phase.directory / "checkpoints" / "latest.pt", map_location="cpu",
-                               weights_only=True)["counters"]
+            mark_done(phase.directory)
+            previous = model
+            carry = load_checkpoint(latest_checkpoint_path(phase.directory))["counters"]
     finally:
         if worker is not None:
             worker.close()
@@ -387,11 +284,11 @@ def run_training(
 def _completed_iterations(phases: list[Phase]) -> int:
     total = 0
     for phase in phases:
-        if (phase.directory / DONE_FILE).is_file():
+        if is_done(phase.directory):
             total += phase.iterations
             continue
-        latest = phase.directory / "checkpoints" / "latest.pt"
+        latest = latest_checkpoint_path(phase.directory)
         if latest.is_file():
-            total += int(torch.load(latest, map_location="cpu", weights_only=True)["iteration"])
+            total += int(load_checkpoint(latest)["iteration"])
         break
     return total

@@ -7,8 +7,9 @@ Examples::
     iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 
 Without ``--config`` the tuned file ``trainers/configs/<env>-<algo>.toml`` is used when it exists.
-``--set key=value`` (repeatable; dotted keys reach into tables, e.g.
-``env_config.max_steps=300``) overrides single fields; unknown keys are errors.
+``--set key=value`` (repeatable) overrides single fields, by their flat name
+(``max_kl=0.02``) or their section (``trpo.max_kl=0.02``); dotted keys reach into tables,
+e.g. ``env_config.max_steps=300`` or ``env.config.max_steps=300``; unknown keys are errors.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 
 from simcore.config import ConfigError
 from simcore.registry import ENVIRONMENTS
-from trainers.models import ALGORITHMS
+from trainers.algorithms import ALGORITHMS
 
 
 def register(subparsers: Any) -> None:
@@ -42,8 +43,8 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from trainers.api import train
-    from trainers.config import build_config, load_toml, parse_overrides
-    from trainers.run import RunError
+    from trainers.config import parse_overrides
+    from trainers.runfolder import RunError, config_path, is_run_folder, read_config
 
     run_dir: Path | None = args.run_dir
     try:
@@ -54,10 +55,9 @@ def run(args: argparse.Namespace) -> int:
         if args.resume:
             if args.run_dir is None:
                 raise RunError("--resume needs --run-dir")
-            config_path = args.run_dir / "config.toml"
-            if not config_path.is_file():
-                raise RunError(f"nothing to resume: {str(config_path)!r} does not exist")
-            stored = build_config(load_toml(config_path))
+            if not is_run_folder(args.run_dir):
+                raise RunError(f"nothing to resume: {str(config_path(args.run_dir))!r} does not exist")
+            stored = read_config(args.run_dir)
             pairs = (("env", env, stored.env), ("algo", algo, stored.algo), ("seed", seed, stored.seed))
             for name, given, have in pairs:
                 if given is not None and given != have:

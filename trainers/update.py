@@ -1,4 +1,4 @@
-"""One TRPO iteration's learning step on a :class:`~trainers.rollout.Rollout`, all agents at once.
+"""One TRPO iteration's learning step on a :class:`~trainers.rollout.RolloutBuffer`, all agents at once.
 
 Order (as OpenAI baselines' ``trpo_mpi``): fold the batch into the observation
 normalisers; compute values and bootstraps; GAE; standardise advantages per agent; one
@@ -32,7 +32,7 @@ import torch
 from torch import Tensor
 
 from trainers.models import ActorCritic
-from trainers.rollout import Collector, Rollout
+from trainers.rollout import Collector, RolloutBuffer
 from trainers.trpo import (
     conjugate_gradient,
     diag_gaussian_entropy,
@@ -74,7 +74,9 @@ def agent_major(x: Tensor) -> Tensor:
     return x.permute(2, 0, 1, *range(3, x.dim())).reshape(n, t * e, *x.shape[3:])
 
 
-def advantages(model: ActorCritic, buf: Rollout, gamma: float, lam: float) -> tuple[Tensor, Tensor, Tensor]:
+def advantages(
+    model: ActorCritic, buf: RolloutBuffer, gamma: float, lam: float
+) -> tuple[Tensor, Tensor, Tensor]:
     """Agent-major advantages, value targets and values ``[N, T*E]`` of a rollout.
 
     One critic pass over the observations ``obs[0..T]`` gives V(s_t) and V(s_{t+1}); a
@@ -232,7 +234,7 @@ class CriticWorker:
 def update(
     model: ActorCritic,
     optimizer: torch.optim.Optimizer,
-    buf: Rollout,
+    buf: RolloutBuffer,
     s: UpdateSettings,
     rng: np.random.Generator,
     critic_worker: CriticWorker | None = None,
@@ -294,12 +296,12 @@ class Iterations:
     ) -> None:
         self.model, self.optimizer, self.collector = model, optimizer, collector
         self.settings, self.rng, self.critic_worker = settings, rng, critic_worker
-        self._next: Rollout | None = None
+        self._next: RolloutBuffer | None = None
 
     def _collect_next(self) -> None:
         self._next = self.collector.collect(self.model)
 
-    def step(self, prefetch_next: bool = True) -> tuple[Rollout, dict[str, np.ndarray]]:
+    def step(self, prefetch_next: bool = True) -> tuple[RolloutBuffer, dict[str, np.ndarray]]:
         """One iteration: its rollout and the update's statistics."""
         buf = self._next if self._next is not None else self.collector.collect(self.model)
         self._next = None

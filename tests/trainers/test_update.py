@@ -9,7 +9,7 @@ import torch
 from simcore.observation import ObservationLayout
 from simcore.registry import make_batched
 from trainers.models import ActorCritic, build_spec
-from trainers.rollout import Collector, Rollout
+from trainers.rollout import Collector, RolloutBuffer
 from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
 
 SETTINGS = UpdateSettings(
@@ -27,7 +27,7 @@ def _loop(worker: CriticWorker | None = None) -> tuple[ActorCritic, Iterations]:
                              worker)
 
 
-def _copy(buf: Rollout) -> tuple[torch.Tensor, ...]:
+def _copy(buf: RolloutBuffer) -> tuple[torch.Tensor, ...]:
     """The rollout's tensors as they are now (the collector reuses its two buffers)."""
     return buf.obs.clone(), buf.actions.clone(), buf.rewards.clone()
 

@@ -1,0 +1,200 @@
+"""The training algorithms behind one interface (:class:`Algorithm`), registered by name; torch-free.
+
+==============  =========================================  ==============================
+algorithm       phases (``stage``: folder)                 model of each phase
+==============  =========================================  ==============================
+``matrpo``      0: the run folder                          full-obs actor, centralised critic
+``iatrpo``      1: ``stage1/`` (solo), 2: the run folder   1: SA (own + goal); 2: MA residual
+                (stage 1 skipped with ``stage1_dir``)      on the frozen stage-1 SA module
+``independent`` 0: the run folder                          full-obs actor and critic
+==============  =========================================  ==============================
+
+An algorithm says which :class:`Phase` s it trains (one TRPO training of one model each, in
+order), the :class:`~trainers.model_spec.ModelSpec` of each phase's model, where a phase
+comes from a finished run instead of being trained (:class:`Pretrained`), and the policy
+view evaluation uses (:meth:`Algorithm.policy_module`; ``sa_only`` for an algorithm with
+a single-agent module). A phase's checkpoints (``<phase dir>/checkpoints/``) and final
+model (``<phase dir>/final/model.pt``) hold that phase's model, whose spec carries the
+previous phase's model as its frozen ``base`` when the phase builds on it
+(``Phase.on_previous``), and the phase's ``stage`` in their metadata.
+
+:data:`ALGORITHMS` is the one list of algorithm names, in the order of the paper's tables.
+The trainer, the config and the command line look algorithms up with
+:func:`get_algorithm`; nothing outside this module compares algorithm names. A new
+algorithm subclasses :class:`Algorithm` and calls :func:`register`.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, ClassVar
+
+from simcore.batched_env import ACTION_DIM
+from simcore.observation import ObservationLayout
+from trainers.model_spec import ModelSettings, ModelSpec
+
+if TYPE_CHECKING:
+    from trainers.config import TrainConfig
+    from trainers.models import ActorCritic
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One TRPO training of one model."""
+
+    stage: int  # 0: single-phase algorithm; 1, 2: IATRPO stages
+    directory: Path
+    iterations: int
+    solo: bool  # trained in the env's solo mode (every agent alone in its own world)
+    max_kl: float
+    offset: int  # global iteration number before this phase
+    on_previous: bool = False  # the model wraps the previous phase's final model, frozen, as its base
+
+
+@dataclass(frozen=True)
+class Pretrained:
+    """A phase taken from a finished run, not trained: the first of ``directories`` whose final model is ``stage``."""
+
+    stage: int
+    directories: tuple[Path, ...]  # phase folders (each holding final/model.pt), tried in order
+    description: str  # what it is, for error messages ("IATRPO stage 1")
+
+
+class Algorithm(ABC):
+    """One training algorithm (see the module docstring)."""
+
+    name: ClassVar[str]
+    title: ClassVar[str]  # as the paper writes it
+    has_single_agent_module: ClassVar[bool] = False  # its final policy holds a frozen SA module (sa_only)
+
+    @abstractmethod
+    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        """The phases that train a run of ``cfg`` into ``run_dir``, in order."""
+
+    @abstractmethod
+    def model_spec(
+        self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,
+        base: ModelSpec | None = None,
+    ) -> ModelSpec:
+        """The model of phase ``stage`` on observations of ``layout`` (``base``: the previous phase's spec)."""
+
+    def pretrained(self, cfg: TrainConfig) -> Pretrained | None:
+        """The model the first phase builds on when it comes from elsewhere (None: it is trained)."""
+        return None
+
+    def policy_module(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
+        """The module whose mean and log-std are the policy evaluation runs (``sa_only``: the SA module)."""
+        if sa_only:
+            raise ValueError(f"sa_only=True needs a policy with a single-agent module (IATRPO stage 2); "
+                             f"this one is {self.name!r}")
+        return model
+
+
+class MATRPO(Algorithm):
+    """Multi-agent TRPO: every agent's actor sees its full observation; a centralised critic."""
+
+    name = "matrpo"
+    title = "MATRPO"
+
+    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
+
+    def model_spec(
+        self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,
+        base: ModelSpec | None = None,
+    ) -> ModelSpec:
+        full = tuple(range(layout.size))
+        extra = (num_agents - 1) * (layout.size + ACTION_DIM)
+        return ModelSpec(num_agents=num_agents, obs_dim=layout.size, actor_cols=full, critic_cols=full,
+                         central_critic=num_agents > 1, central_extra=extra, **settings.spec_fields())
+
+
+class IATRPO(Algorithm):
+    """The interaction-aware curriculum: stage 1 trains a single-agent (SA) module alone, stage 2 an MA residual."""
+
+    name = "iatrpo"
+    title = "IATRPO"
+    has_single_agent_module = True
+
+    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        kl1, kl2 = cfg.stage_max_kl
+        phases = []
+        offset = 0
+        if not cfg.stage1_dir:
+            phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
+            offset = cfg.stage1_iterations
+        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True))
+        return phases
+
+    def model_spec(
+        self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,
+        base: ModelSpec | None = None,
+    ) -> ModelSpec:
+        common = {"num_agents": num_agents, "obs_dim": layout.size, **settings.spec_fields()}
+        if stage == 1:
+            own_goal = tuple(range(layout.own_and_goal.start, layout.own_and_goal.stop))
+            return ModelSpec(actor_cols=own_goal, critic_cols=own_goal, **common)
+        if base is None:
+            raise ValueError("IATRPO stage 2 needs the stage-1 model spec as base")
+        own = tuple(range(layout.own.start, layout.own.stop))
+        others = tuple(range(layout.others.start, layout.others.stop))
+        return ModelSpec(actor_cols=own + others, critic_cols=own + others, residual=True, base=base, **common)
+
+    def pretrained(self, cfg: TrainConfig) -> Pretrained | None:
+        if not cfg.stage1_dir:
+            return None
+        root = Path(cfg.stage1_dir)
+        return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
+
+    def policy_module(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
+        if not sa_only:
+            return model
+        if model.base is None:
+            raise ValueError("sa_only=True needs an IATRPO stage-2 policy; this one is a stage-1 model")
+        return model.base
+
+
+class Independent(Algorithm):
+    """Independent TRPO: every agent learns alone on its full observation."""
+
+    name = "independent"
+    title = "Independent TRPO"
+
+    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
+
+    def model_spec(
+        self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,
+        base: ModelSpec | None = None,
+    ) -> ModelSpec:
+        full = tuple(range(layout.size))
+        return ModelSpec(num_agents=num_agents, obs_dim=layout.size, actor_cols=full, critic_cols=full,
+                         **settings.spec_fields())
+
+
+_REGISTRY: dict[str, Algorithm] = {}
+
+
+def register(algorithm: Algorithm) -> Algorithm:
+    """Add ``algorithm`` under its ``name`` (an error if that name is taken)."""
+    if algorithm.name in _REGISTRY:
+        raise ValueError(f"an algorithm named {algorithm.name!r} is already registered")
+    _REGISTRY[algorithm.name] = algorithm
+    return algorithm
+
+
+def get_algorithm(name: str) -> Algorithm:
+    """The registered algorithm called ``name``."""
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of {list(_REGISTRY)}") from None
+
+
+for _algorithm in (MATRPO(), IATRPO(), Independent()):
+    register(_algorithm)
+
+ALGORITHMS: tuple[str, ...] = tuple(_REGISTRY)
+"""The algorithm names, in the order of the paper's tables (MATRPO, IATRPO, independent TRPO)."""
