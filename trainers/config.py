@@ -143,6 +143,9 @@ def qualified_name(name: str) -> str:
 def flatten(source: Mapping[str, Any]) -> dict[str, Any]:
     """A flat ``{field: value}`` of a flat, sectioned or mixed mapping; unknown keys are errors.
 
+    A field given both flat and in its section is an error, except a table (``env_config``),
+    whose two parts are merged.
+
     A section's table is recognised by its name (``env`` is the section when it holds a
     table, the env name when it holds a string)."""
     out: dict[str, Any] = {}
@@ -156,6 +159,8 @@ def flatten(source: Mapping[str, Any]) -> dict[str, Any]:
         for where, name, v in pairs:
             if name is None:
                 unknown.append(where)
+            elif name in out and isinstance(out[name], Mapping) and isinstance(v, Mapping):
+                out[name] = deep_merge(out[name], v)  # a table given both ways (env_config.a and env.config.b)
             elif name in out:
                 raise ConfigError(f"config field {qualified_name(name)!r} is given twice (flat and in its section)")
             else:

@@ -153,3 +153,12 @@ def test_stage2_can_load_stage1_from_another_run(tmp_path: Path) -> None:
     np.testing.assert_array_equal(sa_first, sa_second)
     with pytest.raises(RunError, match="no finished IATRPO stage 1"):
         train("R2", "iatrpo", 0, tmp_path / "third", {**TINY, "stage1_dir": str(tmp_path)}, progress=False)
+
+
+def test_load_run_reads_the_run_from_config_toml_and_refuses_a_model_that_disagrees(tmp_path: Path) -> None:
+    run_dir = train("R2", "independent", 0, tmp_path / "r", {**TINY, "iterations": 1}, progress=False)
+    text = (run_dir / "config.toml").read_text()
+    assert text.startswith('algo = "independent"\nseed = 0\n\n[env]\nname = "R2"\n')  # written sectioned
+    (run_dir / "config.toml").write_text(text.replace("seed = 0", "seed = 5"))
+    with pytest.raises(RunError, match=r"model\.pt' has seed = 0 but .*config\.toml' has seed = 5"):
+        load_run(run_dir)
