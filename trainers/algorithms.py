@@ -92,14 +92,18 @@ class Algorithm(ABC):
         return model
 
 
-class MATRPO(Algorithm):
+class SinglePhase(Algorithm, ABC):
+    """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
+
+    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
+
+
+class MATRPO(SinglePhase):
     """Multi-agent TRPO: every agent's actor sees its full observation; a centralised critic."""
 
     name = "matrpo"
     title = "MATRPO"
-
-    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
 
     def model_spec(
         self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,
@@ -156,14 +160,11 @@ class IATRPO(Algorithm):
         return model.base
 
 
-class Independent(Algorithm):
+class Independent(SinglePhase):
     """Independent TRPO: every agent learns alone on its full observation."""
 
     name = "independent"
     title = "Independent TRPO"
-
-    def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
 
     def model_spec(
         self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,

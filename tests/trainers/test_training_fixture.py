@@ -19,11 +19,12 @@ from pathlib import Path
 
 import pytest
 
-from tests.fixtures.training_runs import ALGOS, cpu_model, metrics_rows, model_digest, train_tiny
+from tests.fixtures.training_runs import ALGOS, metrics_rows, model_digest, train_tiny
+from tests.fixtures.trajectories import cpu_kind
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 RECORDED = json.loads((FIXTURES / "training_runs.json").read_text())
-SAME_CPU = RECORDED["cpu_model"] == cpu_model()
+SAME_CPU = RECORDED["cpu_model"] == cpu_kind()
 EXACT_COLUMNS = ("iteration", "stage", "env_steps", "episodes")  # counts: equal on every machine
 LOOSE_RTOL = 0.05
 
