@@ -12,7 +12,7 @@ algorithm       phases (``stage``: folder)                 model of each phase
 An algorithm says which :class:`Phase` s it trains (one TRPO training of one model each, in
 order), the :class:`~trainers.model_spec.ModelSpec` of each phase's model, where a phase
 comes from a finished run instead of being trained (:class:`Pretrained`), and the policy
-view evaluation uses (:meth:`Algorithm.policy_module`; ``sa_only`` for an algorithm with
+view evaluation uses (:meth:`Algorithm.policy_view`; ``sa_only`` for an algorithm with
 a single-agent module). A phase's checkpoints (``<phase dir>/checkpoints/``) and final
 model (``<phase dir>/final/model.pt``) hold that phase's model, whose spec carries the
 previous phase's model as its frozen ``base`` when the phase builds on it
@@ -84,7 +84,7 @@ class Algorithm(ABC):
         """The model the first phase builds on when it comes from elsewhere (None: it is trained)."""
         return None
 
-    def policy_module(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
+    def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         """The module whose mean and log-std are the policy evaluation runs (``sa_only``: the SA module)."""
         if sa_only:
             raise ValueError(f"sa_only=True needs a policy with a single-agent module (IATRPO stage 2); "
@@ -152,7 +152,7 @@ class IATRPO(Algorithm):
         root = Path(cfg.stage1_dir)
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
-    def policy_module(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
+    def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:
             return model
         if model.base is None:

@@ -8,7 +8,7 @@ is that agent's slice of the stacked final model, so agents of different runs (s
 be mixed freely. ``act(obs)`` takes observations in the env's
 full layout (``[B, D]``, as :mod:`simcore.observation` lays them out) and returns clipped
 actions ``[B, 2]``; ``sa_only=True`` (an algorithm with a single-agent module: IATRPO)
-uses the frozen stage-1 SA module alone (the algorithm's ``policy_module``).
+uses the frozen stage-1 SA module alone (the algorithm's ``policy_view``).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class AgentPolicy:
         arr = np.asarray(obs, dtype=np.float32)
         if arr.ndim != 2 or arr.shape[1] != self.obs_dim:
             raise ValueError(f"obs must have shape [B, {self.obs_dim}], got {arr.shape}")
-        module = self.algorithm.policy_module(self.model, sa_only=sa_only)
+        module = self.algorithm.policy_view(self.model, sa_only=sa_only)
         with torch.no_grad():
             mean, log_std = module.mean_log_std(torch.from_numpy(arr)[None])
             out = mean[0].numpy().astype(np.float64)

@@ -63,13 +63,13 @@ def test_each_algorithm_builds_its_model_and_policy_view() -> None:
     with pytest.raises(ValueError, match="stage-1 model spec"):
         iatrpo.model_spec(2, layout, 2, SETTINGS)
     ma = ActorCritic(iatrpo.model_spec(2, layout, 2, SETTINGS, base=sa))
-    assert iatrpo.policy_module(ma) is ma and iatrpo.policy_module(ma, sa_only=True) is ma.base
+    assert iatrpo.policy_view(ma) is ma and iatrpo.policy_view(ma, sa_only=True) is ma.base
     with pytest.raises(ValueError, match="stage-1 model"):
-        iatrpo.policy_module(ActorCritic(sa), sa_only=True)
+        iatrpo.policy_view(ActorCritic(sa), sa_only=True)
     model = ActorCritic(matrpo)
-    assert get_algorithm("matrpo").policy_module(model) is model
+    assert get_algorithm("matrpo").policy_view(model) is model
     with pytest.raises(ValueError, match=r"sa_only=True needs .* this one is 'matrpo'"):
-        get_algorithm("matrpo").policy_module(model, sa_only=True)
+        get_algorithm("matrpo").policy_view(model, sa_only=True)
 
 
 def test_no_algorithm_name_is_compared_outside_the_algorithms_module() -> None:

@@ -11,7 +11,7 @@ import pytest
 from trainers.api import train
 from trainers.cli import main
 from trainers.policy import load_run
-from trainers.run import TIMING_COLUMNS, RunError
+from trainers.runfolder import TIMING_COLUMNS, RunError
 
 TINY = {"num_envs": 4, "rollout_steps": 8, "iterations": 3, "stage1_iterations": 2, "stage2_iterations": 2,
         "hidden": [16, 16], "vf_iters": 2, "vf_minibatches": 2, "checkpoint_every": 1}
