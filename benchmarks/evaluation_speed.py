@@ -4,10 +4,10 @@ Run: ``nice .venv/bin/python benchmarks/evaluation_speed.py [--run RUN_DIR]``
 
 1. Discrete Fréchet distance of 2-D curve pairs, three ways, on the same random curves:
    the textbook recursive memoised definition (what common packages do), the textbook
-   iterative row-by-row DP in plain Python, and :func:`trainers.evaluation.frechet.
+   iterative row-by-row DP in plain Python, and :func:`evaluation.frechet.
    frechet_distance_batch` (anti-diagonal wavefront, numpy, batched). The recursive one is
    also tried on 2,000-point curves, where it exceeds Python's recursion limit.
-2. Evaluation rollouts (:func:`trainers.evaluation.rollout.run_episodes`): episodes per
+2. Evaluation rollouts (:func:`evaluation.rollout.run_episodes`): episodes per
    second with the final policies of ``--run`` (a trained run folder), or with a stand-in
    MLP of the same size if none is given, one torch thread.
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trainers.evaluation.frechet import frechet_distance_batch
+from evaluation.frechet import frechet_distance_batch
 
 
 def recursive(p: np.ndarray, q: np.ndarray) -> float:
@@ -99,8 +99,8 @@ def long_curves() -> None:
 def rollout_section(run_dir: Path | None, episodes: int) -> None:
     import torch
 
+    from evaluation.rollout import run_episodes
     from simcore.registry import make_scenario
-    from trainers.evaluation.rollout import run_episodes
 
     torch.set_num_threads(1)
     if run_dir is not None:

@@ -7,7 +7,7 @@ Trains ``iamarl train --env ENV --algo iatrpo`` (both stages,
 ``trainers/configs/ENV-iatrpo.toml``), reports the training wall time (a finished run
 folder is only evaluated again), then the success rate of the final policies over 1000
 seeded evaluation episodes (deterministic mean actions, and stochastic for comparison)
-with :func:`trainers.quick_eval.quick_success`, and writes ``curves.png`` (success rate
+with :func:`iamarl.quick_eval.quick_success`, and writes ``curves.png`` (success rate
 and per-agent mean episode length against iteration, both stages) into the run folder
 plus ``benchmarks/results/trainer_acceptance_<env>.json`` (``..._<env>_s<seed>.json`` for
 seeds other than 0).
@@ -21,9 +21,9 @@ import json
 import time
 from pathlib import Path
 
+from iamarl.quick_eval import quick_success
 from simcore.atomic import atomic_write_text
 from trainers.api import resolve_config, train
-from trainers.quick_eval import quick_success
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

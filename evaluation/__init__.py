@@ -1,11 +1,11 @@
 """The evaluation layer: the paper's protocol, SUMO's safety metrics, the reports and figures.
 
 It takes policies and runs as structural types (:mod:`evaluation.protocols`) and
-:class:`~simcore.scenario.Scenario` objects, and imports the core (``simcore``) and, in
-the SUMO plug-in only, the SUMO host; never the trainer or the application (:mod:`iamarl`
-reads run folders and hands them in). Neither the trainer nor a host imports it back,
-except the trainer's acceptance helper ``trainers/quick_eval.py`` (through the alias
-package ``trainers.evaluation``).
+:class:`~simcore.scenario.Scenario` objects, and imports the core (``simcore``), in the
+SUMO plug-in the SUMO host, and of the trainer only its torch-free algorithm registry
+(:mod:`trainers.algorithms`: names, titles, which have a single-agent module); never the
+application (:mod:`iamarl` reads run folders and hands them in). Neither the trainer nor
+a host imports it back.
 
 Modules:
     protocols   what evaluation needs of a policy and a run; ``scenario_of(run)``

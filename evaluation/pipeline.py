@@ -39,9 +39,10 @@ from evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed
 from evaluation.protocols import Run, scenario_of
 from evaluation.rollout import DEFAULT_BATCH_SIZE, Rollout, run_episodes
 from simcore.scenario import Scenario
+from trainers.algorithms import ALGORITHMS, get_algorithm
 
 Logger = Callable[[str], None]
-ALGO_ORDER = ("matrpo", "iatrpo", "independent")
+ALGO_ORDER = ALGORITHMS  # the paper tables' order, defined once by the trainer's algorithm registry
 ENV_ORDER = ("C2-fixed", "C2", "R2", "R3")
 
 
@@ -188,7 +189,7 @@ def evaluate_runs(
             if len(run.policies) != scenario.num_agents:
                 raise ValueError(f"run {run.run_dir} has {len(run.policies)} policies for {scenario.num_agents} agents")
             change: TrajectoryChange | None = None
-            if frechet and run.algo == "iatrpo":
+            if frechet and get_algorithm(run.algo).has_single_agent_module:
                 change = trajectory_change(scenario, run.policies, episodes, seed=seed, sa_world=sa_world,
                                            sa_scenario=sa_scenario, batch_size=batch_size)
                 rollout = change.full

@@ -21,6 +21,7 @@ from typing import Any
 from evaluation.files import write_text
 from evaluation.markdown import markdown_table
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, GroupResult
+from trainers.algorithms import ALGORITHMS, get_algorithm
 
 Cell = tuple[float, float] | None  # (mean %, std %); None = "NA" in the paper
 
@@ -52,7 +53,7 @@ PAPER_INTERACTION = {
 }
 """The paper's level-of-interaction and compromise findings, quoted from its text (Figures 4, 5)."""
 
-ALGO_TITLES = {"matrpo": "MATRPO", "iatrpo": "IATRPO", "independent": "Independent TRPO"}
+ALGO_TITLES = {name: get_algorithm(name).title for name in ALGORITHMS}
 
 
 def pct(cell: tuple[float, float] | None, digits: int = 2) -> str:

@@ -28,8 +28,9 @@ from typing import Any
 from evaluation.compromise import SA_WORLDS
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER
-from iamarl.reproduce import DONE_FILE, QUICK, Protocol
+from iamarl.reproduce import QUICK, Protocol
 from simcore.config import ConfigError
+from trainers.runfolder import CONFIG_FILE, DONE_FILE, is_done, is_run_folder
 
 
 def _positive(text: str) -> int:
@@ -90,12 +91,13 @@ def find_runs(paths: list[Path]) -> list[Path]:
     """Run folders (with ``config.toml``) among ``paths`` and up to two levels below them."""
     found: list[Path] = []
     for path in paths:
-        if (path / "config.toml").is_file():
+        if is_run_folder(path):
             found.append(path)
             continue
         if not path.is_dir():
             raise FileNotFoundError(f"{str(path)!r} is neither a run folder nor a folder of run folders")
-        below = sorted({p.parent for pattern in ("*/config.toml", "*/*/config.toml") for p in path.glob(pattern)})
+        patterns = (f"*/{CONFIG_FILE}", f"*/*/{CONFIG_FILE}")
+        below = sorted({p.parent for pattern in patterns for p in path.glob(pattern)})
         if not below:
             raise FileNotFoundError(f"no run folder (with config.toml) in or below {str(path)!r}")
         found += below
@@ -110,7 +112,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         dirs = find_runs(args.runs)
-        unfinished = [str(d) for d in dirs if not (d / DONE_FILE).is_file()]
+        unfinished = [str(d) for d in dirs if not is_done(d)]
         if unfinished:
             raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
                                     "`iamarl train --run-dir RUN --resume` or leave them out")

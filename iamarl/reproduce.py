@@ -41,11 +41,12 @@ from evaluation.files import read_csv_columns, to_floats, write_csv
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
 from evaluation.report import write_report
-from simcore.config import tomllib
 from simcore.registry import ENVIRONMENTS
+from trainers.algorithms import get_algorithm
+from trainers.config import build_config
+from trainers.runfolder import config_path, is_done, read_config
 
 Logger = Callable[[str], None]
-DONE_FILE = "DONE"  # trainers.run.DONE_FILE (not imported here: that pulls torch into the parent early)
 
 
 def _stderr(message: str) -> None:
@@ -85,7 +86,7 @@ class Protocol:
         protocol's ``overrides`` win over it."""
         weight = {"R3": 3, "C2": 2, "R2": 1, "C2-fixed": 0}
         order = sorted(((e, a) for e in self.envs for a in self.algos),
-                       key=lambda ea: (-weight.get(ea[0], 0), ea[1] != "iatrpo"))
+                       key=lambda ea: (-weight.get(ea[0], 0), -_phase_count(ea[1])))
         overrides = {"threads": self.threads, "critic_thread": critic_thread, **self.overrides}
         return [TrainJob(e, a, s, runs_dir / f"{e}-{a}-s{s}", overrides) for e, a in order for s in range(self.seeds)]
 
@@ -120,7 +121,7 @@ class TrainJob:
 
     @property
     def done(self) -> bool:
-        return (self.run_dir / DONE_FILE).is_file()
+        return is_done(self.run_dir)
 
 
 def _train_one(job: TrainJob) -> tuple[TrainJob, float, str]:
@@ -194,11 +195,15 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
 def _group_of(run_dir: Path) -> str:
     """The (env, env config, algo) key of a run folder, from its ``config.toml``."""
     try:
-        with (run_dir / "config.toml").open("rb") as f:
-            config = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as error:
-        raise ValueError(f"cannot read the run config {run_dir / 'config.toml'}: {error}") from None
-    return json.dumps([config.get("env"), config.get("env_config", {}), config.get("algo")], sort_keys=True)
+        config = read_config(run_dir)
+    except (OSError, ValueError) as error:
+        raise ValueError(f"cannot read the run config {config_path(run_dir)}: {error}") from None
+    return json.dumps([config.env, config.env_config, config.algo], sort_keys=True)
+
+
+def _phase_count(algo: str) -> int:
+    """How many training phases ``algo`` runs (IATRPO's two stages take longest)."""
+    return len(get_algorithm(algo).phases(build_config({"algo": algo}), Path()))
 
 
 def evaluate_dirs(

@@ -26,7 +26,8 @@ Entry points:
   which also builds the lane change of the other hosts (``.lane_change``,
   ``.lanechange_overrides()``, ``.batched_env()``);
 * :func:`ensure_network` – the cached SUMO network and routes of a scenario;
-* ``iamarl sumo-eval RUN`` – trained policies in SUMO traffic (:mod:`evaluation.sumo`, the evaluation layer's SUMO plug-in).
+* ``iamarl sumo-eval RUN`` – trained policies in SUMO traffic (:mod:`evaluation.sumo`,
+  the evaluation layer's SUMO plug-in).
 
 With libsumo (the default) there is one simulation per process: ``close()`` an env
 before making another, or use ``backend="traci"``.

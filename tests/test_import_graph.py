@@ -1,8 +1,10 @@
 """The package dependency graph, read from the source with ``ast``: acyclic and layered.
 
 Every ``import`` and ``from ... import`` of the project's packages counts, lazy ones inside
-functions included. The nodes are the top-level packages and ``trainers.evaluation``
-(the alias package left for the trainer's acceptance helper; see its docstring).
+functions included. The nodes are the top-level packages. The layers, bottom up: the core
+(``simcore``); the domains and hosts; the trainer; the evaluation layer, which reads only
+the trainer's torch-free algorithm registry and run-folder format; the application
+(``iamarl``), which nothing imports.
 """
 
 from __future__ import annotations
@@ -14,15 +16,12 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("simcore", "lanechange", "robotnav", "sumo_scenarios", "trainers", "evaluation", "iamarl")
-SUBNODES = ("trainers.evaluation",)
+TORCH_FREE_TRAINER_MODULES = ("trainers.algorithms", "trainers.runfolder", "trainers.config", "trainers.model_spec")
 HOSTS = ("lanechange", "robotnav", "sumo_scenarios")
 
 
 def node_of(module: str) -> str | None:
     """The graph node of a dotted module name, or None for a module outside the project."""
-    for sub in SUBNODES:
-        if module == sub or module.startswith(sub + "."):
-            return sub
     top = module.split(".")[0]
     return top if top in PACKAGES else None
 
@@ -46,7 +45,7 @@ def imported_modules(tree: ast.AST, module: str) -> set[str]:
 
 def import_graph(root: Path = ROOT) -> dict[str, dict[str, list[str]]]:
     """``{node: {imported node: [importing files]}}`` over every module of :data:`PACKAGES`."""
-    graph: dict[str, dict[str, list[str]]] = {n: {} for n in (*PACKAGES, *SUBNODES)}
+    graph: dict[str, dict[str, list[str]]] = {n: {} for n in PACKAGES}
     for package in PACKAGES:
         for path in sorted((root / package).rglob("*.py")):
             rel = path.relative_to(root)
@@ -109,16 +108,20 @@ def test_the_core_imports_no_other_project_package() -> None:
 
 @pytest.mark.parametrize("host", HOSTS)
 def test_hosts_import_neither_trainer_nor_evaluation_nor_application(host: str) -> None:
-    assert not set(GRAPH[host]) & {"trainers", "trainers.evaluation", "evaluation", "iamarl"}, GRAPH[host]
+    assert not set(GRAPH[host]) & {"trainers", "evaluation", "iamarl"}, GRAPH[host]
 
 
-def test_the_evaluation_imports_neither_trainer_nor_application() -> None:
-    assert set(GRAPH["evaluation"]) <= {"simcore", "sumo_scenarios", "lanechange", "robotnav"}, GRAPH["evaluation"]
+def test_the_trainer_imports_neither_the_evaluation_nor_the_application() -> None:
+    assert not set(GRAPH["trainers"]) & {"evaluation", "iamarl"}, GRAPH["trainers"]
 
 
-def test_the_trainer_reaches_the_evaluation_only_through_its_alias_package() -> None:
-    assert "evaluation" not in GRAPH["trainers"] and "iamarl" not in GRAPH["trainers"], GRAPH["trainers"]
-    assert set(GRAPH["trainers.evaluation"]) == {"evaluation"}
+def test_the_evaluation_reads_only_the_trainers_torch_free_modules() -> None:
+    assert set(GRAPH["evaluation"]) <= {"simcore", "sumo_scenarios", "lanechange", "robotnav", "trainers"}
+    for path in sorted((ROOT / "evaluation").rglob("*.py")):
+        module = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+        names = imported_modules(ast.parse(path.read_text(encoding="utf-8")), module)
+        trainer = {n for n in names if n.startswith("trainers")}
+        assert all(n.startswith(TORCH_FREE_TRAINER_MODULES) for n in trainer), (path, trainer)
 
 
 def test_nothing_imports_the_application() -> None:

@@ -16,8 +16,6 @@ module                      holds
 ``trainers.run``            a training run: phases, metrics, checkpoints, resume, final policy
 ``trainers.api``            ``train(env, algo, seed, run_dir, overrides)``
 ``trainers.policy``         ``load_run`` -> ``LoadedRun`` with per-agent ``AgentPolicy``
-``trainers.quick_eval``     a small success-rate check of a finished run
 ``trainers.train_cli``      ``iamarl train``
-``trainers.evaluation``     the paper's evaluation protocol (``iamarl evaluate``, ...)
 ==========================  ===============================================================
 """

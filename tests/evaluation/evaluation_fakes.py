@@ -20,6 +20,7 @@ import numpy as np
 from evaluation.compromise import TrajectoryChange, trajectory_change
 from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM
 from simcore.registry import make_scenario
+from trainers.algorithms import get_algorithm
 
 
 def replay(env_name: str, policies: Any, episodes: int, *, sa_world: str = "solo", **kwargs: Any) -> TrajectoryChange:
@@ -39,7 +40,7 @@ class GoalSeeker:
     calls: int = 0
 
     def act(self, obs: np.ndarray, *, deterministic: bool = True, sa_only: bool = False) -> np.ndarray:
-        if sa_only and self.algo != "iatrpo":
+        if sa_only and not get_algorithm(self.algo).has_single_agent_module:
             raise ValueError(f"sa_only needs an IATRPO policy, this one is {self.algo!r}")
         self.calls += 1
         v, w = obs[:, 2], obs[:, 3]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from evaluation.files import read_csv_columns
 from iamarl.reproduce import TrainJob, training_table
-from trainers.run import DONE_FILE
+from trainers.runfolder import DONE_FILE
 
 
 def _run(tmp_path: Path, name: str, done: bool) -> Path:

@@ -1,11 +1,11 @@
 """A quick success-rate check of a run's final policies (the trainer's own acceptance helper).
 
 ``quick_success(run_dir, episodes=1000)`` plays exactly ``episodes`` seeded episodes with
-every agent's final policy (:func:`trainers.evaluation.rollout.run_episodes`, the same
+every agent's final policy (:func:`evaluation.rollout.run_episodes`, the same
 episodes as ``iamarl evaluate --seed`` with that seed) and returns the success rate
 (every agent within the goal radius), the mean episode length and per-agent reach rates:
 the small summary the training benchmarks print. The full protocol (collisions, first
-arrival, Frechet, mixed agents) is ``iamarl evaluate``. ``python -m trainers.quick_eval
+arrival, Frechet, mixed agents) is ``iamarl evaluate``. ``python -m iamarl.quick_eval
 RUN [RUN ...]`` prints it.
 """
 
@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from evaluation.rollout import run_episodes
 from simcore.registry import make_scenario
-from trainers.evaluation.rollout import run_episodes
 from trainers.policy import load_run
 
 

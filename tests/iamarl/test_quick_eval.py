@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from iamarl.quick_eval import quick_success
 from trainers.api import train
-from trainers.quick_eval import quick_success
 
 TINY = {"num_envs": 4, "rollout_steps": 8, "iterations": 1, "hidden": [16, 16], "vf_iters": 1}
 
