@@ -191,11 +191,13 @@ def to_dict(config: Any) -> dict[str, Any]:
 
 
 def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table (``extra`` wins)."""
-    out = dict(base)
+    """A new dict: ``base`` with ``extra`` merged in, recursing where both hold a table
+    (``extra`` wins). Nested tables are copied, never shared with the inputs, so the result
+    may be changed freely."""
+    out = {key: deep_merge(value, {}) if isinstance(value, Mapping) else value for key, value in base.items()}
     for key, value in extra.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = deep_merge(out[key], value)
+        if isinstance(value, Mapping):
+            out[key] = deep_merge(out[key] if isinstance(out.get(key), Mapping) else {}, value)
         else:
             out[key] = value
     return out

@@ -30,20 +30,14 @@ import dataclasses
 import hashlib
 import json
 import re
-import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
 
 from lanechange.scenario import LaneChangeConfig, LaneChangeScenario
-from simcore.config import ConfigError, bounded, check_field, choice, from_dict, to_dict
+from simcore.config import ConfigError, bounded, check_field, choice, deep_merge, from_dict, to_dict, tomllib
 from simcore.rules import NoiseConfig, RewardConfig
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - exercised on Python 3.10 only
-    import tomli as tomllib
 
 T = TypeVar("T")
 
@@ -343,11 +337,11 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
     ``env_config`` of a trained lane-change run applies unchanged. Unknown keys are kept
     and reported by the validation.
     """
-    out = _deep_merge({}, table)
+    out = deep_merge({}, table)
     for key, value in overrides.items():
         if key in ("units", "road", "agents", "reward", "noise", "traffic", "sumo"):
             if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-                out[key] = _deep_merge(dict(out[key]), value)
+                out[key] = deep_merge(out[key], value)
             else:
                 out[key] = value
         elif key in ("lanes", "lane_width"):
@@ -357,23 +351,12 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
         elif key in _AGENT_KEYS:
             agents = out.setdefault("agents", {})
             if isinstance(value, Mapping) and isinstance(agents.get(key), Mapping):
-                agents[key] = _deep_merge(dict(agents[key]), value)
+                agents[key] = deep_merge(agents[key], value)
             else:
                 agents[key] = value
         else:
             out[key] = value
     return out
-
-
-def _deep_merge(base: dict[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    for key, value in extra.items():
-        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
-            base[key] = _deep_merge(dict(base[key]), value)
-        elif isinstance(value, Mapping):
-            base[key] = _deep_merge({}, value)
-        else:
-            base[key] = value
-    return base
 
 
 class _Collector:
