@@ -88,6 +88,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         self.observation_spaces = {a: self._obs_space for a in self.possible_agents}
         self.action_spaces = {a: self._act_space for a in self.possible_agents}
         self.trails = TrailRecorder()
+        self._actions = np.zeros((1, self.batched.num_agents, ACTION_DIM))
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self.observation_spaces[agent]
@@ -109,13 +110,13 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
     def step(self, actions: Mapping[str, Any]) -> tuple[dict[str, Any], ...]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        unknown = sorted(set(actions) - set(self.agents))
-        if unknown:
-            raise ValueError(f"actions given for agents not in play: {unknown}; agents in play: {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for agents {missing}")
-        batch = np.zeros((1, self.batched.num_agents, ACTION_DIM))
+        if len(actions) != len(self.agents) or not all(a in actions for a in self.agents):
+            unknown = sorted(set(actions) - set(self.agents))
+            if unknown:
+                raise ValueError(f"actions given for agents not in play: {unknown}; agents in play: {self.agents}")
+            raise ValueError(f"missing actions for agents {[a for a in self.agents if a not in actions]}")
+        batch = self._actions
+        batch[...] = 0.0
         for agent, action in actions.items():
             arr = np.asarray(action, dtype=np.float64)
             if arr.shape != (ACTION_DIM,):
@@ -131,7 +132,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         info_d: dict[str, dict[str, Any]] = {}
         for a in live:
             i = self._index[a]
-            kind = self.collision_kind(i)
+            kind = self.collision_kind(i) if term_d[a] else ""  # an agent in play has not broken before
             info_d[a] = {"reached": bool(self.batched.reached[0, i]), "broken": bool(kind), "collision": kind}
             if info["done"][0]:
                 info_d[a]["success"] = bool(info["success"][0])

@@ -169,6 +169,9 @@ class BatchedMultiAgentEnv:
         vis = work.visible_ext[: self.num_envs]
         if self.solo:
             vis[...] = False
+        elif self.num_envs <= 16:  # few envs: broadcasting costs fewer numpy calls (same result)
+            np.logical_and(self.active[:, None, :], self.active[:, :, None], out=vis)
+            vis &= off_diagonal
         else:  # on the flattened [E, N * N] view: gathers beat broadcasting over short axes
             flat = vis.reshape(self.num_envs, -1)
             np.logical_and(self.active[:, work.observer_of_flat], self.active[:, work.observed_of_flat], out=flat)
@@ -266,14 +269,15 @@ class BatchedMultiAgentEnv:
             hl, hw = 0.5 * shape.length, 0.5 * shape.width
             dx, dy = xi - xj, yi - yj
             near = dx * dx + dy * dy <= work.box_reach_squared
+            if not near.any():
+                return work.no_hits
             pair = np.zeros(near.shape, dtype=bool)
-            if near.any():
-                rows, cols = np.nonzero(near)
-                pi, pj = i[cols], j[cols]
-                pair[rows, cols] = boxes_overlap(
-                    xi[rows, cols], yi[rows, cols], state[rows, pi, HEADING],
-                    xj[rows, cols], yj[rows, cols], state[rows, pj, HEADING], hl, hw, hl, hw,
-                )  # fmt: skip
+            rows, cols = np.nonzero(near)
+            pi, pj = i[cols], j[cols]
+            pair[rows, cols] = boxes_overlap(
+                xi[rows, cols], yi[rows, cols], state[rows, pi, HEADING],
+                xj[rows, cols], yj[rows, cols], state[rows, pj, HEADING], hl, hw, hl, hw,
+            )  # fmt: skip
         pair &= moving[:, i]
         pair &= moving[:, j]
         hit: np.ndarray = (pair @ work.pair_members) > 0.0
@@ -381,17 +385,18 @@ class BatchedMultiAgentEnv:
             hit_traffic &= ~hit_course
             hit_env = hit_course | hit_traffic
         rewards, reached, broke = step_rewards(self.distance_to_goal(), hit_env, hit_agent, moving, scenario.reward)
-        self.reached |= reached
-        broke_env = broke & hit_env
-        if self.provider.capacity:
-            self.broken_course |= broke_env & hit_course
-            self.broken_traffic |= broke_env & hit_traffic
-        else:
-            self.broken_course |= broke_env
-        self.broken_agent |= broke ^ broke_env
         terminated = reached | broke
-        self.active &= ~terminated
-        np.copyto(self.reach_step, self.steps[:, None], where=reached)
+        if terminated.any():  # (without, every update below is a no-op: skipped, one check)
+            self.reached |= reached
+            broke_env = broke & hit_env
+            if self.provider.capacity:
+                self.broken_course |= broke_env & hit_course
+                self.broken_traffic |= broke_env & hit_traffic
+            else:
+                self.broken_course |= broke_env
+            self.broken_agent |= broke ^ broke_env
+            self.active &= ~terminated
+            np.copyto(self.reach_step, self.steps[:, None], where=reached)
         self.episode_return += rewards
         timeout = self.steps >= scenario.max_steps
         truncated = self.active & timeout[:, None]
@@ -399,7 +404,7 @@ class BatchedMultiAgentEnv:
         done |= timeout
         done &= running  # without autoreset, a finished env reports done once, not on every later step
 
-        rows = np.flatnonzero(done)
+        rows = np.flatnonzero(done) if done.any() else work.no_rows
         if self.autoreset and len(rows):
             self._observe_and_restart(rows)
         else:
@@ -454,6 +459,7 @@ class _StepWork:
         self.controls = np.zeros((e, n, ACTION_DIM))
         self.moving = np.zeros((e, n), dtype=bool)
         self.no_hits = np.zeros((e, n), dtype=bool)
+        self.no_rows = np.zeros(0, dtype=np.int64)
         self.box_reach_squared = 0.0  # (2 x half diagonal)^2 of box footprints, set by the env
         # other road users: E rows of entity slots plus E for restarted envs, and the pool
         # of observable road users (agents, then entities) with who sees whom

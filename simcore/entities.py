@@ -134,10 +134,11 @@ class EntityBatch:
             return
         hl, hw = self.half_length, self.half_width
         expected = self.mask.shape
-        for name, array, shape in (("state", self.state, (*expected, STATE_DIM)), ("half_length", hl, expected),
-                                   ("half_width", hw, expected)):  # fmt: skip
-            if array.shape != shape:
-                raise EntityError(f"entity array {name!r} must keep its shape {shape}, got {array.shape}")
+        if (self.state.shape[:-1], hl.shape, hw.shape) != (expected, expected, expected) or self.state.shape[-1] != 5:
+            for name, array, shape in (("state", self.state, (*expected, STATE_DIM)), ("half_length", hl, expected),
+                                       ("half_width", hw, expected)):  # fmt: skip
+                if array.shape != shape:
+                    raise EntityError(f"entity array {name!r} must keep its shape {shape}, got {array.shape}")
         # the fast path, a few passes: a sum is finite when every term is (a sum that
         # overflows, or a bad value in an empty slot, gets the exact check below); empty
         # slots keep a positive size (1 at the start, then whatever was written there)

@@ -155,8 +155,12 @@ def entity_hits(
     else:
         hl, hw = 0.5 * shape.length, 0.5 * shape.width
         agent_radius = float(np.hypot(hl, hw))
-    reach = np.hypot(half_length, half_width)[:, None, :] + agent_radius
-    near = dx * dx + dy * dy <= reach * reach
+    reach = np.hypot(half_length, half_width)
+    reach += agent_radius
+    reach *= reach
+    dx2 = dx * dx
+    dx2 += dy * dy
+    near = dx2 <= reach[:, None, :]
     near &= mask[:, None, :]
     near &= moving[:, :, None]
     if not near.any():

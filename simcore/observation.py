@@ -32,6 +32,10 @@ import numpy as np
 
 from simcore.kinematics import HEADING, STATE_DIM, V, W, X, Y
 
+FEW_ROWS = 32
+"""Up to this many (env, agent) rows, :func:`assemble_observations` uses strided multi-column
+operations (fewer numpy calls); above it, column-by-column ones (measured faster there)."""
+
 OWN_DIM = 6
 GOAL_DIM = 4
 OTHER_DIM = 7
@@ -216,10 +220,14 @@ def assemble_observations(
     ``pool`` (``[E, P, 5]``, optional) is the set of observable road users, the agents
     followed by the entities; ``visible`` is then ``[E, N, P]``.
 
-    Implementation note: numpy is slow on operations whose innermost axis is short (the
-    5 state columns, the K slots), so everything is computed column by column on arrays
-    that flatten to one long axis, and (for K > 1) the others part is assembled in a
-    contiguous block that is copied into ``out`` once.
+    Implementation note: for many (env, agent) rows numpy is slow on operations whose
+    innermost axis is short (the 5 state columns, the K slots), so everything is computed
+    column by column on arrays that flatten to one long axis; for few rows (at most
+    :data:`FEW_ROWS`, e.g. the one-env hosts) the cost is per call instead, so neighbouring
+    columns that line up (x, y, v, w are columns 0-3 of both the state and the
+    observation) go in one strided operation. Both give the same values (copies and
+    elementwise arithmetic). For K > 1 the others part is assembled in a contiguous block
+    that is copied into ``out`` once.
     """
     scratch = scratch if scratch is not None else ObservationScratch()
     lead = state.shape[:-1]
@@ -227,16 +235,22 @@ def assemble_observations(
     k = layout.num_others
     noisy = own_noise
     noisy += state
-    out[..., 0] = noisy[..., X]
-    out[..., 1] = noisy[..., Y]
-    out[..., 2] = noisy[..., V]
-    out[..., 3] = noisy[..., W]
+    few = noisy.shape[0] * n <= FEW_ROWS if batch else True  # few (env, agent) rows: strided ops
+    if few:  # x, y, v, w are state columns 0-3 and observation columns 0-3
+        out[..., 0:4] = noisy[..., X : W + 1]
+    else:
+        for col in (X, Y, V, W):
+            out[..., col] = noisy[..., col]
     np.cos(noisy[..., HEADING], out=out[..., 4])
     np.sin(noisy[..., HEADING], out=out[..., 5])
-    out[..., 6] = goals[..., 0]
-    out[..., 7] = goals[..., 1]
-    np.subtract(goals[..., 0], noisy[..., X], out=out[..., 8])
-    np.subtract(goals[..., 1], noisy[..., Y], out=out[..., 9])
+    if few:
+        out[..., 6:8] = goals
+        np.subtract(goals, noisy[..., X : Y + 1], out=out[..., 8:10])
+    else:
+        out[..., 6] = goals[..., 0]
+        out[..., 7] = goals[..., 1]
+        np.subtract(goals[..., 0], noisy[..., X], out=out[..., 8])
+        np.subtract(goals[..., 1], noisy[..., Y], out=out[..., 9])
     if k == 0:
         return
     m = n * k  # (agent, slot) entries, flattened
@@ -256,19 +270,18 @@ def assemble_observations(
     source = state if pool is None else pool
     block = out[..., OWN_DIM + GOAL_DIM :] if direct else scratch.get("block", (*batch, m, OTHER_DIM))
 
-    def gather(col: int) -> np.ndarray:
-        """The observed others' true state column ``col`` for every (agent, slot) entry
-        (fancy indexing: faster than ``np.take`` here, especially with ``out=``)."""
-        if seen_index is None:
-            return state[..., slots, col]
-        return np.take_along_axis(source[..., col], seen_index, axis=-1)
-
-    for col in (X, Y, V, W):
-        np.add(gather(col), noise[..., col], out=block[..., col])
-    # positions relative to the observer's noisy own position
-    block[..., X] -= noisy[..., observer, X]
-    block[..., Y] -= noisy[..., observer, Y]
-    heading = gather(HEADING)
+    # the observed others' true states for every (agent, slot) entry, all five columns in
+    # one gather (fancy indexing: faster than ``np.take`` here)
+    seen = state[..., slots, :] if seen_index is None else np.take_along_axis(source, seen_index[..., None], axis=-2)
+    if few:
+        np.add(seen[..., X : W + 1], noise[..., X : W + 1], out=block[..., X : W + 1])
+        block[..., X : Y + 1] -= noisy[..., observer, X : Y + 1]  # relative to the observer's noisy position
+    else:
+        for col in (X, Y, V, W):
+            np.add(seen[..., col], noise[..., col], out=block[..., col])
+        block[..., X] -= noisy[..., observer, X]
+        block[..., Y] -= noisy[..., observer, Y]
+    heading = seen[..., HEADING]
     heading += noise[..., HEADING]
     np.cos(heading, out=block[..., 4])
     np.sin(heading, out=block[..., 5])
@@ -276,7 +289,10 @@ def assemble_observations(
     flag = block[..., 6]
     flag[...] = present
     if not flag.all():
-        for col in range(6):
-            block[..., col] *= flag
+        if few:
+            block[..., :6] *= flag[..., None]
+        else:
+            for col in range(6):
+                block[..., col] *= flag
     if not direct:
         out[..., OWN_DIM + GOAL_DIM :] = block.reshape(*lead, k * OTHER_DIM)

@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -244,9 +245,11 @@ class SumoTraffic(EntityProvider):
         return fx, fy, 90.0 - math.degrees(h)
 
     def _place_learned(self, api: Any, rows: np.ndarray) -> None:
-        for i in np.flatnonzero(rows):
-            fx, fy, angle = self.front_xy_angle(int(i))
-            api.vehicle.moveToXY(VEHICLE_IDS[i], "", -1, fx, fy, angle, keepRoute=2)
+        m, hl = self._m, self.half_length
+        for i, (x, y, _, _, h), place in zip(range(len(rows)), self._cars.tolist(), rows.tolist(), strict=True):
+            if place:  # front_xy_angle, on Python floats
+                fx, fy = (x + hl * math.cos(h)) * m, (y + hl * math.sin(h)) * m
+                api.vehicle.moveToXY(VEHICLE_IDS[i], "", -1, fx, fy, 90.0 - math.degrees(h), keepRoute=2)
 
     def _insert_learned(self, api: Any) -> None:
         for i, agent in enumerate(self.lane.agent_names):
@@ -270,9 +273,11 @@ class SumoTraffic(EntityProvider):
         pos, spd, ang, allowed = tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_ALLOWED_SPEED
         snap = self.traffic
         snap.ids = list(results)
-        raw = np.array(
-            [(*r[pos], r[spd], r[ang], *constants[vid], r[allowed]) for vid, r in results.items()], dtype=np.float64
-        )  # columns: x, y, speed, angle, length, width, max speed, allowed speed (SUMO units)
+        count = len(results)
+        values = chain.from_iterable(
+            (*r[pos], r[spd], r[ang], *constants[vid], r[allowed]) for vid, r in results.items()
+        )  # per vehicle: x, y, speed, angle, length, width, max speed, allowed speed (SUMO units)
+        raw = np.fromiter(values, dtype=np.float64, count=8 * count).reshape(count, 8)
         heading = np.radians(90.0 - raw[:, 3])
         half_length_m = 0.5 * raw[:, 4]
         state = np.zeros((len(raw), STATE_DIM))
