@@ -7,6 +7,7 @@ import pytest
 
 from simcore.kinematics import STATE_DIM
 from simcore.observation import (
+    FEW_ROWS,
     GOAL_DIM,
     OTHER_DIM,
     OWN_DIM,
@@ -189,3 +190,31 @@ def test_scratch_and_split_calls_give_identical_results() -> None:
     # scratch hands out leading views of arrays with room for `capacity` rows
     assert scratch.get("own_noise", (4, 3, 5)).base is not None
     assert scratch.get("own_noise", (12, 3, 5)).shape == (12, 3, 5)
+
+
+@pytest.mark.parametrize(("n", "k", "entities"), [(2, 1, 0), (3, 2, 0), (3, 1, 0), (2, 3, 4)])
+def test_few_row_and_many_row_assembly_give_the_same_bits(n: int, k: int, entities: int) -> None:
+    """A batch above FEW_ROWS (column-by-column operations) and each of its envs alone
+    (strided multi-column operations) give bit-identical observations, with and without
+    a pool of other road users."""
+    rng = np.random.default_rng(n * 10 + k + entities)
+    e = FEW_ROWS // n + 3
+    assert e * n > FEW_ROWS
+    state = rng.uniform(-3, 3, size=(e, n, STATE_DIM))
+    goals = rng.uniform(-3, 3, size=(e, n, 2))
+    p = n + entities
+    pool = np.concatenate([state, rng.uniform(-3, 3, size=(e, entities, STATE_DIM))], axis=1) if entities else None
+    visible = rng.random((e, n, p)) < 0.7
+    visible[:, np.arange(n), np.arange(n)] = False
+    layout = ObservationLayout(k)
+    own_shape, others_shape = noise_shapes(state.shape, layout)
+    own, others = rng.uniform(-0.1, 0.1, own_shape), rng.uniform(-0.1, 0.1, others_shape)
+    many = np.zeros((e, n, layout.size))
+    assemble_observations(many, state, goals, visible, layout, own.copy(), others, pool=pool)
+    for env in range(e):
+        one = np.zeros((1, n, layout.size))
+        assemble_observations(
+            one, state[env : env + 1], goals[env : env + 1], visible[env : env + 1], layout,
+            own[env : env + 1].copy(), others[env : env + 1], pool=None if pool is None else pool[env : env + 1],
+        )  # fmt: skip
+        np.testing.assert_array_equal(one[0], many[env])
