@@ -79,6 +79,9 @@ from simcore.rules import step_rewards
 from simcore.scenario import Scenario
 
 ACTION_DIM = 2
+FEW_ENVS = 16
+"""Up to this many envs the step takes the paths with fewer numpy calls (the one-env hosts);
+above it, the ones that are cheaper per element (training batches). Both give the same bits."""
 
 
 class BatchedMultiAgentEnv:
@@ -122,6 +125,7 @@ class BatchedMultiAgentEnv:
             seen = f"{n} agents and {m} observed entity slots" if self.observe_entities else f"{n} agents"
             raise ValueError(f"num_observed_others must be in [0, {max_k}] for {seen}, got {k}")
         self.layout = ObservationLayout(k)
+        self._fixed_slots = k == n - 1 and not self.observe_entities  # each other agent has its slot
         self.rng = np.random.default_rng(seed)
         e = num_envs
         work = self._work = _StepWork(e, n, self.layout, m)
@@ -158,7 +162,9 @@ class BatchedMultiAgentEnv:
     # ------------------------------------------------------------------ helpers
     def _visible(self, rows: np.ndarray | None = None) -> np.ndarray:
         """``[E, N, N]`` (or ``[len(rows), N, N]``) which agents each agent observes: the
-        active others, none in solo mode. The full-batch result is an internal buffer."""
+        active others, none in solo mode. The full-batch result is an internal buffer; in
+        the fixed-slot layout (K = N - 1, no observed entities) its diagonal is left as it
+        is, because that layout never reads it (one pass fewer per step)."""
         off_diagonal = self._work.off_diagonal
         if rows is not None:
             active = self.active[rows]
@@ -169,13 +175,14 @@ class BatchedMultiAgentEnv:
         vis = work.visible_ext[: self.num_envs]
         if self.solo:
             vis[...] = False
-        elif self.num_envs <= 16:  # few envs: broadcasting costs fewer numpy calls (same result)
+        elif self.num_envs <= FEW_ENVS:  # few envs: broadcasting costs fewer numpy calls (same result)
             np.logical_and(self.active[:, None, :], self.active[:, :, None], out=vis)
             vis &= off_diagonal
         else:  # on the flattened [E, N * N] view: gathers beat broadcasting over short axes
             flat = vis.reshape(self.num_envs, -1)
             np.logical_and(self.active[:, work.observer_of_flat], self.active[:, work.observed_of_flat], out=flat)
-            flat &= work.off_diagonal_flat
+            if not self._fixed_slots:
+                flat &= work.off_diagonal_flat
         return vis
 
     def _observe(self) -> None:
@@ -386,7 +393,9 @@ class BatchedMultiAgentEnv:
             hit_env = hit_course | hit_traffic
         rewards, reached, broke = step_rewards(self.distance_to_goal(), hit_env, hit_agent, moving, scenario.reward)
         terminated = reached | broke
-        if terminated.any():  # (without, every update below is a no-op: skipped, one check)
+        # with few envs, steps where nothing terminates skip the no-op updates below (with
+        # many, something terminates on nearly every step, and the check would only cost)
+        if self.num_envs > FEW_ENVS or terminated.any():
             self.reached |= reached
             broke_env = broke & hit_env
             if self.provider.capacity:
@@ -404,7 +413,7 @@ class BatchedMultiAgentEnv:
         done |= timeout
         done &= running  # without autoreset, a finished env reports done once, not on every later step
 
-        rows = np.flatnonzero(done) if done.any() else work.no_rows
+        rows = np.flatnonzero(done) if self.num_envs > FEW_ENVS or done.any() else work.no_rows
         if self.autoreset and len(rows):
             self._observe_and_restart(rows)
         else:

@@ -270,18 +270,24 @@ def assemble_observations(
     source = state if pool is None else pool
     block = out[..., OWN_DIM + GOAL_DIM :] if direct else scratch.get("block", (*batch, m, OTHER_DIM))
 
-    # the observed others' true states for every (agent, slot) entry, all five columns in
-    # one gather (fancy indexing: faster than ``np.take`` here)
-    seen = state[..., slots, :] if seen_index is None else np.take_along_axis(source, seen_index[..., None], axis=-2)
-    if few:
-        np.add(seen[..., X : W + 1], noise[..., X : W + 1], out=block[..., X : W + 1])
-        block[..., X : Y + 1] -= noisy[..., observer, X : Y + 1]  # relative to the observer's noisy position
+    def gather(cols: int | slice) -> np.ndarray:
+        """The observed others' true state columns ``cols`` for every (agent, slot) entry
+        (fancy indexing: faster than ``np.take`` here, especially with ``out=``)."""
+        if seen_index is None:
+            return state[..., slots, cols]
+        if isinstance(cols, slice):
+            return np.take_along_axis(source[..., cols], seen_index[..., None], axis=-2)
+        return np.take_along_axis(source[..., cols], seen_index, axis=-1)
+
+    if few:  # x, y, v, w in one gather; positions relative to the observer's noisy position
+        np.add(gather(slice(X, W + 1)), noise[..., X : W + 1], out=block[..., X : W + 1])
+        block[..., X : Y + 1] -= noisy[..., observer, X : Y + 1]
     else:
         for col in (X, Y, V, W):
-            np.add(seen[..., col], noise[..., col], out=block[..., col])
+            np.add(gather(col), noise[..., col], out=block[..., col])
         block[..., X] -= noisy[..., observer, X]
         block[..., Y] -= noisy[..., observer, Y]
-    heading = seen[..., HEADING]
+    heading = gather(HEADING)
     heading += noise[..., HEADING]
     np.cos(heading, out=block[..., 4])
     np.sin(heading, out=block[..., 5])
