@@ -46,12 +46,14 @@ def bounded(
     *,
     lo_open: bool = False,
     hi_open: bool = False,
+    allow_inf: bool = False,
     doc: str = "",
 ) -> Any:
-    """A numeric dataclass field whose value must lie in ``[lo, hi]`` (ends optionally open)."""
+    """A numeric dataclass field whose value must lie in ``[lo, hi]`` (ends optionally open)
+    and be finite (``allow_inf=True`` admits an infinite value inside the range)."""
     return dataclasses.field(
         default=default,
-        metadata={"range": (lo, hi, lo_open, hi_open), "doc": doc},
+        metadata={"range": (lo, hi, lo_open, hi_open), "doc": doc, "allow_inf": allow_inf},
     )
 
 
@@ -85,6 +87,11 @@ def check_field(owner: str, field: dataclasses.Field[Any], value: Any) -> None:
             if isinstance(item, bool) or not isinstance(item, (int, float)):
                 raise ConfigError(f"config field '{name}' = {value!r} must be a number")
             lo, hi, lo_open, hi_open = meta["range"]
+            if math.isnan(item) or (math.isinf(item) and not meta.get("allow_inf", False)):
+                raise ConfigError(
+                    f"config field '{name}' = {value!r} must be a finite number; allowed: finite values in "
+                    f"{describe_range(meta)}"
+                )
             bad = (
                 math.isnan(item)
                 or (lo is not None and (item < lo or (lo_open and item == lo)))

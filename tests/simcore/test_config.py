@@ -41,7 +41,7 @@ def test_out_of_range_names_field_and_range() -> None:
         from_dict(Outer, {"steps": 0})
     with pytest.raises(ConfigError, match=r"'Outer.pair' = \(0.0, -1.0\) is out of range"):
         from_dict(Outer, {"pair": [0, -1]})
-    with pytest.raises(ConfigError, match="out of range"):
+    with pytest.raises(ConfigError, match="'RewardConfig.goal_radius' = nan must be a finite number"):
         from_dict(RewardConfig, {"goal_radius": float("nan")})
 
 
@@ -90,3 +90,22 @@ def test_configs_are_frozen_and_round_trip() -> None:
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.steps = 3  # type: ignore[misc]
     assert from_dict(Outer, to_dict(cfg)) == cfg
+
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
+def test_float_fields_must_be_finite(value: float) -> None:
+    """Unbounded ranges included: inf and nan are named errors, not accepted values."""
+    with pytest.raises(ConfigError, match=r"'RewardConfig.distance_divisor' = .* must be a finite number"):
+        from_dict(RewardConfig, {"distance_divisor": value})
+    with pytest.raises(ConfigError, match="must be a finite number"):
+        from_dict(KinematicsConfig, {"v_max": value})
+
+
+def test_a_field_may_admit_infinity_explicitly() -> None:
+    @dataclass(frozen=True)
+    class Patience:
+        seconds: float = bounded(10.0, 0.0, None, allow_inf=True, doc="wait at most this long (inf: forever)")
+
+    assert from_dict(Patience, {"seconds": float("inf")}).seconds == float("inf")
+    with pytest.raises(ConfigError, match="finite number"):
+        from_dict(Patience, {"seconds": float("nan")})
