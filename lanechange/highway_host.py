@@ -66,7 +66,7 @@ from lanechange.road_users import RoadVehicles
 from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
 from lanechange.vehicle import GoalLandmark, KernelVehicle
 from simcore.adapters import TrailRecorder, action_space, observation_space
-from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv, check_seed
 from simcore.config import ConfigError, from_dict
 
 
@@ -272,10 +272,19 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[tuple[np.ndarray, ...], dict[str, Any]]:
+        check_seed(seed)
         self._reset_seed = seed
         obs: tuple[np.ndarray, ...]
         obs, info = super().reset(seed=seed, options=options)
         return obs, info
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """highway-env's step; after the episode ended (terminated or truncated) it raises,
+        as the PettingZoo views do, instead of returning reward 0 with both flags False."""
+        if self._last is not None and self._done:
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        result: tuple[Any, float, bool, bool, dict[str, Any]] = super().step(action)
+        return result
 
     def create_road_users(self) -> list[Any]:
         """The other vehicles an episode starts with (none here): override to add traffic,

@@ -26,7 +26,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv, check_seed
 from simcore.entities import EntityProvider
 from simcore.scenario import Scenario
 
@@ -205,6 +205,7 @@ class SingleAgentView(gymnasium.Env):  # type: ignore[misc]
     def reset(
         self, *, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        check_seed(seed)
         super().reset(seed=seed)
         if seed is not None or not hasattr(self, "_seeded"):
             self.batched.reset(seed=int(self.np_random.integers(2**63 - 1)))
@@ -215,6 +216,8 @@ class SingleAgentView(gymnasium.Env):  # type: ignore[misc]
         return self._obs(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not hasattr(self, "_seeded") or self.batched.finished[0]:
+            raise RuntimeError("step() called before reset() or after the episode ended; call reset() first")
         arr = np.asarray(action, dtype=np.float64)
         if arr.shape != (ACTION_DIM,):
             raise ValueError(f"action must have shape (2,), got {arr.shape}")

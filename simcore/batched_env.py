@@ -84,6 +84,12 @@ FEW_ENVS = 16
 above it, the ones that are cheaper per element (training batches). Both give the same bits."""
 
 
+def check_seed(seed: Any) -> None:
+    """Raise ``ValueError`` unless ``seed`` is None or an integer >= 0 (``True`` is not a seed)."""
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be None or an integer >= 0, got {seed!r}")
+
+
 class BatchedMultiAgentEnv:
     """``num_envs`` copies of ``scenario`` stepped together (see module docstring)."""
 
@@ -334,7 +340,8 @@ class BatchedMultiAgentEnv:
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start a new episode in every env; ``seed`` re-seeds the generator."""
+        """Start a new episode in every env; ``seed`` (an integer >= 0) re-seeds the generator."""
+        check_seed(seed)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
             self.provider.seed(seed)

@@ -41,7 +41,7 @@ def test_out_of_range_names_field_and_range() -> None:
         from_dict(Outer, {"steps": 0})
     with pytest.raises(ConfigError, match=r"'Outer.pair' = \(0.0, -1.0\) is out of range"):
         from_dict(Outer, {"pair": [0, -1]})
-    with pytest.raises(ConfigError, match="'RewardConfig.goal_radius' = nan must be a finite number"):
+    with pytest.raises(ConfigError, match=r"'RewardConfig.goal_radius' = nan must be a finite number"):
         from_dict(RewardConfig, {"goal_radius": float("nan")})
 
 
