@@ -19,6 +19,7 @@ from simcore.config import ConfigError
 from trainers.config import RUNTIME_FIELDS, TrainConfig, build_config, load_toml
 from trainers.run import run_training
 from trainers.runfolder import RunError, is_done, is_run_folder, read_config
+from trainers.runlock import run_lock
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
@@ -82,6 +83,26 @@ def train(
     ``stop_after`` caps the iterations of this call (the run stays resumable).
     """
     root = Path(run_dir)
+    if not is_run_folder(root):  # a new run: a bad config fails here, before any folder is made
+        resolve_config(env_name, algo, seed, overrides, config_file)
+    with run_lock(root):  # one writer per folder; a second one fails here, touching nothing
+        return _train_locked(env_name, algo, seed, root, overrides, progress=progress, config_file=config_file,
+                             resume=resume, stop_after=stop_after, on_iteration=on_iteration)
+
+
+def _train_locked(
+    env_name: str,
+    algo: str,
+    seed: int,
+    root: Path,
+    overrides: dict[str, Any] | None,
+    *,
+    progress: bool,
+    config_file: str | Path | None,
+    resume: bool,
+    stop_after: int | None,
+    on_iteration: Callable[[dict[str, Any]], None] | None,
+) -> Path:
     if is_run_folder(root):
         if not resume and not is_done(root):
             raise RunError(f"run folder {str(root)!r} already holds a run; pass --resume to continue it")
