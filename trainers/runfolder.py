@@ -36,6 +36,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -161,12 +162,32 @@ class MetricsLog:
             atomic_write_bytes(path, (",".join(columns) + "\n").encode())
 
     def truncate(self, last_iteration: int) -> None:
+        """Keep the rows up to ``last_iteration`` (a resumed checkpoint's), rewritten atomically.
+
+        A torn row (a kill mid-append: too few fields, or an iteration that is not a whole
+        number) is dropped with a message naming the file. A history that stops short of
+        ``last_iteration`` (``metrics.csv`` deleted or cut) is a :class:`RunError`: the
+        resumed run would otherwise silently restart its history."""
         with self.path.open(newline="") as f:
-            rows = list(csv.DictReader(f))
-        kept = [r for r in rows if int(r["iteration"]) <= last_iteration]
+            reader = csv.reader(f)
+            header = next(reader, None)
+            rows = list(reader)
+        if header != self.columns:
+            raise RunError(f"{str(self.path)!r} has the columns {header}, not this run's {self.columns}")
+        whole = [r for r in rows if len(r) == len(self.columns) and r[0].isdigit()]
+        if len(whole) != len(rows):
+            print(f"{self.path}: dropped {len(rows) - len(whole)} torn row(s) (a writer stopped mid-row)",
+                  file=sys.stderr)
+        kept = [r for r in whole if int(r[0]) <= last_iteration]
+        reached = int(kept[-1][0]) if kept else 0
+        if reached != last_iteration:
+            raise RunError(
+                f"{str(self.path)!r} holds iterations up to {reached}, but the run resumes at iteration "
+                f"{last_iteration}: its history is missing (deleted or cut); restore the file or start a new run folder"
+            )
         out = io.StringIO()
-        writer = csv.DictWriter(out, self.columns, lineterminator="\n")
-        writer.writeheader()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(self.columns)
         writer.writerows(kept)
         atomic_write_bytes(self.path, out.getvalue().encode())
 

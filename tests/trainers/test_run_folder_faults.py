@@ -1,4 +1,5 @@
-"""One writer per run folder: a second writer gets a named error; a dead holder's lock is taken over."""
+"""Run folders under faults: one writer at a time (a dead holder's lock is taken over), torn or
+missing metrics rows on resume."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from trainers.api import train
+from trainers.runfolder import RunError
 from trainers.runlock import LOCK_FILE, RunLockedError, run_lock
 
 HOLD = """
@@ -67,3 +69,25 @@ def test_the_lock_is_free_again_after_a_clean_release(tmp_path: Path) -> None:
     with run_lock(tmp_path):
         pass
     assert time.perf_counter() - start < 1.0
+
+
+SMALL = {"iterations": 4, "num_envs": 4, "rollout_steps": 8, "checkpoint_every": 1, "critic_thread": False}
+
+
+def test_resume_drops_a_torn_metrics_row_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run_dir = tmp_path / "run"
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False, stop_after=2)
+    with (run_dir / "metrics.csv").open("a") as f:
+        f.write("3,0,1")  # a kill in the middle of appending row 3
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
+    assert "dropped 1 torn row(s)" in capsys.readouterr().err
+    lines = (run_dir / "metrics.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in lines[1:]] == ["1", "2", "3", "4"]
+
+
+def test_resume_without_metrics_csv_is_a_named_error(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False, stop_after=2)
+    (run_dir / "metrics.csv").unlink()
+    with pytest.raises(RunError, match="holds iterations up to 0, but the run resumes at iteration 2"):
+        train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
