@@ -11,6 +11,8 @@ resume exactly. Both hold only tensors and plain Python values, so
 from __future__ import annotations
 
 import io
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +22,7 @@ from simcore.atomic import atomic_write_bytes
 from trainers.algorithms import Pretrained
 from trainers.model_spec import ModelSpec
 from trainers.models import ActorCritic
-from trainers.runfolder import RunError, final_model_path
+from trainers.runfolder import RunError, final_model_path, latest_checkpoint_path, previous_checkpoint_path
 
 
 def atomic_torch_save(obj: Any, path: Path) -> None:
@@ -31,9 +33,56 @@ def atomic_torch_save(obj: Any, path: Path) -> None:
 
 
 def load_checkpoint(path: Path) -> dict[str, Any]:
-    """A training checkpoint (or model file) as stored."""
-    payload: dict[str, Any] = torch.load(path, map_location="cpu", weights_only=True)
+    """A training checkpoint (or model file) as stored; an unreadable file (truncated,
+    corrupt, not a torch file) is a :class:`RunError` naming it."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except FileNotFoundError:
+        raise RunError(f"{str(path)!r} does not exist") from None
+    except Exception as error:  # torch raises RuntimeError, EOFError, UnpicklingError, ... on bad files
+        raise RunError(
+            f"{str(path)!r} is not a readable checkpoint or model file (truncated or corrupt?): "
+            f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+        ) from None
+    if not isinstance(payload, dict):
+        raise RunError(f"{str(path)!r} does not hold a checkpoint or model (got {type(payload).__name__})")
     return payload
+
+
+def save_training_checkpoint(state: dict[str, Any], phase_dir: Path) -> None:
+    """Write ``state`` as the phase's ``latest.pt``, keeping the one before as ``previous.pt``
+    (a kill at any moment leaves at least one complete checkpoint)."""
+    latest = latest_checkpoint_path(phase_dir)
+    if latest.is_file():
+        os.replace(latest, previous_checkpoint_path(phase_dir))
+    atomic_torch_save(state, latest)
+
+
+def load_training_checkpoint(phase_dir: Path) -> dict[str, Any] | None:
+    """The newest readable of the phase's ``latest.pt`` and ``previous.pt`` (None if neither
+    exists). An unreadable ``latest.pt`` is set aside as ``latest.pt.corrupt`` with a message
+    naming it, and the older one is used; none readable is a :class:`RunError`."""
+    latest, previous = latest_checkpoint_path(phase_dir), previous_checkpoint_path(phase_dir)
+    problems = []
+    for path in (latest, previous):
+        if not path.is_file():
+            continue
+        try:
+            state = load_checkpoint(path)
+            for key in ("iteration", "model", "optimizer", "collector", "rng", "counters"):
+                if key not in state:
+                    raise RunError(f"{str(path)!r} is not a training checkpoint (no {key!r})")
+        except RunError as error:
+            problems.append(str(error))
+            if path == latest:
+                os.replace(latest, latest.with_name(latest.name + ".corrupt"))
+                print(f"{error}; set aside as {latest.name}.corrupt, resuming from the checkpoint before it",
+                      file=sys.stderr)
+            continue
+        return state
+    if problems:
+        raise RunError(f"no readable checkpoint in {str(phase_dir)!r}: " + "; ".join(problems))
+    return None
 
 
 def model_payload(model: ActorCritic, meta: dict[str, Any]) -> dict[str, Any]:
@@ -46,8 +95,11 @@ def load_model_file(path: Path) -> tuple[ActorCritic, dict[str, Any]]:
     if not path.is_file():
         raise RunError(f"model file {str(path)!r} does not exist")
     payload = load_checkpoint(path)
-    model = ActorCritic(ModelSpec.from_dict(payload["spec"]))
-    model.load_state_dict(payload["state"])
+    try:
+        model = ActorCritic(ModelSpec.from_dict(payload["spec"]))
+        model.load_state_dict(payload["state"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as error:
+        raise RunError(f"{str(path)!r} is not a model file of this project: {type(error).__name__}: {error}") from None
     model.eval()
     meta = {k: v for k, v in payload.items() if k not in ("spec", "state")}
     return model, meta

@@ -17,6 +17,7 @@ and minibatch seed from ``numpy.random.SeedSequence([s, stage])``.
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -29,10 +30,11 @@ from simcore.registry import make_batched
 from trainers.algorithms import Phase, get_algorithm
 from trainers.checkpoints import (
     atomic_torch_save,
-    load_checkpoint,
     load_model_file,
+    load_training_checkpoint,
     model_payload,
     pretrained_model_path,
+    save_training_checkpoint,
 )
 from trainers.config import TrainConfig
 from trainers.model_spec import ModelSettings
@@ -47,7 +49,6 @@ from trainers.runfolder import (
     best_model_path,
     final_model_path,
     is_done,
-    latest_checkpoint_path,
     mark_done,
     metric_columns,
     metrics_path,
@@ -149,13 +150,12 @@ def train_phase(
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
     meta = model_meta(cfg, phase.stage, agents)
-    latest = latest_checkpoint_path(phase.directory)
     counters: dict[str, Any] = {"env_steps": 0, "agent_steps": 0, "wall_time": 0.0}
     counters.update({k: v for k, v in (carry or {}).items() if k in counters})
     counters["best"] = -1.0
     start = 0
-    if latest.is_file():
-        state = load_checkpoint(latest)
+    state = load_training_checkpoint(phase.directory)
+    if state is not None:
         model.load_state_dict(state["model"])
         optimizer.load_state_dict(state["optimizer"])
         collector.load_state_dict(state["collector"])
@@ -165,11 +165,11 @@ def train_phase(
         metrics.truncate(phase.offset + start)
 
     def save_latest(iteration: int) -> None:
-        atomic_torch_save(
+        save_training_checkpoint(
             {"iteration": iteration, "counters": counters, "model": model.state_dict(),
              "optimizer": optimizer.state_dict(), "collector": collector.state_dict(),
              "rng": rng.bit_generator.state, "spec": spec.to_dict(), **meta},
-            latest,
+            phase.directory,
         )
 
     iterations = Iterations(model, optimizer, collector, settings, rng, critic_worker)
@@ -243,6 +243,7 @@ def run_training(
         return True
     torch.set_num_threads(cfg.threads)
     run_dir.mkdir(parents=True, exist_ok=True)
+    remove_dead_writers_temp_files(run_dir)
     if not (run_dir / "config.toml").is_file():
         write_config(run_dir, cfg)
     algorithm = get_algorithm(cfg.algo)
@@ -264,14 +265,14 @@ def run_training(
             final = final_model_path(phase.directory)
             if is_done(phase.directory) and final.is_file():
                 previous, _ = load_model_file(final)
-                carry = load_checkpoint(latest_checkpoint_path(phase.directory))["counters"]
+                carry = _counters(phase.directory)
                 continue
             model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, on_iteration, carry, worker)
             if model is None:
                 return False
             mark_done(phase.directory)
             previous = model
-            carry = load_checkpoint(latest_checkpoint_path(phase.directory))["counters"]
+            carry = _counters(phase.directory)
     finally:
         if worker is not None:
             worker.close()
@@ -287,8 +288,26 @@ def _completed_iterations(phases: list[Phase]) -> int:
         if is_done(phase.directory):
             total += phase.iterations
             continue
-        latest = latest_checkpoint_path(phase.directory)
-        if latest.is_file():
-            total += int(load_checkpoint(latest)["iteration"])
+        state = load_training_checkpoint(phase.directory)
+        if state is not None:
+            total += int(state["iteration"])
         break
     return total
+
+
+def _counters(phase_dir: Path) -> dict[str, Any]:
+    """The counters of a finished phase's last checkpoint (carried into the next phase)."""
+    state = load_training_checkpoint(phase_dir)
+    if state is None:
+        raise RunError(f"finished phase {str(phase_dir)!r} has no checkpoint to carry its counters from")
+    counters: dict[str, Any] = state["counters"]
+    return counters
+
+
+def remove_dead_writers_temp_files(run_dir: Path) -> None:
+    """Delete the temporary files of atomic writes that a killed writer left behind (the
+    caller holds the run folder's lock, so no live writer owns them)."""
+    for tmp in sorted(run_dir.rglob(".*.tmp*")):
+        if tmp.is_file():
+            tmp.unlink()
+            print(f"removed {tmp}, a temporary file a stopped writer left behind", file=sys.stderr)

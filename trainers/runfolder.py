@@ -77,6 +77,12 @@ def latest_checkpoint_path(phase_dir: str | Path) -> Path:
     return Path(phase_dir) / "checkpoints" / "latest.pt"
 
 
+def previous_checkpoint_path(phase_dir: str | Path) -> Path:
+    """The checkpoint before the latest (``<phase dir>/checkpoints/previous.pt``): the fallback
+    when ``latest.pt`` is unreadable."""
+    return Path(phase_dir) / "checkpoints" / "previous.pt"
+
+
 def best_model_path(phase_dir: str | Path) -> Path:
     """A phase's policy of its best iteration so far (``<phase dir>/checkpoints/best.pt``)."""
     return Path(phase_dir) / "checkpoints" / "best.pt"

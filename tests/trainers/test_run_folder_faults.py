@@ -1,5 +1,5 @@
 """Run folders under faults: one writer at a time (a dead holder's lock is taken over), torn or
-missing metrics rows on resume."""
+missing metrics rows, corrupt checkpoints and model files, temporary files of killed writers."""
 
 from __future__ import annotations
 
@@ -11,7 +11,14 @@ from pathlib import Path
 import pytest
 
 from trainers.api import train
-from trainers.runfolder import RunError
+from trainers.checkpoints import load_model_file
+from trainers.runfolder import (
+    TIMING_COLUMNS,
+    RunError,
+    final_model_path,
+    latest_checkpoint_path,
+    previous_checkpoint_path,
+)
 from trainers.runlock import LOCK_FILE, RunLockedError, run_lock
 
 HOLD = """
@@ -91,3 +98,54 @@ def test_resume_without_metrics_csv_is_a_named_error(tmp_path: Path) -> None:
     (run_dir / "metrics.csv").unlink()
     with pytest.raises(RunError, match="holds iterations up to 0, but the run resumes at iteration 2"):
         train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
+
+
+def metrics_without_timing(run_dir: Path) -> list[list[str]]:
+    lines = [line.split(",") for line in (run_dir / "metrics.csv").read_text().splitlines()]
+    keep = [i for i, name in enumerate(lines[0]) if name not in TIMING_COLUMNS]
+    return [[row[i] for i in keep] for row in lines]
+
+
+def test_a_corrupt_latest_checkpoint_falls_back_to_the_one_before_and_resumes_exactly(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    whole = tmp_path / "whole"
+    train("R2", "matrpo", 0, whole, SMALL, progress=False)
+    broken = tmp_path / "broken"
+    train("R2", "matrpo", 0, broken, SMALL, progress=False, stop_after=3)
+    latest = latest_checkpoint_path(broken)
+    assert previous_checkpoint_path(broken).is_file()
+    latest.write_bytes(latest.read_bytes()[:100])  # truncated: a disk or copy fault
+    train("R2", "matrpo", 0, broken, SMALL, progress=False)
+    err = capsys.readouterr().err
+    assert "latest.pt' is not a readable checkpoint" in err and "resuming from the checkpoint before it" in err
+    assert metrics_without_timing(broken) == metrics_without_timing(whole)
+    assert final_model_path(broken).read_bytes() == final_model_path(whole).read_bytes()
+
+
+def test_no_readable_checkpoint_is_a_named_error(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False, stop_after=3)
+    for path in (latest_checkpoint_path(run_dir), previous_checkpoint_path(run_dir)):
+        path.write_bytes(b"garbage")
+    with pytest.raises(RunError, match=r"no readable checkpoint in .*latest.pt.*previous.pt"):
+        train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
+
+
+def test_a_garbage_model_file_is_a_named_error(tmp_path: Path) -> None:
+    bad = tmp_path / "model.pt"
+    bad.write_bytes(b"\\x00not a model")
+    with pytest.raises(RunError, match=r"model.pt' is not a readable checkpoint or model file"):
+        load_model_file(bad)
+
+
+def test_temporary_files_of_a_killed_writer_are_removed_at_the_next_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run_dir = tmp_path / "run"
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False, stop_after=2)
+    leftover = run_dir / "checkpoints" / ".latest.pt.abc123.tmp.pt"
+    leftover.write_bytes(b"half a checkpoint")
+    train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
+    assert not leftover.exists()
+    assert "a temporary file a stopped writer left behind" in capsys.readouterr().err
