@@ -304,6 +304,9 @@ def read_scenario_table(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
         return tomllib.loads(path.read_text(encoding="utf-8")), str(path)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioFileError(str(path), [f"TOML syntax: {error}"]) from error
+    except UnicodeDecodeError as error:
+        problem = f"not a text (UTF-8) TOML file: {error.reason} at byte {error.start}"
+        raise ScenarioFileError(str(path), [problem]) from None
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> ScenarioFile:

@@ -40,6 +40,14 @@ def resolve_config(
     """Defaults <- config file (given, else ``trainers/configs/<env>-<algo>.toml``) <- overrides <- env/algo/seed."""
     file = Path(config_file) if config_file is not None else default_config_file(env_name, algo)
     data = load_toml(file) if file is not None else {}
+    env_table = data.get("env")
+    in_file = {"algo": data.get("algo"), "env": env_table.get("name") if isinstance(env_table, Mapping) else env_table}
+    for name, given in (("env", env_name), ("algo", algo)):
+        if in_file[name] is not None and in_file[name] != given:
+            raise ConfigError(
+                f"config file {str(file)!r} sets {name} = {in_file[name]!r} but the command asks for {given!r}; "
+                f"make them agree or remove {name} from the file"
+            )
     return build_config(data, overrides, {"env": env_name, "algo": algo, "seed": seed})
 
 

@@ -211,6 +211,9 @@ def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
 def load_toml(path: str | Path) -> dict[str, Any]:
     """The table of TOML file ``path`` (a :class:`ConfigError` naming it if it is missing or malformed)."""
     p = Path(path)
+    if p.is_dir():
+        example = str(p / "R2-iatrpo.toml")
+        raise ConfigError(f"config file {str(p)!r} is a directory; give a .toml file (e.g. {example!r})")
     if not p.is_file():
         raise ConfigError(f"config file {str(p)!r} does not exist")
     try:

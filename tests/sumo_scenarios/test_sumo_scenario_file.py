@@ -146,3 +146,10 @@ def test_to_dict_round_trips() -> None:
     sf = load_scenario("C2", {"traffic": {"observe": True}})
     again = parse_scenario(sf.to_dict())
     assert again == sf
+
+
+def test_a_binary_scenario_file_is_a_named_error(tmp_path: Path) -> None:
+    path = tmp_path / "photo.toml"
+    path.write_bytes(bytes(range(128, 256)))
+    with pytest.raises(ScenarioFileError, match=r"photo.toml[\s\S]*not a text \(UTF-8\) TOML file"):
+        load_scenario(path)

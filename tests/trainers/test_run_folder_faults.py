@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from simcore.config import ConfigError
 from trainers.api import train
 from trainers.checkpoints import load_model_file
 from trainers.runfolder import (
@@ -149,3 +150,17 @@ def test_temporary_files_of_a_killed_writer_are_removed_at_the_next_start(
     train("R2", "matrpo", 0, run_dir, SMALL, progress=False)
     assert not leftover.exists()
     assert "a temporary file a stopped writer left behind" in capsys.readouterr().err
+
+
+def test_config_files_that_are_directories_or_disagree_with_the_command_are_named_errors(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=r"is a directory; give a \.toml file"):
+        train("R2", "matrpo", 0, tmp_path / "a", {"iterations": 1}, progress=False, config_file=tmp_path)
+    sectioned = tmp_path / "sectioned.toml"
+    sectioned.write_text('algo = "matrpo"\n[env]\nname = "R3"\n')
+    with pytest.raises(ConfigError, match=r"sets env = 'R3' but the command asks for 'R2'"):
+        train("R2", "matrpo", 0, tmp_path / "b", {"iterations": 1}, progress=False, config_file=sectioned)
+    flat = tmp_path / "flat.toml"
+    flat.write_text('algo = "iatrpo"\nenv = "R2"\n')
+    with pytest.raises(ConfigError, match=r"sets algo = 'iatrpo' but the command asks for 'matrpo'"):
+        train("R2", "matrpo", 0, tmp_path / "c", {"iterations": 1}, progress=False, config_file=flat)
+    assert not any((tmp_path / name).exists() for name in "abc")  # nothing was made
