@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from simcore.kinematics import HEADING, STATE_DIM, V, W, X, Y
+from simcore.kinematics import HEADING, STATE_DIM, X, Y
 
 FEW_ROWS = 32
 """Up to this many (env, agent) rows, :func:`assemble_observations` uses strided multi-column
@@ -236,21 +236,20 @@ def assemble_observations(
     noisy = own_noise
     noisy += state
     few = noisy.shape[0] * n <= FEW_ROWS if batch else True  # few (env, agent) rows: strided ops
-    if few:  # x, y, v, w are state columns 0-3 and observation columns 0-3
-        out[..., 0:4] = noisy[..., X : W + 1]
-    else:
-        for col in (X, Y, V, W):
-            out[..., col] = noisy[..., col]
+
+    def columns(first: int, count: int) -> list[int | slice]:
+        """Columns ``first .. first + count - 1``: one strided block (few rows) or one by one."""
+        if few:
+            return [slice(first, first + count)]
+        return list(range(first, first + count))
+
+    for out_col, col in zip(columns(0, 4), columns(X, 4), strict=True):  # x, y, v, w
+        out[..., out_col] = noisy[..., col]
     np.cos(noisy[..., HEADING], out=out[..., 4])
     np.sin(noisy[..., HEADING], out=out[..., 5])
-    if few:
-        out[..., 6:8] = goals
-        np.subtract(goals, noisy[..., X : Y + 1], out=out[..., 8:10])
-    else:
-        out[..., 6] = goals[..., 0]
-        out[..., 7] = goals[..., 1]
-        np.subtract(goals[..., 0], noisy[..., X], out=out[..., 8])
-        np.subtract(goals[..., 1], noisy[..., Y], out=out[..., 9])
+    for goal_col, offset_col, g, col in zip(columns(6, 2), columns(8, 2), columns(0, 2), columns(X, 2), strict=True):
+        out[..., goal_col] = goals[..., g]
+        np.subtract(goals[..., g], noisy[..., col], out=out[..., offset_col])
     if k == 0:
         return
     m = n * k  # (agent, slot) entries, flattened
@@ -279,14 +278,10 @@ def assemble_observations(
             return np.take_along_axis(source[..., cols], seen_index[..., None], axis=-2)
         return np.take_along_axis(source[..., cols], seen_index, axis=-1)
 
-    if few:  # x, y, v, w in one gather; positions relative to the observer's noisy position
-        np.add(gather(slice(X, W + 1)), noise[..., X : W + 1], out=block[..., X : W + 1])
-        block[..., X : Y + 1] -= noisy[..., observer, X : Y + 1]
-    else:
-        for col in (X, Y, V, W):
-            np.add(gather(col), noise[..., col], out=block[..., col])
-        block[..., X] -= noisy[..., observer, X]
-        block[..., Y] -= noisy[..., observer, Y]
+    for col in columns(X, 4):
+        np.add(gather(col), noise[..., col], out=block[..., col])
+    for col in columns(X, 2):  # positions relative to the observer's noisy own position
+        block[..., col] -= noisy[..., observer, col]
     heading = gather(HEADING)
     heading += noise[..., HEADING]
     np.cos(heading, out=block[..., 4])
@@ -295,10 +290,8 @@ def assemble_observations(
     flag = block[..., 6]
     flag[...] = present
     if not flag.all():
-        if few:
-            block[..., :6] *= flag[..., None]
-        else:
-            for col in range(6):
-                block[..., col] *= flag
+        scale = flag[..., None] if few else flag
+        for col in columns(0, 6):
+            block[..., col] *= scale
     if not direct:
         out[..., OWN_DIM + GOAL_DIM :] = block.reshape(*lead, k * OTHER_DIM)
