@@ -247,7 +247,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     def _sync_flags(self) -> None:
         """Crashed cars in highway-env's crash colour, reached goals marked hit."""
         world = self.world
-        broken = (world.broken_course[0] | world.broken_agent[0] | world.broken_traffic[0]).tolist()
+        broken = world.broken()[0].tolist()
         for vehicle, goal, colour, crashed, hit in zip(
             self.controlled_vehicles, self.road.objects, self.agent_colours, broken, world.reached[0].tolist(),
             strict=True,
@@ -346,7 +346,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
             rewards, terminated, truncated, active = np.zeros(n), np.zeros(n, bool), np.zeros(n, bool), world.active[0]
         else:
             rewards, terminated, truncated, active = self._last
-        broken = world.broken_course[0] | world.broken_agent[0] | world.broken_traffic[0]
+        broken = world.broken()[0]
         info: dict[str, Any] = {
             "speed": self.vehicle.speed,
             "crashed": bool(broken.any()),

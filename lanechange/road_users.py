@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from simcore.entities import EntityBatch, EntityError, EntityProvider
-from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+from simcore.kinematics import HEADING, STATE_DIM, V, X, Y, wrap_angle
 
 if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
@@ -84,8 +84,7 @@ class RoadVehicles(EntityProvider):
         x, y = frame.paper_position(np.array([v.position for v in others], dtype=np.float64))
         state[:, X], state[:, Y] = x, y
         state[:, V] = np.array([v.speed for v in others]) / s
-        heading = -np.array([v.heading for v in others], dtype=np.float64)
-        state[:, HEADING] = (heading + np.pi) % (2.0 * np.pi) - np.pi
+        state[:, HEADING] = wrap_angle(-np.array([v.heading for v in others], dtype=np.float64))
         half_length = np.array([v.LENGTH for v in others]) / (2.0 * s)
         half_width = np.array([v.WIDTH for v in others]) / (2.0 * s)
         out.write(0, state, half_length, half_width)

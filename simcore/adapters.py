@@ -142,9 +142,7 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
     def collision_kind(self, index: int) -> str:
         """What agent ``index`` broke on in this episode: ``"course"``, ``"traffic"``
         (another road user), ``"agent"`` (another learned agent) or ``""`` (not broken)."""
-        world = self.batched
-        kinds = (("course", world.broken_course), ("traffic", world.broken_traffic), ("agent", world.broken_agent))
-        for kind, flags in kinds:
+        for kind, flags in self.batched.broken_by_kind().items():
             if flags[0, index]:
                 return kind
         return ""
@@ -216,7 +214,7 @@ class SingleAgentView(gymnasium.Env):  # type: ignore[misc]
         return self._obs(), {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if not hasattr(self, "_seeded") or self.batched.finished[0]:
+        if self.batched.finished[0]:  # (also before the first reset: no agent is active yet)
             raise RuntimeError("step() called before reset() or after the episode ended; call reset() first")
         arr = np.asarray(action, dtype=np.float64)
         if arr.shape != (ACTION_DIM,):

@@ -64,7 +64,7 @@ from typing import Any
 import numpy as np
 
 from simcore.entities import EntityBatch, EntityProvider, NoEntities
-from simcore.geometry import boxes_overlap, circles_overlap, entity_hits, outside_bounds
+from simcore.geometry import ShapeConfig, boxes_overlap, circles_overlap, entity_hits, outside_bounds
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
 from simcore.observation import (
     ObservationLayout,
@@ -79,6 +79,8 @@ from simcore.rules import step_rewards
 from simcore.scenario import Scenario
 
 ACTION_DIM = 2
+COLLISION_KINDS = ("course", "traffic", "agent")
+"""What an agent can break on, in precedence order: the course, another road user, another agent."""
 FEW_ENVS = 16
 """Up to this many envs the step takes the paths with fewer numpy calls (the one-env hosts);
 above it, the ones that are cheaper per element (training batches). Both give the same bits."""
@@ -134,10 +136,7 @@ class BatchedMultiAgentEnv:
         self._fixed_slots = k == n - 1 and not self.observe_entities  # each other agent has its slot
         self.rng = np.random.default_rng(seed)
         e = num_envs
-        work = self._work = _StepWork(e, n, self.layout, m)
-        shape = scenario.shape
-        if shape.kind == "box":
-            work.box_reach_squared = shape.length * shape.length + shape.width * shape.width
+        work = self._work = _StepWork(e, n, self.layout, m, scenario.shape)
         self.entities = work.entities_ext.rows(slice(0, e))
         # state, goals and obs are the first E rows of buffers with room for E restarted
         # envs, so a step observes the continuing and the restarted envs in one pass
@@ -334,6 +333,14 @@ class BatchedMultiAgentEnv:
         if "entities" in state:
             self.entities.load_state(state["entities"])
 
+    def broken_by_kind(self) -> dict[str, np.ndarray]:
+        """``{kind: [E, N]}``: which agents broke on each of :data:`COLLISION_KINDS` this episode."""
+        return {"course": self.broken_course, "traffic": self.broken_traffic, "agent": self.broken_agent}
+
+    def broken(self) -> np.ndarray:
+        """``[E, N]`` agents that broke this episode, on anything."""
+        return self.broken_course | self.broken_traffic | self.broken_agent
+
     def distance_to_goal(self) -> np.ndarray:
         """``[E, N]`` Euclidean distance of every agent's centre to its goal."""
         return np.hypot(self.goals[..., 0] - self.state[..., X], self.goals[..., 1] - self.state[..., Y])
@@ -444,9 +451,7 @@ class BatchedMultiAgentEnv:
                 self.goals[rows] = work.goals_ext[e : e + len(rows)]
                 self.obs[rows] = work.obs_ext[e : e + len(rows)]
                 if self.provider.capacity:
-                    restarted = work.entities_ext.rows(slice(e, e + len(rows)))
-                    for name in ("state", "half_length", "half_width", "mask"):
-                        getattr(entities, name)[rows] = getattr(restarted, name)
+                    entities.assign_rows(rows, work.entities_ext.rows(slice(e, e + len(rows))))
                 self._clear_episodes(rows)
             else:
                 self.active[rows] = False
@@ -465,7 +470,7 @@ class _StepWork:
     """Work arrays and constants of :class:`BatchedMultiAgentEnv` (kept off the env itself,
     whose own ndarray attributes are exactly its state, e.g. for checkpoints)."""
 
-    def __init__(self, e: int, n: int, layout: ObservationLayout, m: int = 0) -> None:
+    def __init__(self, e: int, n: int, layout: ObservationLayout, m: int, shape: ShapeConfig) -> None:
         self.state_ext = np.zeros((2 * e, n, STATE_DIM))
         self.goals_ext = np.zeros((2 * e, n, 2))
         self.obs_ext = np.zeros((2 * e, n, layout.size))
@@ -476,7 +481,8 @@ class _StepWork:
         self.moving = np.zeros((e, n), dtype=bool)
         self.no_hits = np.zeros((e, n), dtype=bool)
         self.no_rows = np.zeros(0, dtype=np.int64)
-        self.box_reach_squared = 0.0  # (2 x half diagonal)^2 of box footprints, set by the env
+        # box footprints: (2 x half diagonal)^2, the centre distance within which two can overlap
+        self.box_reach_squared = shape.length * shape.length + shape.width * shape.width
         # other road users: E rows of entity slots plus E for restarted envs, and the pool
         # of observable road users (agents, then entities) with who sees whom
         self.entities_ext = EntityBatch(2 * e, m)

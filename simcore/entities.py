@@ -64,6 +64,8 @@ class EntityError(ValueError):
 class EntityBatch:
     """Fixed-capacity entity slots of ``num_envs`` envs (see the module docstring)."""
 
+    ARRAYS = ("state", "half_length", "half_width", "mask")
+
     def __init__(self, num_envs: int, capacity: int) -> None:
         if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 0:
             raise EntityError(f"entity capacity must be an integer >= 0, got {capacity!r}")
@@ -89,6 +91,11 @@ class EntityBatch:
     def rows(self, index: slice) -> EntityBatch:
         """A batch viewing the env rows ``index`` (a slice: writes go to this batch)."""
         return EntityBatch._of(self.state[index], self.half_length[index], self.half_width[index], self.mask[index])
+
+    def assign_rows(self, rows: np.ndarray, source: EntityBatch) -> None:
+        """Set env rows ``rows`` to the rows of ``source`` (one per entry of ``rows``)."""
+        for name in self.ARRAYS:
+            getattr(self, name)[rows] = getattr(source, name)
 
     def clear(self, rows: np.ndarray | slice | None = None) -> None:
         """Empty every slot of ``rows`` (all envs if None)."""
@@ -134,11 +141,10 @@ class EntityBatch:
             return
         hl, hw = self.half_length, self.half_width
         expected = self.mask.shape
-        if (self.state.shape[:-1], hl.shape, hw.shape) != (expected, expected, expected) or self.state.shape[-1] != 5:
-            for name, array, shape in (("state", self.state, (*expected, STATE_DIM)), ("half_length", hl, expected),
-                                       ("half_width", hw, expected)):  # fmt: skip
-                if array.shape != shape:
-                    raise EntityError(f"entity array {name!r} must keep its shape {shape}, got {array.shape}")
+        for name, array, shape in (("state", self.state, (*expected, STATE_DIM)), ("half_length", hl, expected),
+                                   ("half_width", hw, expected)):  # fmt: skip
+            if array.shape != shape:
+                raise EntityError(f"entity array {name!r} must keep its shape {shape}, got {array.shape}")
         # the fast path, a few passes: a sum is finite when every term is (a sum that
         # overflows, or a bad value in an empty slot, gets the exact check below); empty
         # slots keep a positive size (1 at the start, then whatever was written there)
@@ -149,7 +155,7 @@ class EntityBatch:
 
     def copy_state(self) -> dict[str, np.ndarray]:
         """Copies of the arrays (for checkpoints)."""
-        return {k: getattr(self, k).copy() for k in ("state", "half_length", "half_width", "mask")}
+        return {k: getattr(self, k).copy() for k in self.ARRAYS}
 
     def load_state(self, arrays: dict[str, Any]) -> None:
         for key, value in arrays.items():
@@ -161,10 +167,12 @@ class EntityBatch:
 
 
 def _check_values(
-    what: str, state: np.ndarray, half_length: np.ndarray, half_width: np.ndarray, where: np.ndarray | None = None
+    what: str, state: np.ndarray, half_length: np.ndarray, half_width: np.ndarray, where: np.ndarray
 ) -> None:
+    """The first non-finite value or non-positive size among the masked slots ``where``."""
+
     def position(i: int) -> str:
-        return f"slot {tuple(int(v) for v in where[i])}" if where is not None else f"row {i}"
+        return f"slot {tuple(int(v) for v in where[i])}"
 
     for name, values in (("state", state), ("half_length", half_length), ("half_width", half_width)):
         bad = ~np.isfinite(values)
@@ -243,7 +251,8 @@ class ConstantVelocityEntities(EntityProvider):
         self.capacity = count if capacity is None else capacity
         self.observed = observed
         probe = EntityBatch(1, self.capacity)
-        probe.write(0, self.initial, half_length, half_width)  # validates shapes, values and capacity
+        probe.write(0, self.initial, half_length, half_width)  # shapes and capacity
+        probe.check()  # values
         self._half_length = probe.half_length[0, :count].copy()
         self._half_width = probe.half_width[0, :count].copy()
         self.dt = float(dt)

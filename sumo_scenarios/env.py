@@ -60,7 +60,7 @@ from lanechange.scenario import AGENT_NAMES
 from simcore.adapters import ParallelView
 from simcore.entities import EntityBatch, EntityProvider
 from simcore.geometry import boxes_overlap
-from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+from simcore.kinematics import HEADING, STATE_DIM, V, X, Y, wrap_angle
 from sumo_scenarios.backend import Simulation, sumo_args
 from sumo_scenarios.network import ROUTE, NetworkFiles, ensure_network
 from sumo_scenarios.scenario_file import ScenarioFile
@@ -69,7 +69,6 @@ TRAFFIC_SEED_STREAM = 0x5C3D0
 """Second word of the seed of the generator that draws SUMO's per-episode seeds."""
 
 VEHICLE_IDS = tuple(f"learned.{agent}" for agent in AGENT_NAMES)
-COLLISION_KINDS = ("course", "traffic", "agent")
 
 
 @dataclass
@@ -237,17 +236,12 @@ class SumoTraffic(EntityProvider):
             self._vars = [tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_ANGLE, tc.VAR_ALLOWED_SPEED]
         return api
 
-    def front_xy_angle(self, i: int) -> tuple[float, float, float]:
-        """SUMO pose of learned car ``i``: front-bumper x, y in metres and angle in degrees."""
-        x, y, h = self._cars[i, X], self._cars[i, Y], self._cars[i, HEADING]
-        fx = (x + self.half_length * math.cos(h)) * self._m
-        fy = (y + self.half_length * math.sin(h)) * self._m
-        return fx, fy, 90.0 - math.degrees(h)
-
     def _place_learned(self, api: Any, rows: np.ndarray) -> None:
+        """Move the learned cars of ``rows`` to their poses: SUMO's reference point is the
+        front bumper (metres), its angle is in degrees clockwise from north."""
         m, hl = self._m, self.half_length
-        for i, (x, y, _, _, h), place in zip(range(len(rows)), self._cars.tolist(), rows.tolist(), strict=True):
-            if place:  # front_xy_angle, on Python floats
+        for i, ((x, y, _, _, h), place) in enumerate(zip(self._cars.tolist(), rows.tolist(), strict=True)):
+            if place:
                 fx, fy = (x + hl * math.cos(h)) * m, (y + hl * math.sin(h)) * m
                 api.vehicle.moveToXY(VEHICLE_IDS[i], "", -1, fx, fy, 90.0 - math.degrees(h), keepRoute=2)
 
@@ -284,7 +278,7 @@ class SumoTraffic(EntityProvider):
         state[:, X] = (raw[:, 0] - half_length_m * np.cos(heading)) / self._m
         state[:, Y] = (raw[:, 1] - half_length_m * np.sin(heading)) / self._m
         state[:, V] = raw[:, 2] * (self._s / self._m)
-        state[:, HEADING] = (heading + np.pi) % (2.0 * np.pi) - np.pi
+        state[:, HEADING] = wrap_angle(heading)
         snap.state = state
         snap.half_length = half_length_m / self._m
         snap.half_width = 0.5 * raw[:, 5] / self._m
@@ -438,9 +432,8 @@ class SumoLaneChangeEnv(ParallelView):
 
     @property
     def broken(self) -> dict[str, np.ndarray]:
-        """``{kind: [1, N]}`` per collision kind (``COLLISION_KINDS``)."""
-        world = self.batched
-        return {"course": world.broken_course, "traffic": world.broken_traffic, "agent": world.broken_agent}
+        """``{kind: [1, N]}`` per collision kind (:data:`simcore.batched_env.COLLISION_KINDS`)."""
+        return self.batched.broken_by_kind()
 
     @property
     def steps(self) -> int:

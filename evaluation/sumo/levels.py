@@ -39,7 +39,8 @@ import numpy as np
 
 from evaluation.seeding import derived_seed
 from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD, EpisodeRecorder
-from sumo_scenarios.env import COLLISION_KINDS, SumoLaneChangeEnv
+from simcore.batched_env import COLLISION_KINDS
+from sumo_scenarios.env import SumoLaneChangeEnv
 from sumo_scenarios.scenario_file import ScenarioFile
 
 
