@@ -78,6 +78,11 @@ class Protocol:
                             ("threads", self.threads)):
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        from trainers.api import resolve_config
+
+        for env in self.envs:  # a bad override fails here, before any run is trained
+            for algo in self.algos:
+                resolve_config(env, algo, 0, {"threads": self.threads, **self.overrides})
 
     def jobs(self, runs_dir: Path, critic_thread: bool = True) -> list[TrainJob]:
         """Every (env, algo, seed) training job, longest expected first (R3 and IATRPO's two stages).

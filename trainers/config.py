@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
-from simcore.registry import ENVIRONMENTS
+from simcore.registry import ENVIRONMENTS, make_scenario
 from trainers.algorithms import ALGORITHMS
 
 TOP = ""  # the section of the top-level keys (algo, seed)
@@ -114,6 +114,10 @@ class TrainConfig:
             raise ConfigError(f"config field 'TrainConfig.env_config' must be a table, got {self.env_config!r}")
         if not isinstance(self.stage1_dir, str):
             raise ConfigError(f"config field 'TrainConfig.stage1_dir' must be a string, got {self.stage1_dir!r}")
+        try:  # the env's own checks, now: a bad env config must fail before a run folder is made
+            make_scenario(self.env, **self.env_config)
+        except ConfigError as error:
+            raise ConfigError(f"env.config (the {self.env} env's config): {error}") from None
 
     @property
     def stage_max_kl(self) -> tuple[float, float]:
@@ -221,6 +225,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
             return tomllib.load(f)
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"config file {str(p)!r} is not valid TOML: {error}") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"config file {str(p)!r} is not a text file (not UTF-8); give a .toml file") from None
 
 
 def build_config(*sources: Mapping[str, Any] | None) -> TrainConfig:

@@ -53,6 +53,8 @@ from trainers.runfolder import (
     metric_columns,
     metrics_path,
     model_meta,
+    read_config,
+    record_runtime_changes,
     write_config,
 )
 from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
@@ -244,13 +246,16 @@ def run_training(
     torch.set_num_threads(cfg.threads)
     run_dir.mkdir(parents=True, exist_ok=True)
     remove_dead_writers_temp_files(run_dir)
-    if not (run_dir / "config.toml").is_file():
+    resumed = (run_dir / "config.toml").is_file()
+    stored = read_config(run_dir) if resumed else cfg
+    if not resumed:
         write_config(run_dir, cfg)
     algorithm = get_algorithm(cfg.algo)
     phases = algorithm.phases(cfg, run_dir)
     probe = make_batched(cfg.env, 1, seed=0, **cfg.env_config)
     metrics = MetricsLog(metrics_path(run_dir), metric_columns(probe.agent_names))
     done_before = _completed_iterations(phases)
+    record_runtime_changes(run_dir, stored, cfg, done_before)
     bar = Progress(sum(p.iterations for p in phases), done_before, progress)
     tb = _tensorboard(run_dir, cfg.tensorboard)
     budget: list[int | None] = [stop_after]

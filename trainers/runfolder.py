@@ -2,7 +2,10 @@
 
 Layout (``run_dir``)::
 
-    config.toml            the resolved TrainConfig (sectioned, see trainers.config; flat ones still load)
+    config.toml            the resolved TrainConfig (sectioned, see trainers.config; flat ones still load);
+                           its [runtime] fields are those of the latest (re)start
+    resumes.log            one line per resume that changed a [runtime] field (which, from what, at
+                           which iteration); absent when no resume changed one
     metrics.csv            one row per iteration of every phase (column ``stage``: 0 for
                            single-phase algorithms, 1 and 2 for the IATRPO stages)
     tb/                    TensorBoard events (only if torch.utils.tensorboard imports)
@@ -47,6 +50,9 @@ from trainers.config import TrainConfig, build_config, config_to_toml, load_toml
 CONFIG_FILE = "config.toml"
 DONE_FILE = "DONE"
 METRICS_FILE = "metrics.csv"
+RESUMES_FILE = "resumes.log"
+INEXACT_RUNTIME_FIELDS = ("threads",)
+"""[runtime] fields that change the bits: torch's reductions round differently with another thread count."""
 MODEL_FILE = "model.pt"
 TIMING_COLUMNS = ("samples_per_s", "iteration_time", "wall_time")
 """The wall-clock and throughput columns of ``metrics.csv`` (they differ between identical runs)."""
@@ -116,6 +122,34 @@ def read_config(run_dir: str | Path, overrides: Mapping[str, Any] | None = None)
 def write_config(run_dir: str | Path, config: TrainConfig) -> Path:
     """Write ``config`` as the run's sectioned ``config.toml`` (atomically)."""
     return atomic_write_bytes(config_path(run_dir), config_to_toml(config).encode())
+
+
+def record_runtime_changes(run_dir: str | Path, stored: TrainConfig, now: TrainConfig, iteration: int) -> list[str]:
+    """On a resume with other ``[runtime]`` values: rewrite ``config.toml`` with ``now``'s, add a line
+    to ``resumes.log`` and warn (on stderr) when a change breaks bit-exactness; returns the changes.
+
+    Only the ``[runtime]`` fields may differ between ``stored`` and ``now`` (the caller checks the
+    others). A thread-count change is allowed but recorded: the run is then no longer bit-identical
+    to one trained with the old count throughout, and the log says from which iteration on.
+    """
+    from trainers.config import RUNTIME_FIELDS
+
+    changes = [f"{name} {getattr(stored, name)!r} -> {getattr(now, name)!r}"
+               for name in RUNTIME_FIELDS if getattr(stored, name) != getattr(now, name)]
+    if not changes:
+        return []
+    root = Path(run_dir)
+    inexact = [name for name in INEXACT_RUNTIME_FIELDS if getattr(stored, name) != getattr(now, name)]
+    note = (f"resumed after iteration {iteration} with {', '.join(changes)}"
+            + (f"; {', '.join(inexact)} changed, so from iteration {iteration + 1} on the run is not bit-identical "
+               f"to one trained with the old value throughout" if inexact else "") + "\n")
+    log = root / RESUMES_FILE
+    old = log.read_text(encoding="utf-8") if log.is_file() else ""
+    atomic_write_bytes(log, (old + note).encode())
+    write_config(root, now)
+    if inexact:
+        print(f"warning: {note.strip()} (recorded in {log})", file=sys.stderr)
+    return changes
 
 
 def complete_run(run_dir: str | Path) -> tuple[TrainConfig, Path]:

@@ -164,3 +164,24 @@ def test_config_files_that_are_directories_or_disagree_with_the_command_are_name
     with pytest.raises(ConfigError, match=r"sets algo = 'iatrpo' but the command asks for 'matrpo'"):
         train("R2", "matrpo", 0, tmp_path / "c", {"iterations": 1}, progress=False, config_file=flat)
     assert not any((tmp_path / name).exists() for name in "abc")  # nothing was made
+
+
+def test_resume_with_another_thread_count_is_recorded_and_warned(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from trainers.runfolder import RESUMES_FILE, read_config
+
+    run_dir = tmp_path / "run"
+    train("R2", "matrpo", 0, run_dir, {**SMALL, "threads": 1}, progress=False, stop_after=2)
+    train("R2", "matrpo", 0, run_dir, {"checkpoint_every": 2}, progress=False, stop_after=1)
+    assert "warning" not in capsys.readouterr().err  # checkpoint_every changes no bits: recorded only
+    assert read_config(run_dir).checkpoint_every == 2
+    from iamarl.cli import main
+
+    assert main(["train", "--run-dir", str(run_dir), "--resume", "--threads", "2", "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: resumed after iteration 3 with threads 1 -> 2" in err and "not bit-identical" in err
+    assert read_config(run_dir).threads == 2  # config.toml says what the run now uses
+    log = (run_dir / RESUMES_FILE).read_text().splitlines()
+    assert log[0] == "resumed after iteration 2 with checkpoint_every 1 -> 2"
+    assert log[1].startswith("resumed after iteration 3 with threads 1 -> 2; threads changed, so from iteration 4 on")
