@@ -57,15 +57,24 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
-from highway_env.envs.common.action import ActionType
-from highway_env.envs.common.observation import ObservationType
 from highway_env.vehicle.graphics import VehicleGraphics
 
+from lanechange.highway_actions import make_action
+from lanechange.highway_config import (
+    DEFAULT_ACTION,
+    DEFAULT_OBSERVATION,
+    HighwaySettings,
+    action_configs,
+    continuous_ranges,
+    translate,
+    resolve_vehicle_class,
+)
+from lanechange.highway_observations import make_observation
 from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
 from lanechange.road_users import RoadVehicles
 from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
 from lanechange.vehicle import GoalLandmark, KernelVehicle
-from simcore.adapters import TrailRecorder, action_space, observation_space
+from simcore.adapters import TrailRecorder
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv, check_seed
 from simcore.config import ConfigError, from_dict
 
@@ -76,50 +85,6 @@ def rgb(colour: str) -> tuple[int, int, int]:
 
     r, g, b = to_rgb(colour)
     return round(255 * r), round(255 * g), round(255 * b)
-
-
-class KernelActions(ActionType):  # type: ignore[misc]
-    """One continuous ``(acceleration, angular acceleration)`` box per car, as a tuple."""
-
-    def __init__(self, env: LaneChangeEnv) -> None:
-        super().__init__(env)
-        self._space = spaces.Tuple([action_space() for _ in range(env.world.num_agents)])
-
-    def space(self) -> spaces.Tuple:
-        return self._space
-
-    @property
-    def vehicle_class(self) -> type:
-        return KernelVehicle
-
-    def act(self, action: Any) -> None:
-        vehicles = self.env.controlled_vehicles
-        if isinstance(action, np.ndarray):
-            if action.shape != (len(vehicles), ACTION_DIM):
-                raise ValueError(f"an action array must have shape {(len(vehicles), ACTION_DIM)}, got {action.shape}")
-        elif not isinstance(action, (tuple, list)) or len(action) != len(vehicles):
-            raise ValueError(
-                f"the action must be a tuple of {len(vehicles)} (acceleration, angular acceleration) pairs, "
-                f"one per car {list(self.env.world.agent_names)}; got {action!r}"
-            )
-        for vehicle, agent_action in zip(vehicles, action, strict=True):
-            vehicle.act(agent_action)
-
-
-class KernelObservations(ObservationType):  # type: ignore[misc]
-    """The shared observation layout, one float32 vector per car, as a tuple."""
-
-    def __init__(self, env: LaneChangeEnv) -> None:
-        super().__init__(env)
-        box = observation_space(env.world.layout.size, env.scenario)
-        self._space = spaces.Tuple([box for _ in range(env.world.num_agents)])
-
-    def space(self) -> spaces.Tuple:
-        return self._space
-
-    def observe(self) -> tuple[np.ndarray, ...]:
-        obs = self.env.world.obs[0].astype(np.float32)
-        return tuple(obs)
 
 
 class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
@@ -142,7 +107,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.host_config = HostConfig()
         self.world: BatchedMultiAgentEnv = None  # type: ignore[assignment]  # set by configure
         self._scene_world: BatchedMultiAgentEnv | None = None  # the world the road objects view
-        self._spaces_world: BatchedMultiAgentEnv | None = None  # the world the spaces were built for
+        self.highway = HighwaySettings(observation=DEFAULT_OBSERVATION, action=DEFAULT_ACTION)
+        self._spaces_stale = True  # the observation and action types need building
         self._reset_seed: int | None = None
         self.trails = TrailRecorder()
         super().__init__(config, render_mode)
@@ -151,25 +117,26 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     @classmethod
     def default_config(cls) -> dict[str, Any]:
         config: dict[str, Any] = super().default_config()
-        config.update(
-            {
-                "observation": {"type": "KernelObservations"},
-                "action": {"type": "KernelActions"},
-                "manual_control": False,
-            }
-        )
+        config.update({"observation": DEFAULT_OBSERVATION, "action": DEFAULT_ACTION, "manual_control": False})
         return config
 
     def configure(self, config: dict[str, Any] | None) -> None:
-        """Merge validated overrides (LaneChangeConfig and HostConfig keys) into the config."""
-        lane, host = split_config(config)
+        """Merge validated overrides (LaneChangeConfig and HostConfig keys, and highway-env's
+        keys of :mod:`lanechange.highway_config`) into the config; on an error nothing changes."""
+        project, highway = translate(config, self.lane_config, self.highway, self.config)
+        lane, host = split_config(project)
         if self._id_variant is not None and lane.get("variant", self._id_variant) != self._id_variant:
             raise ConfigError(
                 f"config field 'variant' = {lane['variant']!r} conflicts with this environment's variant "
                 f"{self._id_variant!r}; make 'lanechange/{lane['variant']}-v0' instead"
             )
-        self.lane_config = from_dict(LaneChangeConfig, lane, base=self.lane_config)
-        self.host_config = from_dict(HostConfig, host, base=self.host_config)
+        lane_config = from_dict(LaneChangeConfig, lane, base=self.lane_config)
+        host_config = from_dict(HostConfig, host, base=self.host_config)
+        for spec in action_configs(highway.action):
+            if spec["type"] == "ContinuousAction":
+                continuous_ranges(spec, lane_config.kinematics, host_config.metres_per_unit)
+        self.lane_config, self.host_config, self.highway = lane_config, host_config, highway
+        self._spaces_stale = True
         self.scenario = LaneChangeScenario.from_config(self.lane_config)
         self.frame = MetreFrame(self.host_config.metres_per_unit, self.lane_config.road_width)
         previous = self.world
@@ -182,8 +149,14 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         h = self.host_config
         self.config.update(
             {
+                "duration": self.lane_config.max_steps * self.lane_config.kinematics.dt,
                 "simulation_frequency": hz,
                 "policy_frequency": hz,
+                "lanes_count": self.lane_config.lanes,
+                "observation": highway.observation,
+                "action": highway.action,
+                "other_vehicles_type": highway.other_vehicles_type,
+                "neighbour_vehicles_connected_lanes": highway.neighbour_vehicles_connected_lanes,
                 "screen_width": h.screen_width,
                 "screen_height": h.screen_height,
                 "show_trajectories": h.show_trajectories,
@@ -201,10 +174,15 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.metadata = {**self.metadata, "render_fps": video_real_time_ratio * self.config["policy_frequency"]}
 
     def define_spaces(self) -> None:
-        if self.action_type is None or self.action_type.env is not self or self._spaces_world is not self.world:
-            self.action_type = KernelActions(self)
-            self.observation_type = KernelObservations(self)
-            self._spaces_world = self.world
+        """The observation and action types of ``config["observation"]`` and
+        ``config["action"]`` (:mod:`lanechange.highway_observations`,
+        :mod:`lanechange.highway_actions`), built on the current scene."""
+        if self._scene_world is not self.world:
+            self._build_scene()
+        if self._spaces_stale or self.action_type is None or self.action_type.env is not self:
+            self.action_type = make_action(self, self.highway.action)
+            self.observation_type = make_observation(self, self.highway.observation)
+            self._spaces_stale = False
         self.action_space = self.action_type.space()
         self.observation_space = self.observation_type.space()
 
@@ -242,6 +220,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.road.objects = goals
         self.controlled_vehicles = vehicles
         self._scene_world = world
+        self._spaces_stale = True  # the types hold the cars they observe and drive
         self._last: tuple[np.ndarray, ...] | None = None
 
     def _sync_flags(self) -> None:
@@ -294,22 +273,18 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     def add_vehicle(
         self, paper_lane: int, x: float, speed: float = 0.0, vehicle_class: Any = None
     ) -> Any:
-        """Put a highway-env vehicle (default ``IDMVehicle``) on paper lane ``paper_lane``
-        (0 = bottom) at ``x`` with ``speed`` (paper units); it is an entity from the next
-        step on. Returns the vehicle."""
-        if vehicle_class is None:
-            from highway_env.vehicle.behavior import IDMVehicle
-
-            vehicle_class = IDMVehicle
+        """Put a highway-env vehicle (default: the class ``config["other_vehicles_type"]``
+        names, highway-env's ``IDMVehicle``) on paper lane ``paper_lane`` (0 = bottom) at
+        ``x`` with ``speed`` (paper units); it is an entity from the next step on. Returns
+        the vehicle."""
+        cls = resolve_vehicle_class(self.highway.other_vehicles_type) if vehicle_class is None else vehicle_class
         s = self.frame.metres_per_unit
         lane_index = highway_lane_index(self.lane_config, paper_lane)
-        vehicle = vehicle_class.make_on_lane(self.road, lane_index, longitudinal=x * s, speed=speed * s)
+        vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=x * s, speed=speed * s)
         self.road.vehicles.append(vehicle)
         return vehicle
 
     def _reset(self) -> None:
-        if self._scene_world is not self.world:
-            self._build_scene()
         self.road.vehicles = list(self.controlled_vehicles)
         self.road.vehicles.extend(self.create_road_users())
         self.world.reset(seed=self._reset_seed)
@@ -387,4 +362,5 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         result._actions[:] = actions
         result._last = last
         result._sync_flags()
+        result.define_spaces()  # types bound to the rebuilt cars
         return result

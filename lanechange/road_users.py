@@ -19,6 +19,8 @@ highway-env's model, not a training path (training uses the batched twin).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -28,6 +30,30 @@ from simcore.kinematics import HEADING, STATE_DIM, V, X, Y, wrap_angle
 
 if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
+
+
+def other_vehicles(env: LaneChangeEnv) -> list[Any]:
+    """The road's vehicles that are not learned cars, in road order."""
+    learned = {id(v) for v in env.controlled_vehicles}
+    return [v for v in env.road.vehicles if id(v) not in learned]
+
+
+@contextmanager
+def live_road(env: LaneChangeEnv, live: np.ndarray, others: list[Any] | None = None) -> Iterator[None]:
+    """For the time of the block, ``env.road.vehicles`` holds only the learned cars where
+    ``live`` (``[N]`` bool) is True, then the other vehicles (``others``, default: every
+    non-learned vehicle on the road): a frozen car has left the core's world, so neither
+    highway-env's drivers nor its observations should see it."""
+    road = env.road
+    everyone = road.vehicles
+    cars = env.controlled_vehicles
+    if others is None:
+        others = other_vehicles(env)
+    road.vehicles = [car for car, on in zip(cars, live, strict=True) if on] + others
+    try:
+        yield
+    finally:
+        road.vehicles = everyone
 
 
 class RoadVehicles(EntityProvider):
@@ -41,8 +67,7 @@ class RoadVehicles(EntityProvider):
 
     def others(self) -> list[Any]:
         """The road's vehicles that are not learned cars, in road order."""
-        learned = {id(v) for v in self.env.controlled_vehicles}
-        return [v for v in self.env.road.vehicles if id(v) not in learned]
+        return other_vehicles(self.env)
 
     def reset(self, starts: np.ndarray, goals: np.ndarray, rows: np.ndarray, out: EntityBatch) -> None:
         self.write(out)
@@ -51,17 +76,11 @@ class RoadVehicles(EntityProvider):
         env = self.env
         others = self.others()
         if others:
-            road = env.road
-            cars = env.controlled_vehicles
-            for car in cars:
+            for car in env.controlled_vehicles:
                 car.on_state_update()
-            everyone = road.vehicles
-            road.vehicles = [car for car, live in zip(cars, moving[0], strict=True) if live] + others
-            try:
+            with live_road(env, moving[0], others):
                 for vehicle in others:
                     vehicle.act()
-            finally:
-                road.vehicles = everyone
             dt = env.scenario.kinematics.dt
             for vehicle in others:
                 vehicle.step(dt)
