@@ -48,7 +48,7 @@ from highway_env.envs.common.action import ActionType, ContinuousAction, MultiAg
 from lanechange.highway_config import MULTI_ACTION, PAPER_ACTION, continuous_ranges
 from lanechange.vehicle import KernelVehicle
 from simcore.adapters import action_space
-from simcore.kinematics import W, KinematicsConfig
+from simcore.kinematics import KinematicsConfig, W
 
 if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
@@ -137,7 +137,7 @@ class MultiCarAction(MultiAgentAction):  # type: ignore[misc]
         types = self.agents_action_types
         if isinstance(action, np.ndarray):
             if action.ndim != 2 or len(action) != len(types):
-                raise ValueError(f"an action array must have one row per car, shape ({len(types)}, size); got {action.shape}")
+                raise ValueError(f"an action array must have one row per car, ({len(types)}, size); got {action.shape}")
         elif not isinstance(action, (tuple, list)) or len(action) != len(types):
             raise ValueError(
                 f"the action must be a tuple of {len(types)} actions, one per car "

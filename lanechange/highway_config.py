@@ -164,7 +164,9 @@ def _translate_time(overrides: Mapping[str, Any], lane: LaneChangeConfig, projec
     and ``max_steps`` (in ``project``, in place)."""
     kinematics = project.get("kinematics")
     given_dt = kinematics.get("dt") if isinstance(kinematics, Mapping) else None
-    dt = float(given_dt) if isinstance(given_dt, (int, float)) and not isinstance(given_dt, bool) else lane.kinematics.dt
+    dt = lane.kinematics.dt
+    if isinstance(given_dt, (int, float)) and not isinstance(given_dt, bool):
+        dt = float(given_dt)
     if "policy_frequency" in overrides:
         frequency = _number("policy_frequency", overrides["policy_frequency"])
         low, high = (KinematicsConfig.__dataclass_fields__["dt"].metadata["range"])[:2]
@@ -240,13 +242,13 @@ def _vehicle_class_path(path: Any) -> str:
 # ---------------------------------------------------------------------------- types
 def _options(cls: type) -> set[str]:
     """The keyword options a highway-env observation or action class takes."""
-    names = set(inspect.signature(cls.__init__).parameters) - {"self", "env", "kwargs"}
+    names = set(inspect.signature(cls).parameters) - {"env", "kwargs"}
     return names | {"type"}
 
 
 def _spec(key: str, spec: Any) -> dict[str, Any]:
     if not isinstance(spec, Mapping) or "type" not in spec:
-        raise ConfigError(f"config key {key!r} must be a dict with a 'type', e.g. {{'type': 'Kinematics'}}; got {spec!r}")
+        raise ConfigError(f"config key {key!r} must be a dict with a 'type' (e.g. {{'type': 'Kinematics'}}); {spec!r}")
     return dict(spec)
 
 

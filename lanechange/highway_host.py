@@ -55,7 +55,6 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from gymnasium import spaces
 from highway_env.envs.common.abstract import AbstractEnv
 from highway_env.vehicle.graphics import VehicleGraphics
 
@@ -66,8 +65,8 @@ from lanechange.highway_config import (
     HighwaySettings,
     action_configs,
     continuous_ranges,
-    translate,
     resolve_vehicle_class,
+    translate,
 )
 from lanechange.highway_observations import make_observation
 from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
@@ -277,7 +276,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         names, highway-env's ``IDMVehicle``) on paper lane ``paper_lane`` (0 = bottom) at
         ``x`` with ``speed`` (paper units); it is an entity from the next step on. Returns
         the vehicle."""
-        cls = resolve_vehicle_class(self.highway.other_vehicles_type) if vehicle_class is None else vehicle_class
+        cls: Any = resolve_vehicle_class(self.highway.other_vehicles_type) if vehicle_class is None else vehicle_class
         s = self.frame.metres_per_unit
         lane_index = highway_lane_index(self.lane_config, paper_lane)
         vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=x * s, speed=speed * s)
