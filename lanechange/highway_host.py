@@ -25,13 +25,19 @@ hosts. Put them on the road per episode by overriding :meth:`LaneChangeEnv.creat
 :meth:`LaneChangeEnv.add_vehicle`; at most ``entity_capacity`` (host config, default 16)
 at once. highway-env steps them (``act`` then ``step``) after the learned cars moved.
 
-highway-env multi-agent conventions:
+highway-env conventions (the whole mapping: ``docs/highway-env.md``):
 
-* ``action``: a tuple with one ``(acceleration, angular acceleration)`` in ``[-1, 1]^2``
-  per car (values outside are clipped, as in the batched env), or an array ``[2, 2]``;
-* ``observation``: a tuple with one float32 vector per car in the shared layout
-  (:mod:`simcore.observation`: own 6, goal 4, other car 7); the float64 buffer is
-  ``env.unwrapped.world.obs``;
+* ``action``: by default (``{"type": "MultiAgentAction", "action_config": {"type":
+  "PaperAction"}}``) a tuple with one ``(acceleration, angular acceleration)`` in
+  ``[-1, 1]^2`` per car (values outside are clipped, as in the batched env), or an array
+  ``[2, 2]``; highway-env's ``ContinuousAction`` is mapped onto the bicycle
+  (:mod:`lanechange.highway_actions`); a per-car type alone drives the first car only;
+* ``observation``: by default (``{"type": "MultiAgentObservation", "observation_config":
+  {"type": "PaperObservation"}}``) a tuple with one float32 vector per car in the shared
+  layout (:mod:`simcore.observation`: own 6, goal 4, other car 7; the float64 buffer is
+  ``env.unwrapped.world.obs``); highway-env's own ``Kinematics`` and ``OccupancyGrid``
+  classes, alone (the first car's) or in its ``MultiAgentObservation``
+  (:mod:`lanechange.highway_observations`);
 * ``reward``: the mean of the cars' rewards (as highway-env's multi-agent intersection);
   each car's own reward is ``info["agents_rewards"]``, its termination
   ``info["agents_terminated"]`` (highway-env's ``MultiAgentWrapper`` reads both);
@@ -43,10 +49,15 @@ Seeding: ``reset(seed=s)`` re-seeds the world's generator with ``s`` exactly lik
 ``BatchedMultiAgentEnv.reset(seed=s)``; ``reset()`` continues the stream.
 
 Configuration: ``config`` is a flat dict of :class:`~lanechange.scenario.LaneChangeConfig`
-fields (the task; nested tables such as ``reward`` as dicts, deep-merged) and
-:class:`~lanechange.road.HostConfig` fields (units and rendering); ``configure`` and
-``reset(options={"config": ...})`` merge into the current config, validated, and unknown
-keys raise. ``variant`` comes from the Gymnasium id.
+fields (the task; nested tables such as ``reward`` as dicts, deep-merged),
+:class:`~lanechange.road.HostConfig` fields (units and rendering) and highway-env's keys
+(``duration``, ``policy_frequency``, ``simulation_frequency``, ``lanes_count``,
+``observation``, ``action``, ...; translated by :mod:`lanechange.highway_config`);
+``configure`` and ``reset(options={"config": ...})`` merge into the current config,
+validated (a refused config changes nothing), and unknown keys raise. ``variant`` comes
+from the Gymnasium id. ``env.config`` shows highway-env's keys with their real values
+(``configure(env.config)`` round-trips) and the validated project configs under
+``"lanechange"``.
 """
 
 from __future__ import annotations

@@ -12,6 +12,10 @@ Arguments         every field of :class:`robotnav.scenario.RobotNavConfig`, nest
                   as dicts (e.g. ``reward={"scale": 3}``); unknown keys raise
 Gymnasium ids     ``robotnav/R2-solo-v0``, ``robotnav/R3-solo-v0`` (one agent, solo;
                   pass ``agent="left"`` etc.)
+Solo goals        drawn from all three goals (the paper's ``g ~ G``), so about 15 % of
+                  solo starts lie within reach of their goal and end at the first step;
+                  ``solo_min_goal_distance=0.4`` (opt-in) draws only goals that need
+                  driving (see :mod:`robotnav.scenario`)
 Version           v0: first release
 ================  ==========================================================
 

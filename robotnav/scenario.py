@@ -15,7 +15,16 @@ config (every field of :class:`RobotNavConfig`):
   noise of ``start_heading_noise`` radians;
 * dt = 0.1 and episodes are truncated after ``max_steps`` = 150 steps (15 time units;
   a straight crossing at full speed takes about 3.5);
-* a robot that reaches its goal or collides is frozen and leaves the world.
+* a robot that reaches its goal or collides is frozen and leaves the world;
+* the solo stage (IATRPO's stage 1, ``solo_goals = "goal_set"``) draws each robot's goal
+  from all three goals, as the paper's stage 1 learns "a policy that is capable of
+  achieving multiple goals" with ``g ~ G`` and says nothing more. So a robot can draw the
+  goal beside its own start: with the defaults about 15 % of solo starts (14.9 % of
+  100 000 R2 draws) lie within ``goal_radius`` of the drawn goal, and the episode ends at
+  the first step with the goal reward. That stays the default (stage 1 of every committed
+  IATRPO run trained on it). ``solo_min_goal_distance`` > 0 (opt-in) draws only goals at
+  least that far from the start, uniformly among them; it has no effect on the
+  multi-agent task or on ``solo_goals = "own"`` (each robot's own goal, across the course).
 """
 
 from __future__ import annotations
@@ -57,6 +66,9 @@ class RobotNavConfig:
     max_steps: int = bounded(150, 1, None, doc="episode truncation length")
     num_observed_others: int | None = field(default=None, metadata={"doc": "K (None: N - 1)"})
     solo_goals: str = choice("goal_set", ("own", "goal_set"), doc="goal draw in the solo stage")
+    solo_min_goal_distance: float = bounded(
+        0.0, 0.0, None, doc="solo stage, goal_set draw: only goals at least this far from the start (0: any)"
+    )
     # RUF009 below: nested() returns a dataclasses.field with a default_factory; ruff cannot see that
     kinematics: KinematicsConfig = nested(KinematicsConfig, doc="unicycle limits")  # noqa: RUF009
     shape: ShapeConfig = nested(ShapeConfig, doc="robot footprint (disc)")  # noqa: RUF009
@@ -75,6 +87,12 @@ class RobotNavConfig:
             raise ConfigError(
                 f"config field 'RobotNavConfig.goal_offset' = {self.goal_offset} must be < half_size = {self.half_size}"
             )
+        reach = guaranteed_goal_distance(self)
+        if self.solo_min_goal_distance > reach:
+            raise ConfigError(
+                f"config field 'RobotNavConfig.solo_min_goal_distance' = {self.solo_min_goal_distance} must be in "
+                f"[0, {reach:.4g}]: beyond that some start has no goal that far"
+            )
         radius = self.shape.radius
         if self.start_inset < radius or self.start_spread + radius >= self.half_size:
             raise ConfigError(
@@ -82,6 +100,34 @@ class RobotNavConfig:
                 f"< half_size so robots start inside the walls (got start_inset={self.start_inset}, "
                 f"start_spread={self.start_spread}, radius={radius}, half_size={self.half_size})"
             )
+
+
+def goal_layout(config: RobotNavConfig) -> np.ndarray:
+    """``[3, 2]`` the goals: top, left, right."""
+    g = config.goal_offset
+    return np.array([[0.0, g], [-g, 0.0], [g, 0.0]])
+
+
+def start_boxes(config: RobotNavConfig) -> np.ndarray:
+    """``[N, 2, 2]`` each robot's start region as ``[[x_min, y_min], [x_max, y_max]]``."""
+    c = config
+    depth = np.array([-c.half_size + c.start_inset, -c.half_size + c.start_inset + c.start_depth])
+    across = np.array([-c.start_spread, c.start_spread])
+    roles = np.array([START_ROLES[agent] for agent in VARIANT_AGENTS[c.variant]])  # [N, 5]
+    d, a = np.meshgrid(depth, across)  # the four corners
+    x = d.ravel()[None] * roles[:, :1] + a.ravel()[None] * roles[:, 1:2]
+    y = d.ravel()[None] * roles[:, 2:3] + a.ravel()[None] * roles[:, 3:4]
+    corners = np.stack([x, y], axis=-1)  # [N, 4, 2]
+    return np.stack([corners.min(axis=1), corners.max(axis=1)], axis=1)
+
+
+def guaranteed_goal_distance(config: RobotNavConfig) -> float:
+    """The largest ``solo_min_goal_distance`` that leaves every possible start a goal: per
+    robot, the distance from its start box to its farthest goal, the smallest of those."""
+    boxes = start_boxes(config)[:, None]  # [N, 1, 2, 2]
+    goals = goal_layout(config)[None]  # [1, 3, 2]
+    gap = np.maximum(np.maximum(boxes[:, :, 0] - goals, goals - boxes[:, :, 1]), 0.0)  # [N, 3, 2]
+    return float(np.linalg.norm(gap, axis=-1).max(axis=1).min())
 
 
 @dataclass(frozen=True)
@@ -92,8 +138,8 @@ class RobotNavScenario(Scenario):
 
     @classmethod
     def from_config(cls, config: RobotNavConfig) -> RobotNavScenario:
-        g, h = config.goal_offset, config.half_size
-        goal_set = np.array([[0.0, g], [-g, 0.0], [g, 0.0]])  # top, left, right
+        h = config.half_size
+        goal_set = goal_layout(config)
         return cls(
             name=config.variant,
             agent_names=VARIANT_AGENTS[config.variant],
@@ -137,3 +183,18 @@ class RobotNavScenario(Scenario):
         state[..., HEADING] = roles[:, 4] + heading_noise
         goals = np.broadcast_to(self._agent_goals, (count, n, 2)).copy()
         return state, goals
+
+    def sample(self, rng: np.random.Generator, count: int, solo: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The core's draw, or, in the solo stage with ``solo_min_goal_distance`` > 0, starts
+        (:meth:`sample_starts`) and then one integer per robot choosing uniformly among the
+        goals at least that far from its start (the same number of draws)."""
+        minimum = self.config.solo_min_goal_distance
+        if not (solo and self.solo_goals == "goal_set" and minimum > 0.0):
+            return super().sample(rng, count, solo)
+        state, _ = self.sample_starts(rng, count)
+        distance = np.linalg.norm(state[..., None, :2] - self.goal_set, axis=-1)  # [count, N, 3]
+        allowed = distance >= minimum
+        pick = rng.integers(allowed.sum(axis=-1))  # [count, N]; every start has one (validated)
+        rank = np.cumsum(allowed, axis=-1) - 1
+        choice = np.argmax(allowed & (rank == pick[..., None]), axis=-1)
+        return state, self.goal_set[choice]
