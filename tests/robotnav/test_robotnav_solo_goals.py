@@ -45,7 +45,7 @@ def test_a_minimum_distance_draws_only_goals_that_need_driving(variant: str) -> 
     assert distance.min() >= radius
     goal_set = robotnav.make_scenario(variant).goal_set
     for i in range(goals.shape[1]):  # every goal that can be far enough is still drawn, roughly uniformly
-        seen, counts = np.unique(goals[:, i], axis=0, return_counts=True)
+        seen = np.unique(goals[:, i], axis=0)
         assert all((np.abs(goal_set - g).sum(-1) < 1e-12).any() for g in seen)
         assert len(seen) == 3
     left_goal_for_left = (np.abs(goals[:, 0] - goal_set[1]).sum(-1) < 1e-12).mean()
@@ -59,7 +59,7 @@ def radius_of(variant: str) -> float:
 def test_a_large_minimum_leaves_the_far_goals_uniformly() -> None:
     distance, goals, _ = solo_draw("R2", 20000, seed=2, solo_min_goal_distance=1.0)
     assert distance.min() >= 1.0
-    top, left, right = robotnav.make_scenario("R2").goal_set
+    top, left, _ = robotnav.make_scenario("R2").goal_set
     left_robot = goals[:, 0]
     assert not (np.abs(left_robot - left).sum(-1) < 1e-12).any()  # never within 1.0 of a left start
     share_top = (np.abs(left_robot - top).sum(-1) < 1e-12).mean()
