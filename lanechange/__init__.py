@@ -22,7 +22,10 @@ Arguments              every field of :class:`~lanechange.scenario.LaneChangeCon
 highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``
                        (``gymnasium.make(id, config={...}, render_mode=...)``; tuple
                        actions and observations, per-car rewards in
-                       ``info["agents_rewards"]``; see :mod:`lanechange.highway_host`)
+                       ``info["agents_rewards"]``; see :mod:`lanechange.highway_host`);
+                       also highway-env's keys (``duration``, ``policy_frequency``,
+                       ``lanes_count``, ``observation={"type": "Kinematics"}``, ...;
+                       ``docs/highway-env.md``)
 Single-agent ids       ``lanechange/C2-solo-v0``, ``lanechange/C2-fixed-solo-v0`` (one car
                        alone, own state and goal only; ``agent="bottom"`` or ``"top"``)
 Render modes           highway-env ids: ``"rgb_array"``, ``"human"``; views: ``"rgb_array"``

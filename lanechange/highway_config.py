@@ -35,7 +35,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -51,6 +51,7 @@ PAPER_OBSERVATION = "PaperObservation"
 PAPER_ACTION = "PaperAction"
 MULTI_OBSERVATION = "MultiAgentObservation"
 MULTI_ACTION = "MultiAgentAction"
+MULTI = {"observation": MULTI_OBSERVATION, "action": MULTI_ACTION}
 
 # per-car observation types: the project's own (no options) and highway-env's classes
 OBSERVATION_CLASSES: dict[str, type | None] = {
@@ -252,25 +253,35 @@ def _spec(key: str, spec: Any) -> dict[str, Any]:
     return dict(spec)
 
 
+def _head(
+    key: str, spec: Any, top: str, inner: str, classes: Mapping[str, type | None], check: Callable[..., dict[str, Any]]
+) -> tuple[dict[str, Any], type | None]:
+    """What ``check_observation`` and ``check_action`` share: the copy, the multi-agent
+    form (``top`` with its ``inner`` per-car config, checked by ``check``), the type name
+    and the option names. Returns the copy and the highway-env class left to check (None:
+    nothing more to check)."""
+    spec = _spec(key, spec)
+    kind, multi = spec["type"], MULTI[top]
+    if kind == multi and key == top:
+        _no_extra(key, spec, {"type", inner})
+        if inner not in spec:
+            raise ConfigError(f"config key {key!r} of type {multi!r} needs an {inner!r}")
+        spec[inner] = check(spec[inner], f"{key}.{inner}")
+        return spec, None
+    if kind not in classes:
+        allowed = sorted(classes) + ([multi] if key == top else [])
+        raise ConfigError(f"config key '{key}.type' = {kind!r} is not supported on the lane change; allowed: {allowed}")
+    cls = classes[kind]
+    _no_extra(key, spec, {"type"} if cls is None else _options(cls))
+    return spec, cls
+
+
 def check_observation(spec: Any, key: str = "observation") -> dict[str, Any]:
     """A validated copy of an ``observation`` config: one of :data:`OBSERVATION_CLASSES`
     (observed by the first car) or ``MultiAgentObservation`` of one (one per car)."""
-    spec = _spec(key, spec)
-    kind = spec["type"]
-    if kind == MULTI_OBSERVATION and key == "observation":
-        _no_extra(key, spec, {"type", "observation_config"})
-        if "observation_config" not in spec:
-            raise ConfigError(f"config key {key!r} of type {MULTI_OBSERVATION!r} needs an 'observation_config'")
-        spec["observation_config"] = check_observation(spec["observation_config"], f"{key}.observation_config")
-        return spec
-    if kind not in OBSERVATION_CLASSES:
-        allowed = sorted(OBSERVATION_CLASSES) + ([MULTI_OBSERVATION] if key == "observation" else [])
-        raise ConfigError(f"config key '{key}.type' = {kind!r} is not supported on the lane change; allowed: {allowed}")
-    cls = OBSERVATION_CLASSES[kind]
+    spec, cls = _head(key, spec, "observation", "observation_config", OBSERVATION_CLASSES, check_observation)
     if cls is None:
-        _no_extra(key, spec, {"type"})
         return spec
-    _no_extra(key, spec, _options(cls))
     allowed_features = VEHICLE_FEATURES if cls is KinematicObservation else GRID_FEATURES
     features = spec.get("features")
     if features is not None:
@@ -296,22 +307,9 @@ def check_action(spec: Any, key: str = "action") -> dict[str, Any]:
     """A validated copy of an ``action`` config: one of :data:`ACTION_CLASSES` (driving the
     first car) or ``MultiAgentAction`` of one (one per car). Ranges are checked against
     the bicycle's limits by :func:`continuous_ranges` when the env is built."""
-    spec = _spec(key, spec)
-    kind = spec["type"]
-    if kind == MULTI_ACTION and key == "action":
-        _no_extra(key, spec, {"type", "action_config"})
-        if "action_config" not in spec:
-            raise ConfigError(f"config key {key!r} of type {MULTI_ACTION!r} needs an 'action_config'")
-        spec["action_config"] = check_action(spec["action_config"], f"{key}.action_config")
-        return spec
-    if kind not in ACTION_CLASSES:
-        allowed = sorted(ACTION_CLASSES) + ([MULTI_ACTION] if key == "action" else [])
-        raise ConfigError(f"config key '{key}.type' = {kind!r} is not supported on the lane change; allowed: {allowed}")
-    cls = ACTION_CLASSES[kind]
+    spec, cls = _head(key, spec, "action", "action_config", ACTION_CLASSES, check_action)
     if cls is None:
-        _no_extra(key, spec, {"type"})
         return spec
-    _no_extra(key, spec, _options(cls))
     if spec.get("speed_range") is not None:
         raise ConfigError(
             f"config key '{key}.speed_range' is not supported: the bicycle bounds the speed itself "
