@@ -163,6 +163,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
                 "simulation_frequency": hz,
                 "policy_frequency": hz,
                 "lanes_count": self.lane_config.lanes,
+                "controlled_vehicles": self.world.num_agents,
                 "observation": highway.observation,
                 "action": highway.action,
                 "other_vehicles_type": highway.other_vehicles_type,

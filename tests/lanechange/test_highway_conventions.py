@@ -95,6 +95,18 @@ def test_frequencies_and_duration_map_onto_dt_and_max_steps() -> None:
     assert host.lane_config == lanechange.LaneChangeConfig(variant="C2", noise=host.lane_config.noise)
 
 
+def test_highway_envs_multi_agent_snippet_runs() -> None:
+    """highway-env's documented multi-agent config, with its continuous action."""
+    env, host = make(
+        controlled_vehicles=2,
+        observation={"type": "MultiAgentObservation", "observation_config": {"type": "Kinematics"}},
+        action=MULTI_CONTINUOUS,
+    )
+    obs, _ = env.reset(seed=0)
+    obs, reward, *_ = env.step(env.action_space.sample())
+    assert len(obs) == 2 and isinstance(reward, float)
+
+
 def test_lanes_count_is_the_number_of_lanes() -> None:
     env, host = make(lanes_count=5)
     assert host.lane_config.lanes == 5 and len(host.road.network.graph["0"]["1"]) == 5
@@ -118,6 +130,7 @@ def test_lanes_count_is_the_number_of_lanes() -> None:
         ({"lanes_count": 2}, r"lanes.*\[3, 12\]"),
         ({"scaling": 10}, r"'scaling' = 10 cannot be changed.*fits the whole road"),
         ({"manual_control": True}, r"'manual_control' = True cannot be changed"),
+        ({"controlled_vehicles": 1}, r"'controlled_vehicles' = 1 cannot be changed.*two learned cars.*it is 2"),
         ({"other_vehicles_type": "highway_env.vehicle.behavior.Nope"}, r"other_vehicles_type.*Vehicle class"),
         ({"neighbour_vehicles_connected_lanes": 1}, r"neighbour_vehicles_connected_lanes.*True or False"),
         ({"observation": "Kinematics"}, r"'observation' must be a dict with a 'type'"),
