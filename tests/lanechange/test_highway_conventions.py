@@ -104,7 +104,7 @@ def test_highway_envs_multi_agent_snippet_runs() -> None:
     )
     obs, _ = env.reset(seed=0)
     obs, reward, *_ = env.step(env.action_space.sample())
-    assert len(obs) == 2 and isinstance(reward, float)
+    assert len(obs) == 2 and isinstance(reward, float) and host.config["controlled_vehicles"] == 2
 
 
 def test_lanes_count_is_the_number_of_lanes() -> None:
