@@ -82,7 +82,7 @@ from lanechange.highway_config import (
 from lanechange.highway_observations import make_observation
 from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
 from lanechange.road_users import RoadVehicles
-from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
+from lanechange.scenario import AGENT_COLOURS, AGENT_NAMES, VARIANTS, LaneChangeConfig, LaneChangeScenario
 from lanechange.vehicle import GoalLandmark, KernelVehicle
 from simcore.adapters import TrailRecorder
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv, check_seed
@@ -127,7 +127,14 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     @classmethod
     def default_config(cls) -> dict[str, Any]:
         config: dict[str, Any] = super().default_config()
-        config.update({"observation": DEFAULT_OBSERVATION, "action": DEFAULT_ACTION, "manual_control": False})
+        config.update(
+            {
+                "observation": DEFAULT_OBSERVATION,
+                "action": DEFAULT_ACTION,
+                "manual_control": False,
+                "controlled_vehicles": len(AGENT_NAMES),
+            }
+        )
         return config
 
     def configure(self, config: dict[str, Any] | None) -> None:
@@ -163,7 +170,6 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
                 "simulation_frequency": hz,
                 "policy_frequency": hz,
                 "lanes_count": self.lane_config.lanes,
-                "controlled_vehicles": self.world.num_agents,
                 "observation": highway.observation,
                 "action": highway.action,
                 "other_vehicles_type": highway.other_vehicles_type,
