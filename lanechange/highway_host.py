@@ -62,6 +62,7 @@ from the Gymnasium id. ``env.config`` shows highway-env's keys with their real v
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import gymnasium
@@ -117,7 +118,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.host_config = HostConfig()
         self.world: BatchedMultiAgentEnv = None  # type: ignore[assignment]  # set by configure
         self._scene_world: BatchedMultiAgentEnv | None = None  # the world the road objects view
-        self.highway = HighwaySettings(observation=DEFAULT_OBSERVATION, action=DEFAULT_ACTION)
+        self.highway = HighwaySettings(copy.deepcopy(DEFAULT_OBSERVATION), copy.deepcopy(DEFAULT_ACTION))
         self._spaces_stale = True  # the observation and action types need building
         self._reset_seed: int | None = None
         self.trails = TrailRecorder()
@@ -129,8 +130,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         config: dict[str, Any] = super().default_config()
         config.update(
             {
-                "observation": DEFAULT_OBSERVATION,
-                "action": DEFAULT_ACTION,
+                "observation": copy.deepcopy(DEFAULT_OBSERVATION),
+                "action": copy.deepcopy(DEFAULT_ACTION),
                 "manual_control": False,
                 "controlled_vehicles": len(AGENT_NAMES),
             }
@@ -170,8 +171,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
                 "simulation_frequency": hz,
                 "policy_frequency": hz,
                 "lanes_count": self.lane_config.lanes,
-                "observation": highway.observation,
-                "action": highway.action,
+                "observation": copy.deepcopy(highway.observation),  # a copy: editing env.config changes nothing
+                "action": copy.deepcopy(highway.action),
                 "other_vehicles_type": highway.other_vehicles_type,
                 "neighbour_vehicles_connected_lanes": highway.neighbour_vehicles_connected_lanes,
                 "screen_width": h.screen_width,
