@@ -122,7 +122,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self._spaces_stale = True  # the observation and action types need building
         self._reset_seed: int | None = None
         self.trails = TrailRecorder()
-        super().__init__(config, render_mode)
+        super().__init__(config, render_mode)  # highway-env resets once here, for its spaces
+        self._user_reset = False  # a step needs the user's own reset first
 
     # ------------------------------------------------------------------ configuration
     @classmethod
@@ -273,11 +274,15 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self._reset_seed = seed
         obs: tuple[np.ndarray, ...]
         obs, info = super().reset(seed=seed, options=options)
+        self._user_reset = True
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        """highway-env's step; after the episode ended (terminated or truncated) it raises,
-        as the PettingZoo views do, instead of returning reward 0 with both flags False."""
+        """highway-env's step; before the first ``reset()`` and after the episode ended
+        (terminated or truncated) it raises, as the PettingZoo views do, instead of returning
+        reward 0 with both flags False."""
+        if not self._user_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
         if self._last is not None and self._done:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         result: tuple[Any, float, bool, bool, dict[str, Any]] = super().step(action)

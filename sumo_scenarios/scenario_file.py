@@ -285,6 +285,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
     """The file of a shipped scenario name (``"C2"``) or an explicit path."""
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" or candidate.exists():
+        if candidate.is_dir():
+            raise ScenarioFileError(str(candidate), ["is a directory; give a .toml file"])
         if not candidate.is_file():
             raise FileNotFoundError(f"scenario file {candidate} does not exist")
         return candidate

@@ -313,7 +313,7 @@ ENV_CASES: list[tuple[str, Callable[[], Any], type[BaseException], str]] = [
     ("gym-car-unknown-config", lambda: _gym("lanechange/C2-solo-v0", warp=1), ConfigError, "warp"),
     ("gym-car-bad-lanes", lambda: _gym("lanechange/C2-solo-v0", lanes=1), ConfigError, "lanes"),
     ("gym-highway-action-shape", lambda: _reset(_gym("lanechange/C2-v0")).step(np.zeros((3, 2))),
-     ValueError, "shape"),
+     ValueError, "one row per car"),
     ("gym-highway-action-nan", lambda: _reset(_gym("lanechange/C2-v0")).step(np.full((2, 2), np.nan)),
      ValueError, "finite"),
     ("gym-highway-step-before-reset", lambda: _gym("lanechange/C2-v0").step(np.zeros((2, 2))), RuntimeError,
