@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
 from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import ALGORITHMS
@@ -241,40 +243,16 @@ def _with_sections(message: str) -> str:
 
 
 def config_to_toml(config: TrainConfig) -> str:
-    """The resolved config as sectioned TOML text (see the module docstring)."""
+    """The resolved config as sectioned TOML text (see the module docstring), written by tomli-w."""
     data = to_dict(config)
-    lines: list[str] = []
+    document: dict[str, Any] = {}
     for section, keys in SECTIONS.items():
-        scalars = {key: data[name] for key, name in keys.items() if not isinstance(data[name], Mapping)}
-        tables = {key: data[name] for key, name in keys.items() if isinstance(data[name], Mapping)}
+        values = {key: data[name] for key, name in keys.items() if name in data}
         if section:
-            lines += ["", f"[{section}]"]
-        lines += [f"{key} = {_toml_value(value)}" for key, value in scalars.items()]
-        for key, table in tables.items():
-            lines += _toml_table(f"{section}.{key}" if section else key, table)
-    return "\n".join(lines) + "\n"
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(value)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise ConfigError(f"cannot write {value!r} to TOML")
-
-
-def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
-    lines = ["", f"[{name}]"]
-    nested = []
-    for key, value in table.items():
-        if isinstance(value, Mapping):
-            nested.append((key, value))
+            document[section] = values
         else:
-            lines.append(f"{key} = {_toml_value(value)}")
-    for key, value in nested:
-        lines += _toml_table(f"{name}.{key}", value)
-    return lines
+            document.update(values)
+    try:
+        return tomli_w.dumps(document)
+    except TypeError as error:  # a value TOML has no type for (an env_config entry such as None)
+        raise ConfigError(f"cannot write the config to TOML: {error}") from None

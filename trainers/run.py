@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from simcore.domain import domain_of
 from simcore.registry import make_batched
 from trainers.algorithms import Phase, get_algorithm
 from trainers.checkpoints import (
@@ -37,6 +39,7 @@ from trainers.checkpoints import (
     save_training_checkpoint,
 )
 from trainers.config import TrainConfig
+from trainers.curves import CurveWriter
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
 from trainers.rollout import Collector
@@ -62,12 +65,21 @@ __all__ = [  # the run-folder names are re-exported for code that imported them 
 ]
 
 
+class TensorBoardMissingWarning(UserWarning):
+    """The config asks for TensorBoard events (``runtime.tensorboard = true``) but the ``tensorboard`` package is missing."""
+
+
 def _tensorboard(run_dir: Path, enabled: bool) -> Any:
     if not enabled:
         return None
     try:
         from torch.utils.tensorboard import SummaryWriter
-    except ImportError:  # tensorboard is optional
+    except ImportError as error:  # a default dependency, but an environment may predate it
+        warnings.warn(
+            f"runtime.tensorboard = true but TensorBoard cannot be imported ({error}); {run_dir / 'tb'} is not "
+            "written. Install it with `pip install tensorboard` (a default dependency of iamarl) or set "
+            "runtime.tensorboard = false (`--set tensorboard=false`) to silence this",
+            TensorBoardMissingWarning, stacklevel=2)
         return None
     return SummaryWriter(str(run_dir / "tb"))
 
@@ -253,6 +265,13 @@ def run_training(
     done_before = _completed_iterations(phases)
     bar = Progress(sum(p.iterations for p in phases), done_before, progress)
     tb = _tensorboard(run_dir, cfg.tensorboard)
+    curves = CurveWriter(run_dir, f"{cfg.env} {cfg.algo} seed {cfg.seed}", domain_of(cfg.env).agent_colours)
+
+    def each_iteration(row: dict[str, Any]) -> None:
+        curves.maybe_write()
+        if on_iteration is not None:
+            on_iteration(row)
+
     budget: list[int | None] = [stop_after]
     previous: ActorCritic | None = None
     pretrained = algorithm.pretrained(cfg)
@@ -267,9 +286,11 @@ def run_training(
                 previous, _ = load_model_file(final)
                 carry = _counters(phase.directory)
                 continue
-            model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, on_iteration, carry, worker)
+            model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, each_iteration, carry, worker)
             if model is None:
                 return False
+            if phase is phases[-1]:
+                curves.write()  # before the run's DONE, which is written last
             mark_done(phase.directory)
             previous = model
             carry = _counters(phase.directory)
@@ -279,6 +300,8 @@ def run_training(
         bar.close()
         if tb is not None:
             tb.close()
+        if not is_done(run_dir):  # out of budget, stopped or failed: the picture shows every row written
+            curves.write()
     return True
 
 
