@@ -9,12 +9,16 @@ same starts and noise). Per group it reports mean ± std over seeds of every met
 it costs one extra rollout, the SA-only one); for groups with at least as many seeds as
 agents the mixed teams (:mod:`evaluation.mixed`). :func:`write_outputs` then
 writes the CSVs, the JSON and the figures; :mod:`evaluation.report` the markdown.
+
+Messages (a run evaluated, a warning) go to the ``log`` callable, by default the
+:mod:`logging` logger ``evaluation.pipeline`` at level INFO (the ``iamarl`` command shows
+them on stderr; a Python caller configures :mod:`logging` or passes its own ``log``).
 """
 
 from __future__ import annotations
 
 import json
-import sys
+import logging
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -46,8 +50,7 @@ ALGO_ORDER = ALGORITHMS  # the paper tables' order, defined once by the trainer'
 ENV_ORDER = ("C2-fixed", "C2", "R2", "R3")
 
 
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
+_LOGGER = logging.getLogger(__name__)
 
 
 @dataclass
@@ -166,9 +169,13 @@ def evaluate_runs(
     mixed_count: int = DEFAULT_TEAMS,
     sa_world: str = "solo",
     batch_size: int = DEFAULT_BATCH_SIZE,
-    log: Logger = _stderr,
+    log: Logger = _LOGGER.info,
+    progress: Logger | None = None,
 ) -> Evaluation:
-    """Evaluate ``runs`` (see the module docstring); returns the results, writes nothing."""
+    """Evaluate ``runs`` (see the module docstring); returns the results, writes nothing.
+
+    ``progress`` is called with a short status after every run and, with ``mixed``, after
+    every group's mixed teams (run or skipped): ``len(runs)`` + (groups if ``mixed``) calls."""
     if not runs:
         raise ValueError("evaluate_runs needs at least one run")
     start = time.perf_counter()
@@ -207,6 +214,8 @@ def evaluate_runs(
             group.metrics_csvs.append(Path(run.metrics_csv))
             log(f"evaluated {group.label} seed {run.seed}: success {100 * result.metrics['success']:.1f}% "
                 f"({time.perf_counter() - tic:.1f} s)")
+            if progress is not None:
+                progress(f"{group.label} seed {run.seed}")
         if mixed:
             if len(members) < scenario.num_agents:
                 group.mixed_note = f"needs >= {scenario.num_agents} seeds, have {len(members)}"
@@ -218,6 +227,8 @@ def evaluate_runs(
                 m, s = group.mixed_success() or (np.nan, np.nan)
                 log(f"mixed {group.label}: {len(teams)} teams, success {100 * m:.1f} ± {100 * s:.1f}% "
                     f"({time.perf_counter() - tic:.1f} s)")
+            if progress is not None:
+                progress(f"{group.label} mixed teams")
         results.append(group)
     return Evaluation(results, episodes, seed, sa_world, time.perf_counter() - start)
 
@@ -229,7 +240,7 @@ def _slug(group: GroupResult) -> str:
 
 def write_outputs(
     evaluation: Evaluation, out: Path, *, figures: bool = True, films: bool = True, gifs: bool = True,
-    log: Logger = _stderr,
+    log: Logger = _LOGGER.info,
 ) -> dict[str, list[Path]]:
     """Write the CSVs, ``evaluation.json`` and (optionally) the figures and films under ``out``.
 

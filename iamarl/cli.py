@@ -27,6 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from iamarl.reproduce import LOGGERS
+    from simcore.progress import log_to_stderr
+
+    log_to_stderr(*LOGGERS)  # the evaluation's and the reproduction's messages, one plain line each
     return run(build_parser(), argv)
 
 

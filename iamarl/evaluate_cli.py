@@ -1,18 +1,11 @@
-"""``iamarl evaluate`` and ``iamarl reproduce``.
-
-Examples::
-
-    iamarl evaluate runs/R2-iatrpo-s0 runs/R2-iatrpo-s1 --episodes 1000 --out eval/R2
-    iamarl evaluate runs/                    # every finished run folder below runs/
-    iamarl reproduce --quick                 # the small end-to-end version (a few minutes)
-    iamarl reproduce --out results/paper-reproduction --jobs 2
-    iamarl reproduce --envs R2 --algos iatrpo matrpo --seeds 3 --set stage2_iterations=200
+"""``iamarl evaluate`` and ``iamarl reproduce``: their parsers and what they run.
 
 ``evaluate`` groups its runs by env and algorithm (the seeds of one table cell) and writes
-``report.md``, the CSVs, ``evaluation.json`` and the figures into ``--out``.
-``reproduce`` trains what is missing (finished runs are skipped, stopped ones resume;
-``--no-train`` skips training and reports what has finished) and then evaluates and
-reports everything (see :mod:`iamarl.reproduce`).
+``report.md``, the CSVs, ``evaluation.json`` and the figures into ``--out``. ``reproduce``
+trains what is missing and then evaluates and reports everything (:mod:`iamarl.reproduce`).
+What ``--help`` shows is :data:`EVALUATE_DESCRIPTION` and :data:`REPRODUCE_DESCRIPTION`
+(plain text with examples); both show a :class:`simcore.progress.Progress` unless
+``--no-progress``.
 """
 
 from __future__ import annotations
@@ -51,11 +44,39 @@ def _common(p: argparse.ArgumentParser, episodes_default: int | None) -> None:
                    help=f"mixed teams per group (default {DEFAULT_TEAMS})")
     p.add_argument("--threads", type=_positive, default=1, help="torch threads per process (default 1)")
     p.add_argument("--no-gifs", action="store_true", help="skip the GIFs (filmstrips are still drawn)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress indicator (on a terminal a bar; in a log file a line per step or per 10 %%)")
+
+
+EVALUATE_DESCRIPTION = """\
+Evaluate finished training runs with the paper's protocol: success and collision rates,
+who reaches its goal first, the trajectory change of IATRPO runs (Fréchet distance of the
+single-agent-only paths against the full ones) and teams of agents from different seeds.
+The runs are grouped by environment and algorithm (the seeds of one table cell). Writes
+report.md, the CSV tables, evaluation.json and the figures into --out.
+
+examples:
+  iamarl evaluate runs/R2-iatrpo-s0 runs/R2-iatrpo-s1 --episodes 1000 --out eval/R2
+  iamarl evaluate runs/                    # every finished run folder below runs/
+"""
+
+REPRODUCE_DESCRIPTION = """\
+Reproduce the paper's experiments: train every (environment, algorithm, seed) run that is
+missing, then evaluate all of them and write the report (Tables I and II beside the paper,
+figures, provenance). Finished runs are skipped and stopped ones resume, so rerunning the
+same command after an interruption redoes nothing; --no-train only reports the runs that
+have finished.
+
+examples:
+  iamarl reproduce --quick                 # the small end-to-end version (a few minutes)
+  iamarl reproduce --out results/paper-reproduction --jobs 2
+  iamarl reproduce --envs R2 --algos iatrpo matrpo --seeds 3 --set stage2_iterations=200
+"""
 
 
 def register(subparsers: Any) -> None:
     e = subparsers.add_parser("evaluate", help="evaluate trained runs: success, interaction, Fréchet, mixed agents",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=EVALUATE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     e.add_argument("runs", nargs="+", type=Path, metavar="RUN",
                    help="run folders, or folders holding run folders (searched two levels deep)")
     _common(e, 1000)
@@ -70,7 +91,7 @@ def register(subparsers: Any) -> None:
     e.set_defaults(func=run_evaluate)
 
     r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=REPRODUCE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("--quick", action="store_true",
                    help="small version: C2-fixed and R2, 2 seeds, iatrpo + matrpo, tiny budgets, 200 episodes")
     r.add_argument("--out", type=Path, default=None,
@@ -119,7 +140,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         evaluation = evaluate_dirs(
             dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
             frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,
-            sa_world=args.sa_world)
+            sa_world=args.sa_world, progress=not args.no_progress)
         import torch
 
         torch.set_num_threads(args.threads)
@@ -165,7 +186,8 @@ def run_reproduce(args: argparse.Namespace) -> int:
         out = args.out or Path("reports") / ("quick" if args.quick else "paper-reproduction")
         command = shlex.join(["iamarl", "reproduce", *_argv_after("reproduce")])
         report, failures = reproduce(protocol, out, workers=args.jobs, command=command, train=not args.no_train,
-                                     title="Paper reproduction (quick)" if args.quick else "Paper reproduction")
+                                     title="Paper reproduction (quick)" if args.quick else "Paper reproduction",
+                                     progress=not args.no_progress)
     except (ValueError, ConfigError, RuntimeError) as error:
         print(f"iamarl reproduce: error: {error}", file=sys.stderr)
         return 2

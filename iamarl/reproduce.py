@@ -27,30 +27,32 @@ episodes) that finishes in a few minutes on 2 cores.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import os
-import sys
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from evaluation.files import read_csv_columns, to_floats, write_csv
+from evaluation.markdown import markdown_table
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER, Evaluation, evaluate_runs, write_outputs
 from evaluation.report import write_report
+from simcore.progress import Progress, StderrHandler, log_to_stderr
 from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import get_algorithm
 from trainers.config import build_config
 from trainers.runfolder import config_path, is_done, read_config
 
 Logger = Callable[[str], None]
-
-
-def _stderr(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
+LOGGERS = ("iamarl", "evaluation")
+"""The loggers whose INFO messages the ``iamarl`` command shows on stderr (:func:`simcore.progress.log_to_stderr`)."""
+_LOGGER = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -136,16 +138,28 @@ def _train_one(job: TrainJob) -> tuple[TrainJob, float, str]:
     return job, time.perf_counter() - tic, ""
 
 
+def _worker_logging(shown: bool) -> None:
+    """Pool initializer: a worker shows its messages as the parent does (a spawned interpreter starts bare)."""
+    if shown:
+        log_to_stderr(*LOGGERS)
+
+
 def make_pool(workers: int) -> Any:
-    """A spawn-context process pool (fresh interpreters: no forked torch or matplotlib state)."""
-    return multiprocessing.get_context("spawn").Pool(workers)
+    """A spawn-context process pool (fresh interpreters: no forked torch or matplotlib state).
+
+    Its workers show their :mod:`logging` messages on stderr when this process does
+    (:func:`simcore.progress.log_to_stderr` of :data:`LOGGERS`, as the ``iamarl`` command sets)."""
+    shown = any(isinstance(h, StderrHandler) for h in logging.getLogger("evaluation").handlers)
+    return multiprocessing.get_context("spawn").Pool(workers, initializer=_worker_logging, initargs=(shown,))
 
 
-def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr, *, pool: Any = None) -> dict[str, str]:
+def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info, *, pool: Any = None,
+              progress: bool = False) -> dict[str, str]:
     """Train every unfinished job with ``workers`` processes; returns ``{label: error}`` of the failures.
 
     ``pool``: an existing :func:`make_pool` pool to use (it stays open); otherwise one is
     made and closed here (none when ``workers`` is 1: the jobs run in this process).
+    ``progress``: a :class:`simcore.progress.Progress` over the runs on stderr.
     """
     from trainers.api import config_drift
 
@@ -167,6 +181,7 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr, *, 
     if own:
         pool = make_pool(min(workers, len(todo)))
     results: Any = map(_train_one, todo) if pool is None else pool.imap_unordered(_train_one, todo)
+    bar = Progress(len(todo), desc="training", unit="runs", enabled=progress, every=0)
     try:
         for k, (job, seconds, error) in enumerate(results, 1):
             status = "failed" if error else "trained"
@@ -174,7 +189,9 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _stderr, *, 
             if error:
                 failures[job.label] = error
                 log(error)
+            bar.update(status=f"{status} {job.label}")
     finally:
+        bar.close()
         if own:
             pool.close()
             pool.join()
@@ -206,24 +223,39 @@ def _phase_count(algo: str) -> int:
     return len(get_algorithm(algo).phases(build_config({"algo": algo}), Path()))
 
 
+def _evaluate_group(job: tuple[int, Sequence[Path], dict[str, Any]]) -> tuple[int, Evaluation]:
+    """Worker: :func:`_evaluate_dirs` of group ``k`` of ``job = (k, dirs, kwargs)``, returned with ``k``
+    (``imap_unordered`` hands the groups back as they finish)."""
+    k, dirs, kwargs = job
+    return k, _evaluate_dirs(dirs, kwargs)
+
+
 def evaluate_dirs(
-    dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _stderr, pool: Any = None,
-    **kwargs: Any,
+    dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _LOGGER.info, pool: Any = None,
+    progress: bool = False, **kwargs: Any,
 ) -> Evaluation:
-    """Evaluate run folders; with ``workers`` > 1 (or a ``pool``), one (env, algo) group per worker process."""
+    """Evaluate run folders; with ``workers`` > 1 (or a ``pool``), one (env, algo) group per worker process.
+
+    ``progress``: a :class:`simcore.progress.Progress` on stderr, a step per run and per group's
+    mixed teams (in worker processes a group's steps arrive together when it is done)."""
     groups: dict[str, list[Path]] = {}
     for d in dirs:  # as pipeline.group_runs groups them: env, env config, algorithm
         groups.setdefault(_group_of(d), []).append(d)
+    mixed = bool(kwargs.get("mixed", True))
+    bar = Progress(len(dirs) + (len(groups) if mixed else 0), desc="evaluating", unit="steps", enabled=progress)
     tic = time.perf_counter()
     if len(groups) == 1 or (pool is None and workers == 1):
-        evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log, **kwargs})
+        with bar:
+            evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log,
+                                                     "progress": lambda status: bar.update(status=status), **kwargs})
     else:
-        args = [(g, {"threads": threads, **kwargs}) for g in groups.values()]
-        if pool is None:
-            with make_pool(min(workers, len(groups))) as own:
-                parts = own.starmap(_evaluate_dirs, args)
-        else:
-            parts = pool.starmap(_evaluate_dirs, args)
+        args = [(k, g, {"threads": threads, **kwargs}) for k, g in enumerate(groups.values())]
+        found: dict[int, Evaluation] = {}
+        with bar, (make_pool(min(workers, len(groups))) if pool is None else nullcontext(pool)) as use:
+            for k, part in use.imap_unordered(_evaluate_group, args):
+                found[k] = part
+                bar.update(len(args[k][1]) + mixed, status=f"{part.groups[0].label} done")
+        parts = [found[k] for k in range(len(args))]
         merged = [g for part in parts for g in part.groups]
         order = {(e, a): k for k, (e, a) in enumerate((e, a) for e in ENV_ORDER for a in ALGO_ORDER)}
         merged.sort(key=lambda g: order.get((g.env_name, g.algo), len(order)))
@@ -269,9 +301,9 @@ def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures:
         lines += [f"- training wall time (all runs, {protocol.threads} torch thread(s) per run): {train_seconds:.0f} s",
                   ""]
     if rows:
-        lines += ["| env | algo | seed | iterations | training wall time (s) | last training success |",
-                  "|---|---|---|---|---|---|"]
-        lines += [f"| {e} | {a} | {s} | {it} | {w:.0f} | {100 * float(x):.1f} % |" for e, a, s, it, w, x in rows]
+        lines += markdown_table(
+            ["env", "algo", "seed", "iterations", "training wall time (s)", "last training success"],
+            [[e, a, str(s), str(it), f"{w:.0f}", f"{100 * float(x):.1f} %"] for e, a, s, it, w, x in rows])
         lines.append("")
     if failures:
         lines += ["**Failed runs (left out of the evaluation):** " + ", ".join(sorted(failures)), ""]
@@ -287,13 +319,15 @@ def reproduce(
     workers: int | None = None,
     command: str = "",
     title: str = "Paper reproduction",
-    log: Logger = _stderr,
+    log: Logger = _LOGGER.info,
     train: bool = True,
+    progress: bool = False,
 ) -> tuple[Path, dict[str, str]]:
     """Train, evaluate and report ``protocol`` into ``out``; returns (report path, failures).
 
     ``train=False`` trains nothing: the report covers the protocol's runs that have
-    finished and lists the others as not trained (an interim report of a long protocol)."""
+    finished and lists the others as not trained (an interim report of a long protocol).
+    ``progress``: progress indicators on stderr for the training and the evaluation."""
     start = time.perf_counter()
     workers = workers or os.cpu_count() or 1
     out = Path(out)
@@ -301,7 +335,7 @@ def reproduce(
     jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= (os.cpu_count() or 1))
     pool = make_pool(min(workers, len(jobs))) if workers > 1 else None  # one pool: workers import torch once
     try:
-        failures = train_all(jobs, workers, log, pool=pool) if train else {}
+        failures = train_all(jobs, workers, log, pool=pool, progress=progress) if train else {}
         train_seconds = time.perf_counter() - start
         finished = [j.run_dir for j in jobs if j.done]
         missing = [j.label for j in jobs if not j.done and j.label not in failures]
@@ -311,7 +345,7 @@ def reproduce(
             raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
         log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
         evaluation = evaluate_dirs(finished, workers=workers, threads=protocol.threads, log=log, pool=pool,
-                                   episodes=protocol.episodes, seed=protocol.eval_seed,
+                                   progress=progress, episodes=protocol.episodes, seed=protocol.eval_seed,
                                    mixed_count=protocol.mixed_teams)
     finally:
         if pool is not None:

@@ -15,11 +15,11 @@ The SUMO network itself is ``iamarl sumo-net`` (:mod:`sumo_scenarios.cli`).
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
+from simcore.progress import Progress
 from sumo_scenarios.cli import fail
 
 
@@ -44,14 +44,18 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--episodes", type=int, default=200, help="episodes per level (default: 200)")
     p.add_argument("--scenario", default=None, help="scenario name or .toml file (default: the run's env)")
-    p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo")
+    p.add_argument("--backend", choices=("libsumo", "traci"), default="libsumo",
+                   help="how to drive SUMO: libsumo (in this process, fast) or traci (a sumo process over a "
+                        "socket, e.g. to watch it in sumo-gui) (default: libsumo)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (episode starts and SUMO seeds)")
     p.add_argument("--out", default=None, help="output folder (default: RUN/sumo_eval)")
     p.add_argument("--ttc-threshold", type=float, default=DEFAULT_TTC_THRESHOLD,
                    help=f"TTC conflict threshold in s (default: {DEFAULT_TTC_THRESHOLD})")
     p.add_argument("--no-baseline", action="store_true", help="skip the no-learned-cars replay (no imposed delay)")
-    p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: ~/.cache/iamarl/sumo)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: $IAMARL_SUMO_CACHE, else "
+                        "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress indicator (on a terminal a bar; in a log file a line per 10 %% of the episodes)")
     p.set_defaults(func=sumo_eval_main)
 
 
@@ -88,18 +92,17 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
     out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
-    progress, bar = _progress(not args.no_progress, len(levels) * args.episodes)
+    bar = Progress(len(levels) * args.episodes, desc="sumo-eval", unit="episodes", enabled=not args.no_progress)
     try:
         results = evaluate_policies(
             scenario, run.policies, levels, args.episodes, seed=args.seed, backend=args.backend,
             cache_dir=args.cache_dir, baseline=not args.no_baseline, ttc_threshold_s=args.ttc_threshold,
-            progress=progress,
+            progress=lambda level, done: bar.update(status=f"{level} {done}/{args.episodes}"),
         )  # fmt: skip
     except (SumoError, ValueError) as error:
         return fail(str(error))
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     title = f"SUMO evaluation of {Path(args.run).name} ({getattr(run, 'algo', '?')}, {scenario.name})"
     meta = {"run": str(args.run), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
             "backend": args.backend, "seed": args.seed, "episodes": args.episodes}  # fmt: skip
@@ -108,19 +111,3 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     for kind, path in paths.items():
         print(f"{kind:>9}: {path}")
     return 0
-
-
-def _progress(enabled: bool, total: int) -> tuple[Any, Any]:
-    if not enabled:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, unit="episode", file=sys.stderr)
-
-    def update(level: str, done: int) -> None:
-        bar.set_description(level)
-        bar.update(1)
-
-    return update, bar
-
-

@@ -14,10 +14,17 @@ from typing import Any
 
 
 def register(subparsers: Any) -> None:
-    n = subparsers.add_parser("sumo-net", help="generate a scenario's SUMO network and routes")
+    n = subparsers.add_parser(
+        "sumo-net", help="generate a scenario's SUMO network and routes",
+        description="Generate the SUMO network (netconvert) and the routes of every traffic level of a lane-change "
+        "scenario into the cache, and print where they are and how to open them in sumo-gui. A scenario already "
+        "in the cache (same network and route settings) is reused unless --force is given.",
+    )
     n.add_argument("scenario", help="scenario name (C2, C2-fixed) or .toml file")
     n.add_argument("--force", action="store_true", help="regenerate even if cached")
-    n.add_argument("--cache-dir", default=None)
+    n.add_argument("--cache-dir", default=None,
+                   help="folder of the generated networks and routes (default: $IAMARL_SUMO_CACHE, else "
+                        "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
     n.set_defaults(func=sumo_net_main)
 
 

@@ -8,8 +8,9 @@ left out of both. Where the stage changes (IATRPO: stage 1 solo, stage 2 multi-a
 dotted vertical line marks the first iteration of the new stage.
 
 The trainer (:func:`trainers.run.run_training`) writes the picture when a call ends (the
-run finished, its iteration budget ran out or it was stopped) and, during training, at most every :data:`REDRAW_INTERVAL_S` seconds
-(:meth:`CurveWriter.maybe_write`); always atomically (:mod:`simcore.atomic`). The figure is a :class:`matplotlib.figure.Figure`
+run finished, its iteration budget ran out or it was stopped) and, during training, at
+most every :data:`REDRAW_INTERVAL_S` seconds (:meth:`CurveWriter.maybe_write`); always
+atomically (:mod:`simcore.atomic`). The figure is a :class:`matplotlib.figure.Figure`
 without pyplot (no display, no global state), and matplotlib is imported only when a
 picture is drawn, so importing the trainer stays light. The evaluation's mean-over-seeds
 Figure 7 is :func:`evaluation.figures.plot_training_curves` (the trainer may not import
@@ -18,8 +19,10 @@ the evaluation layer; this module draws one run, that one many).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
+import itertools
 import time
 import warnings
 from collections.abc import Mapping
@@ -53,10 +56,8 @@ def read_metrics(metrics_csv: str | Path) -> dict[str, np.ndarray]:
     table = np.full((len(rows), len(header)), np.nan)
     for i, row in enumerate(rows):
         for j, cell in enumerate(row):
-            try:
+            with contextlib.suppress(ValueError):  # an empty cell stays nan
                 table[i, j] = float(cell)
-            except ValueError:
-                pass
     return {name: table[:, j] for j, name in enumerate(header)}
 
 
@@ -92,7 +93,7 @@ def _segments(columns: dict[str, np.ndarray]) -> list[slice]:
     if stage is None or n < 2:
         return [slice(0, n)]
     cuts = [0, *(np.flatnonzero(stage[1:] != stage[:-1]) + 1).tolist(), n]
-    return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True)]
+    return [slice(a, b) for a, b in itertools.pairwise(cuts)]
 
 
 def _series(ax: Any, x: np.ndarray, y: np.ndarray, segments: list[slice], colour: str, label: str,
@@ -136,6 +137,7 @@ def draw_curves(columns: dict[str, np.ndarray], title: str = "", colours: Mappin
         first = columns["stage"][0]
         starts = [(float(x[0]), int(first)), *starts]
     for ax, name, ylabel in panels:
+        has_data = any(len(line.get_xdata()) for line in ax.get_lines())
         for k, (at, stage) in enumerate(starts):
             if k:  # the first stage starts at the left edge
                 ax.axvline(at, color="0.3", ls=":", lw=1.0)
@@ -145,8 +147,14 @@ def draw_curves(columns: dict[str, np.ndarray], title: str = "", colours: Mappin
         ax.set_xlabel("iteration")
         ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3)
-        if ax.get_lines():
+        if x.size:  # the stage labels stay inside the panel, drawn or not
+            pad = 0.5 if x.size == 1 else 0.0
+            ax.set_xlim(x[0] - pad, x[-1] + pad)
+        if has_data:
             ax.legend(fontsize=7, loc="best")
+        else:
+            ax.text(0.5, 0.5, "no episode has ended yet", transform=ax.transAxes, ha="center", va="center",
+                    color="0.4")
     note = f"thin: per iteration; bold: mean of the last {SMOOTHING} iterations"
     fig.suptitle(f"{title}   ({note})" if title else note, fontsize=10)
     return fig

@@ -28,6 +28,7 @@ import numpy as np
 import torch
 
 from simcore.domain import domain_of
+from simcore.progress import Progress as SharedProgress
 from simcore.registry import make_batched
 from trainers.algorithms import Phase, get_algorithm
 from trainers.checkpoints import (
@@ -66,7 +67,7 @@ __all__ = [  # the run-folder names are re-exported for code that imported them 
 
 
 class TensorBoardMissingWarning(UserWarning):
-    """The config asks for TensorBoard events (``runtime.tensorboard = true``) but the ``tensorboard`` package is missing."""
+    """The config asks for TensorBoard events (``runtime.tensorboard = true``) but ``tensorboard`` is not installed."""
 
 
 def _tensorboard(run_dir: Path, enabled: bool) -> Any:
@@ -102,24 +103,16 @@ def _nanmean(x: np.ndarray) -> float:
 
 
 class Progress:
-    """tqdm over all iterations of the run (a no-op without ``enabled``)."""
+    """The run's progress over all its iterations (:class:`simcore.progress.Progress`; a no-op without ``enabled``)."""
 
     def __init__(self, total: int, initial: int, enabled: bool) -> None:
-        self.bar = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=total, initial=initial, unit="it", dynamic_ncols=True)
+        self.bar = SharedProgress(total, initial=initial, unit="it", enabled=enabled)
 
     def update(self, stage: int, row: dict[str, Any]) -> None:
-        if self.bar is not None:
-            self.bar.set_postfix(stage=stage, success=f"{row['success_rate']:.3f}",
-                                 sps=f"{row['samples_per_s']:.0f}", refresh=False)
-            self.bar.update(1)
+        self.bar.update(status=f"stage={stage}, success={row['success_rate']:.3f}, sps={row['samples_per_s']:.0f}")
 
     def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+        self.bar.close()
 
 
 def train_phase(

@@ -5,7 +5,8 @@ Layout (``run_dir``)::
     config.toml            the resolved TrainConfig (sectioned, see trainers.config; flat ones still load)
     metrics.csv            one row per iteration of every phase (column ``stage``: 0 for
                            single-phase algorithms, 1 and 2 for the IATRPO stages)
-    tb/                    TensorBoard events (only if torch.utils.tensorboard imports)
+    curves.png             success rate, episode return and length per iteration (trainers.curves)
+    tb/                    TensorBoard events (runtime.tensorboard; a named warning if tensorboard is missing)
     stage1/                IATRPO stage 1: checkpoints/, final/, DONE (a phase folder)
     checkpoints/latest.pt  full training state of the last phase (atomic)
     checkpoints/best.pt    policy of the iteration with the best success rate so far

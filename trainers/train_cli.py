@@ -23,9 +23,26 @@ from simcore.config import ConfigError
 from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import ALGORITHMS
 
+DESCRIPTION = """\
+Train one algorithm (IATRPO, MATRPO or independent TRPO) on one environment with one seed
+into a run folder: config.toml, metrics.csv, curves.png (success, return and episode length
+per iteration), TensorBoard events in tb/ (unless tensorboard=false), checkpoints and the
+final policy.
+
+Without --config the tuned file trainers/configs/<env>-<algo>.toml is used when it exists.
+--set key=value (repeatable) overrides single fields, by their flat name (max_kl=0.02)
+or their section (trpo.max_kl=0.02); dotted keys reach into tables, e.g.
+env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
+
+examples:
+  iamarl train --env C2-fixed --algo iatrpo --seed 0
+  iamarl train --env R2 --algo matrpo --seed 1 --config trainers/configs/R2-matrpo.toml --set iterations=50
+  iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
+"""
+
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("train", help="train IATRPO, MATRPO or independent TRPO", description=__doc__,
+    p = subparsers.add_parser("train", help="train IATRPO, MATRPO or independent TRPO", description=DESCRIPTION,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", choices=sorted(ENVIRONMENTS), help="environment (default: from the run folder on --resume)")
     p.add_argument("--algo", choices=ALGORITHMS, help="algorithm")
@@ -37,7 +54,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--run-dir", type=Path, help="run folder (default: runs/<env>-<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
     p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress indicator (on a terminal a bar; in a log file a line per 10 %% of the iterations)")
     p.set_defaults(func=run)
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import io
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +101,16 @@ def test_maybe_write_draws_at_most_once_per_interval(tmp_path: Path) -> None:
     assert writer.maybe_write() is None and not (tmp_path / "curves.png").exists()
     writer.interval_s = 0.0
     assert writer.maybe_write() == tmp_path / "curves.png"
+
+
+def test_iterations_without_an_ended_episode_say_so_and_draw_cleanly() -> None:
+    columns = _table([1, 1, 2], [math.nan] * 3)
+    for name in ("return_a", "return_b", "ep_len_a", "ep_len_b"):
+        columns[name] = np.full(3, math.nan)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "constrained_layout not applied" from labels outside the panels
+        fig = draw_curves(columns)
+        fig.savefig(io.BytesIO(), format="png")
+    for ax in fig.axes:
+        assert [t.get_text() for t in ax.texts if t.get_text().startswith("no episode")] == ["no episode has ended yet"]
+        assert ax.get_legend() is None
