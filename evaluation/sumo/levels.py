@@ -15,13 +15,18 @@ Per level (see :mod:`evaluation.sumo.safety` for the definitions):
 
 * ``success``: share of episodes where both cars reached their goals;
 * ``collision_course`` / ``collision_traffic`` / ``collision_agent``: share of episodes
-  where a car left the road / hit a traffic vehicle / hit the other car;
+  where a car left the road / hit a traffic vehicle / hit the other car. An episode counts
+  under every kind that happened in it (each car stops at its first collision, but one car
+  can hit traffic while the other leaves the road), so the three can sum past 100 %;
+  ``collision_any``: share of episodes with at least one collision of any kind (each
+  episode once, so ``success + collision_any <= 1``);
   ``traffic_collisions``: collisions among traffic vehicles per episode (SUMO's count);
 * ``gap_agent_m`` / ``gap_traffic_m``: mean over episodes of the smallest gap, and the
   smallest over all episodes (``..._min``);
 * ``ttc_traffic_s``: median over episodes of the smallest time-to-collision with traffic
-  (episodes that never closed in on a vehicle are left out), and ``ttc_below``: share of
-  episodes whose smallest TTC (traffic or other car) fell below ``ttc_threshold_s``;
+  (episodes that never closed in on a vehicle are left out); ``ttc_below_agent`` /
+  ``ttc_below_traffic``: share of episodes whose smallest TTC to the other learned car / to
+  a traffic vehicle fell below ``ttc_threshold_s``, and ``ttc_below``: to either;
 * ``traffic_speed_mps`` / ``baseline_speed_mps``: mean traffic speed with the learned cars
   and in the same episodes without them; ``delay_imposed_s``: extra traffic delay per
   episode (vehicle-seconds) caused by the cars, ``delay_imposed_s_per_vehicle_minute``: the
@@ -54,6 +59,7 @@ class LevelResult:
     collision_course: float
     collision_traffic: float
     collision_agent: float
+    collision_any: float
     traffic_collisions: float
     gap_agent_m: float
     gap_agent_m_min: float
@@ -61,6 +67,8 @@ class LevelResult:
     gap_traffic_m_min: float
     ttc_traffic_s: float
     ttc_below: float
+    ttc_below_agent: float
+    ttc_below_traffic: float
     traffic_vehicles: float
     traffic_speed_mps: float
     baseline_speed_mps: float
@@ -192,6 +200,9 @@ def summarise_level(
     def share(key: str) -> float:
         return float(np.mean([bool(r[key]) for r in rows])) if rows else math.nan
 
+    def below(values: Sequence[float]) -> float:
+        return float(np.mean([t < ttc_threshold_s for t in values])) if rows else math.nan
+
     vehicle_steps = sum(r["_vehicle_steps"] for r in rows)
     base_vehicle_steps = sum(r["_base_vehicle_steps"] for r in rows)
     imposed = [r["delay_imposed_s"] for r in rows]
@@ -206,13 +217,17 @@ def summarise_level(
         collision_course=share("collision_course"),
         collision_traffic=share("collision_traffic"),
         collision_agent=share("collision_agent"),
+        collision_any=float(np.mean([any(r[f"collision_{k}"] for k in COLLISION_KINDS) for r in rows]))
+        if rows else math.nan,
         traffic_collisions=float(np.mean([r["traffic_collisions"] for r in rows])) if rows else math.nan,
         gap_agent_m=_finite_mean([r["gap_agent_m"] for r in rows]),
         gap_agent_m_min=_finite_min([r["gap_agent_m"] for r in rows]),
         gap_traffic_m=_finite_mean([r["gap_traffic_m"] for r in rows]),
         gap_traffic_m_min=_finite_min([r["gap_traffic_m"] for r in rows]),
         ttc_traffic_s=float(np.median(ttc_traffic)) if ttc_traffic else math.nan,
-        ttc_below=float(np.mean([t < ttc_threshold_s for t in worst_ttc])) if rows else math.nan,
+        ttc_below=below(worst_ttc),
+        ttc_below_agent=below([r["ttc_agent_s"] for r in rows]),
+        ttc_below_traffic=below([r["ttc_traffic_s"] for r in rows]),
         traffic_vehicles=_finite_mean([r["traffic_vehicles"] for r in rows]),
         traffic_speed_mps=_ratio(sum(r["_speed_sum"] for r in rows), vehicle_steps),
         baseline_speed_mps=_ratio(sum(r["_base_speed_sum"] for r in rows), base_vehicle_steps),

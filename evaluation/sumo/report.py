@@ -35,13 +35,15 @@ TABLE_COLUMNS = (
     ("level", "level", "{}"),
     ("episodes", "episodes", "{}"),
     ("success", "success", "{:.1%}"),
+    ("collision_any", "coll. any", "{:.1%}"),
     ("collision_course", "coll. road", "{:.1%}"),
     ("collision_traffic", "coll. traffic", "{:.1%}"),
     ("collision_agent", "coll. car-car", "{:.1%}"),
     ("gap_agent_m", "min gap car (m)", "{:.2f}"),
     ("gap_traffic_m", "min gap traffic (m)", "{:.2f}"),
     ("ttc_traffic_s", "min TTC traffic (s, median)", "{:.2f}"),
-    ("ttc_below", "TTC < threshold", "{:.1%}"),
+    ("ttc_below_agent", "TTC car-car < threshold", "{:.1%}"),
+    ("ttc_below_traffic", "TTC traffic < threshold", "{:.1%}"),
     ("traffic_vehicles", "vehicles", "{:.1f}"),
     ("traffic_speed_mps", "traffic speed (m/s)", "{:.2f}"),
     ("baseline_speed_mps", "speed without cars (m/s)", "{:.2f}"),
@@ -61,9 +63,17 @@ def sumo_markdown(results: Sequence[LevelResult], title: str, ttc_threshold_s: f
     lines = [f"# {title}", "", *markdown_table([label for _, label, _ in TABLE_COLUMNS], rows)]
     lines += [
         "",
-        f"Gaps are footprint-to-footprint distances (means of each episode's minimum); TTC threshold "
-        f"{ttc_threshold_s} s; 'delay imposed' is the traffic's extra time loss against the same episode "
-        "replayed without the learned cars. Definitions: `evaluation/sumo/levels.py`.",
+        "Collisions: the share of episodes in which a learned car left the road (road), hit a traffic vehicle "
+        "(traffic) or hit the other learned car (car-car). An episode counts under every kind that happened in "
+        "it: each car stops at its first collision, but one car can hit traffic while the other leaves the road, "
+        "so road + traffic + car-car can sum past 100 %. 'coll. any' counts each episode once "
+        "(success + coll. any <= 100 %).",
+        "",
+        f"Gaps are footprint-to-footprint distances (means of each episode's minimum). TTC columns: the share of "
+        f"episodes whose smallest time-to-collision fell below {ttc_threshold_s} s, to the other learned car "
+        "(car-car) and to traffic, counted separately; 'min TTC traffic' is the median over episodes of each "
+        "episode's smallest TTC to traffic. 'delay imposed' is the traffic's extra time loss against the same "
+        "episode replayed without the learned cars. Definitions: `evaluation/sumo/levels.py`.",
         "",
     ]
     return "\n".join(lines)
@@ -111,16 +121,19 @@ def plot_results(results: Sequence[LevelResult], path: Path, title: str, ttc_thr
     fig = Figure(figsize=(11, 7.5), layout="constrained")
     axes = fig.subplots(2, 2)
     ax = axes[0, 0]
-    bars = (("success", "success", "tab:green"), ("collision_course", "road", "tab:gray"),
-            ("collision_traffic", "traffic", "tab:red"), ("collision_agent", "car-car", "tab:purple"))  # fmt: skip
-    width = 0.2
+    bars = (("success", "success", "tab:green"), ("collision_any", "any collision", "tab:orange"),
+            ("collision_course", "road", "tab:gray"), ("collision_traffic", "traffic", "tab:red"),
+            ("collision_agent", "car-car", "tab:purple"))  # fmt: skip
+    width = 0.16
     for j, (key, label, colour) in enumerate(bars):
-        ax.bar(x + (j - 1.5) * width, [100 * getattr(r, key) for r in results], width, label=label, color=colour)
+        ax.bar(x + (j - (len(bars) - 1) / 2) * width, [100 * getattr(r, key) for r in results], width, label=label,
+               color=colour)
     ax.set_xticks(x, levels)
     ax.set_ylabel("episodes (%)")
-    ax.set_ylim(0, 100)
-    ax.set_title("outcome per traffic level")
-    ax.legend(fontsize=8, ncols=2)
+    ax.set_ylim(0, 125)  # room for the legend above the bars
+    ax.set_yticks(range(0, 101, 20))
+    ax.set_title("outcome per traffic level (an episode can have several collision kinds)", fontsize=10)
+    ax.legend(fontsize=8, ncols=3, loc="upper center")
 
     def box(ax: Any, key: str, label: str, threshold: float | None = None) -> None:
         data = [[row[key] for row in r.rows if math.isfinite(row[key])] for r in results]
