@@ -5,8 +5,16 @@ Usage (after the acceptance runs of ``benchmarks/trainer_acceptance.py``)::
     python docs/make_pictures.py runs/acceptance-R2-iatrpo-s0:docs/images/robotnav_R2 \
         runs/acceptance-C2-fixed-iatrpo-s0:docs/images/lanechange_C2-fixed_iatrpo
 
-Each ``RUN:STEM`` writes ``STEM-filmstrip.png`` and ``STEM.gif`` of the first successful
-episode from seed 0 on (see :func:`evaluation.films.save_episode_pictures`).
+Each ``RUN:STEM`` writes ``STEM-filmstrip.png`` (each frame labelled with its step) and
+``STEM.gif`` of the first successful episode from seed 0 on (see
+:func:`evaluation.films.save_episode_pictures`). The committed pictures come from the
+seed-0 runs of the paper reproduction (about 11 s on 2 cores)::
+
+    python docs/make_pictures.py results/paper-reproduction/runs/R2-iatrpo-s0:docs/images/robotnav_R2 \
+        results/paper-reproduction/runs/C2-fixed-iatrpo-s0:docs/images/lanechange_C2-fixed_iatrpo
+
+The scripted lane change without a trained policy (``lanechange_C2*``) is
+``python -m lanechange.pictures --variant C2 --seed 1 --out-dir docs/images``.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@
 (:class:`simcore.adapters.ParallelView`, ``render_mode="rgb_array"``), drawn by the
 renderer of the scenario's domain (:meth:`simcore.domain.Domain.renderer`), with the
 given policies and writes it with :mod:`simcore.pictures` as a five-frame filmstrip (the
-paper's Figures 2 and 3) and a GIF. The episode is the first of seeds
+paper's Figures 2 and 3), each frame labelled with its step, and a GIF. The episode is the first of seeds
 ``seed, seed + 1, ...`` (at most ``tries``) in which every agent reaches its goal, found
 first without rendering; if none succeeds the last one tried is drawn and the caller is
 told so. The view's one-env batch draws its own random numbers, so this episode is not
@@ -77,7 +77,7 @@ def save_episode_pictures(
             break
     frames = record_episode(_view(scenario, "rgb_array"), act, seed=chosen)
     stem.parent.mkdir(parents=True, exist_ok=True)
-    paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"))]
+    paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"), step_labels=True)]
     if gif:
         # every stride-th frame (and the last) at 1 / (stride dt) fps: real time, a smaller file
         keep = list(range(0, len(frames), gif_stride))

@@ -228,7 +228,7 @@ def evaluate_runs(
                 log(f"mixed {group.label}: {len(teams)} teams, success {100 * m:.1f} ± {100 * s:.1f}% "
                     f"({time.perf_counter() - tic:.1f} s)")
             if progress is not None:
-                progress(f"{group.label} mixed teams")
+                progress(f"{group.label} mixed teams" + (" skipped" if group.mixed_note else ""))
         results.append(group)
     return Evaluation(results, episodes, seed, sa_world, time.perf_counter() - start)
 
@@ -328,7 +328,7 @@ def write_figures(evaluation: Evaluation, out: Path) -> list[Path]:
         curves = {g.algo: g.metrics_csvs for g in groups if all(p.is_file() for p in g.metrics_csvs)}
         if curves:
             written += plot_training_curves(curves, agents, colours, out / f"{env}-training.png",
-                                            f"{env}: mean episode length per agent")
+                                            f"{env}: training success and mean episode length per agent")
         first = {g.algo: {a: (float(m), float(s)) for a, (m, s) in zip(agents, g.place_summary()[:, 0], strict=True)}
                  for g in groups}
         written += plot_first_arrival(first, colours, out / f"{env}-first-arrival.png",

@@ -8,7 +8,7 @@ training run) or by uniform random actions; any ``policy_fn`` works the same way
 Pictures of *trained* policies are the evaluation's (:func:`evaluation.films.save_episode_pictures`,
 ``iamarl evaluate`` and ``python docs/make_pictures.py``).
 
-``python -m lanechange.pictures --variant C2 --seed 3 --out-dir docs/images`` writes
+``python -m lanechange.pictures --variant C2 --seed 1 --out-dir docs/images`` writes
 ``lanechange_C2.gif`` and ``lanechange_C2_filmstrip.png``.
 """
 
@@ -83,10 +83,10 @@ def record(
 
 
 def write_pictures(frames: list[np.ndarray], out_dir: str | Path, stem: str, fps: float = 10.0) -> tuple[Path, Path]:
-    """Write ``<stem>.gif`` and ``<stem>_filmstrip.png`` (five frames) into ``out_dir``."""
+    """Write ``<stem>.gif`` and ``<stem>_filmstrip.png`` (five frames, each labelled with its step) into ``out_dir``."""
     out = Path(out_dir)
     gif = save_gif(frames, out / f"{stem}.gif", fps=fps)
-    strip = save_filmstrip(frames, out / f"{stem}_filmstrip.png", count=5)
+    strip = save_filmstrip(frames, out / f"{stem}_filmstrip.png", count=5, step_labels=True)
     return gif, strip
 
 

@@ -9,7 +9,9 @@ and :func:`robotnav.single_agent_env` returns. A frame shows one env of a
   a dashed circle of the goal radius, filled once the robot has reached it; goals of the
   goal set that no robot pursues (solo mode) as grey outlines;
 * each robot as a disc of its true radius with a heading line and its trail;
-  a broken robot is faded and marked with an x; a reached robot stays frozen at its goal.
+  a broken robot is faded and marked with an x; a reached robot stays frozen at its goal;
+* above the course (clear of the wall) a caption: the env name, the step and each robot's
+  state in words in the robot's colour (``left: driving``, ``at goal`` or ``crashed``).
 
 One :class:`CourseRenderer` (a Figure with its artists) is built per env and cached, so a
 frame only moves artists and redraws the canvas. No pyplot: nothing global, no GUI.
@@ -23,6 +25,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.offsetbox import AnchoredOffsetbox, HPacker, TextArea
 from matplotlib.patches import Circle, Rectangle
 
 from robotnav.scenario import AGENT_COLOURS, RobotNavScenario
@@ -34,6 +37,8 @@ FLOOR = "#f5f4ef"
 WALL = "#3a3a3a"
 BROKEN_MARK = "#b00020"
 DEFAULT_SIZE = 400
+STATE_WORDS = ("driving", "at goal", "crashed")
+"""How the caption names a robot's state: still moving, reached its goal, collided."""
 
 
 class CourseRenderer:
@@ -49,9 +54,10 @@ class CourseRenderer:
         ax = self.figure.add_axes((0.0, 0.0, 1.0, 1.0))
         self.ax = ax
         xmin, xmax, ymin, ymax = scenario.bounds
-        margin = 0.06 * max(xmax - xmin, ymax - ymin)
-        ax.set_xlim(xmin - margin, xmax + margin)
-        ax.set_ylim(ymin - margin, ymax + margin)
+        span = max(xmax - xmin, ymax - ymin)
+        margin, band = 0.06 * span, 0.08 * span  # band: the caption's strip above the top wall
+        ax.set_xlim(xmin - margin - band / 2, xmax + margin + band / 2)
+        ax.set_ylim(ymin - margin, ymax + margin + band)
         ax.set_aspect("equal")
         ax.set_axis_off()
         ax.add_patch(Rectangle((xmin, ymin), xmax - xmin, ymax - ymin, facecolor=FLOOR, edgecolor=WALL, lw=4, zorder=0))
@@ -79,8 +85,12 @@ class CourseRenderer:
             ax.add_patch(artist)
         for line in (*self.goal_stars, *self.trails, *self.headings, *self.broken_marks):
             ax.add_line(line)
-        self.label = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top", fontsize=9,
-                             family="monospace", zorder=7)
+        # the caption: "R3  step 12" and each robot's state in the robot's colour, in one row
+        self.label = TextArea("", textprops={"fontsize": 8.5})
+        self.states = [TextArea("", textprops={"fontsize": 8.5, "color": c, "fontweight": "bold"}) for c in colours]
+        row = HPacker(children=[self.label, *self.states], align="baseline", pad=0, sep=9)
+        ax.add_artist(AnchoredOffsetbox("upper center", child=row, pad=0.25, frameon=False,
+                                        bbox_to_anchor=(0.5, 1.0), bbox_transform=ax.transAxes, borderpad=0.2))
 
     def _draw_start_regions(self, scenario: RobotNavScenario) -> None:
         c = scenario.config
@@ -121,8 +131,11 @@ class CourseRenderer:
             self.trails[i].set_data(path[:, i, 0], path[:, i, 1])
         spare = np.asarray(self.scenario.goal_set)[~used]
         self.spare_goals.set_data(spare[:, 0], spare[:, 1])
-        status = "".join("R" if reached[i] else "x" if broken[i] else "." for i in range(env.num_agents))
-        self.label.set_text(f"{self.scenario.name}  step {int(env.steps[e]):4d}  [{status}]")
+        words = [STATE_WORDS[1] if reached[i] else STATE_WORDS[2] if broken[i] else STATE_WORDS[0]
+                 for i in range(env.num_agents)]
+        self.label.set_text(f"{self.scenario.name}  step {int(env.steps[e])}")
+        for area, name, word in zip(self.states, self.agent_names, words, strict=True):
+            area.set_text(f"{name}: {word}")
         self.canvas.draw()
         rgba = np.asarray(self.canvas.buffer_rgba())
         return rgba[..., :3].copy()

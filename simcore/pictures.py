@@ -5,7 +5,9 @@
   rendered frames;
 * :func:`save_gif` writes frames as an animated GIF;
 * :func:`save_filmstrip` writes ``count`` evenly spaced frames side by side (the paper's
-  Figures 5 and 6), first and last frame included.
+  Figures 5 and 6), first and last frame included; with ``step_labels`` a white band above
+  each frame says which step it shows (frame ``k`` of :func:`record_episode` is the world
+  after ``k`` steps, the reset frame is step 0).
 
 Frames are RGB ``uint8`` arrays ``[H, W, 3]`` of equal size. Files are written atomically
 (a temporary file in the target directory, then ``os.replace``) with Pillow.
@@ -19,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from PIL import Image
+from PIL import Image, ImageDraw, ImageFont
 
 from simcore.atomic import atomic_write
 
@@ -65,23 +67,53 @@ def filmstrip_indices(num_frames: int, count: int) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, num_frames - 1, min(count, num_frames))).astype(int))
 
 
-def filmstrip(frames: Sequence[np.ndarray], count: int = 5, gap: int = 6) -> np.ndarray:
-    """The filmstrip image: ``count`` evenly spaced frames side by side, ``gap`` white pixels apart."""
+def _font(size: int) -> Any:
+    """Pillow's own scalable font at ``size`` px (its small bitmap font where FreeType is missing)."""
+    try:
+        return ImageFont.load_default(size=size)
+    except (TypeError, OSError, ImportError):  # Pillow < 10.1 or no FreeType
+        return ImageFont.load_default()
+
+
+def caption_band(texts: Sequence[str], width: int, gap: int) -> np.ndarray:
+    """A white band over ``len(texts)`` frames of ``width`` px, ``gap`` apart, with ``texts[k]`` centred over
+    frame ``k`` in letters of 3.5 % of the frame width (at least 10 px; the band is 1.6 letters high)."""
+    size = max(10, round(0.035 * width))
+    height = round(1.6 * size)
+    total = len(texts) * width + (len(texts) - 1) * gap
+    image = Image.new("RGB", (total, height), "white")
+    draw = ImageDraw.Draw(image)
+    font = _font(size)
+    for k, text in enumerate(texts):
+        centre = (k * (width + gap) + width / 2, height / 2)
+        draw.text(centre, text, fill=(30, 30, 30), font=font, anchor="mm")
+    return np.asarray(image)
+
+
+def filmstrip(frames: Sequence[np.ndarray], count: int = 5, gap: int = 6, *, step_labels: bool = False) -> np.ndarray:
+    """The filmstrip image: ``count`` evenly spaced frames side by side, ``gap`` white pixels apart;
+    ``step_labels``: "step k" above each frame (:func:`caption_band`)."""
     checked = _check_frames(frames)
     if gap < 0:
         raise ValueError(f"gap must be >= 0, got {gap}")
-    picked = [checked[i] for i in filmstrip_indices(len(checked), count)]
+    indices = filmstrip_indices(len(checked), count)
+    picked = [checked[i] for i in indices]
     height, width, _ = picked[0].shape
     strip = np.full((height, len(picked) * width + (len(picked) - 1) * gap, 3), 255, dtype=np.uint8)
     for k, frame in enumerate(picked):
         left = k * (width + gap)
         strip[:, left : left + width] = frame
+    if step_labels:
+        band = caption_band([f"step {i}" for i in indices], width, gap)
+        strip = np.concatenate([band, strip], axis=0)
     return strip
 
 
-def save_filmstrip(frames: Sequence[np.ndarray], path: str | os.PathLike[str], count: int = 5) -> Path:
+def save_filmstrip(
+    frames: Sequence[np.ndarray], path: str | os.PathLike[str], count: int = 5, *, step_labels: bool = False
+) -> Path:
     """Write :func:`filmstrip` of ``frames`` as a PNG; returns the path."""
-    return _write_atomically(path, Image.fromarray(filmstrip(frames, count)), "PNG")
+    return _write_atomically(path, Image.fromarray(filmstrip(frames, count, step_labels=step_labels)), "PNG")
 
 
 def record_episode(

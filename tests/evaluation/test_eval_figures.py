@@ -12,6 +12,7 @@ from evaluation_fakes import GoalSeeker, replay, write_metrics_csv
 
 from evaluation.figures import (
     agent_colours,
+    clipped_errors,
     plot_compromise,
     plot_first_arrival,
     plot_training_curves,
@@ -53,12 +54,23 @@ def test_training_curves_average_seeds_and_mark_stage_two(tmp_path: Path) -> Non
     assert float(first["mean_ep_len"]) == pytest.approx(np.mean(want), rel=1e-5)
     assert float(first["std_ep_len"]) == pytest.approx(np.std(want), rel=1e-4, abs=1e-4)
     assert first["seeds"] == "2"
+    success = [100 * float(rows(p)[3]["success_rate"]) for p in iatrpo]  # the success curve's data, in %
+    assert float(first["mean_success_pct"]) == pytest.approx(np.mean(success), rel=1e-5)
+    assert float(first["std_success_pct"]) == pytest.approx(np.std(success), rel=1e-4, abs=1e-4)
 
 
 def test_missing_column_is_named(tmp_path: Path) -> None:
     path = write_metrics_csv(tmp_path / "m.csv", ("a",))
     with pytest.raises(ValueError, match="no column 'ep_len_b'"):
         plot_training_curves({"x": [path]}, ("a", "b"), {"a": "r", "b": "g"}, tmp_path / "c.png", "t")
+
+
+def test_error_bars_stay_within_0_and_100_percent() -> None:
+    low, high = clipped_errors([5.0, 50.0, 97.0, 0.0], [10.0, 10.0, 10.0, 0.0])
+    np.testing.assert_allclose(low, [5.0, 10.0, 10.0, 0.0])
+    np.testing.assert_allclose(high, [10.0, 10.0, 3.0, 0.0])
+    means = np.array([5.0, 50.0, 97.0])
+    assert ((means - low[:3]) >= 0).all() and ((means + high[:3]) <= 100).all()
 
 
 def test_bars_write_percentages(tmp_path: Path) -> None:

@@ -16,8 +16,10 @@ def test_scripted_episode_frames_gif_and_five_frame_filmstrip(tmp_path: Path) ->
     assert all(f.shape == (80, 200, 3) and f.dtype == np.uint8 for f in frames)
     assert not np.array_equal(frames[0], frames[-1])  # the cars moved
     gif, strip = write_pictures(frames, tmp_path, "episode")
-    with Image.open(strip) as image:
-        assert image.size == (5 * 200 + 4 * 6, 80)
+    with Image.open(strip) as image:  # five frames under a 16 px band of step labels
+        assert image.size == (5 * 200 + 4 * 6, 80 + 16)
+        band = np.asarray(image.convert("RGB"))[:16]
+    assert all((band[:, k * 206 : k * 206 + 200] < 100).any() for k in range(5))  # a label over every frame
     with Image.open(gif) as image:
         assert image.n_frames > 50
 

@@ -102,3 +102,21 @@ def test_record_episode_needs_rgb_array_and_an_ending() -> None:
         record_episode(CountdownEnv(render_mode=None), lambda obs: dict.fromkeys(obs, 0))
     with pytest.raises(RuntimeError, match="did not end within max_steps=2"):
         record_episode(CountdownEnv(), lambda obs: dict.fromkeys(obs, 0), max_steps=2)
+
+
+def test_step_labels_put_a_band_with_each_frames_step_above_it() -> None:
+    plain = filmstrip(frames(41, height=40, width=300), count=5)
+    labelled = filmstrip(frames(41, height=40, width=300), count=5, step_labels=True)
+    band = labelled.shape[0] - plain.shape[0]
+    assert band == round(1.6 * round(0.035 * 300)) and labelled.shape[1] == plain.shape[1]
+    np.testing.assert_array_equal(labelled[band:], plain)  # the frames themselves are untouched
+    for k in range(5):  # dark text over each of the five frames, white elsewhere in the band
+        column = labelled[:band, k * 306 : k * 306 + 300]
+        assert (column < 100).any() and (column[:, :60] == 255).all()
+    assert not (labelled[:band, 300:306] < 255).any()  # nothing written over the gaps
+
+
+def test_save_filmstrip_with_step_labels(tmp_path: Path) -> None:
+    path = save_filmstrip(frames(10), tmp_path / "strip.png", step_labels=True)
+    with Image.open(path) as png:
+        assert png.size == (5 * 16 + 4 * 6, 12 + 16)
