@@ -22,6 +22,14 @@ Budgets: each run uses the trainer's defaults and its tuned ``trainers/configs/<
 then :attr:`Protocol.overrides` (``--set key=value``) on top. :data:`QUICK` is the small
 version (R2 and C2-fixed, 2 seeds, IATRPO and MATRPO, tiny budgets, 200 evaluation
 episodes) that finishes in a few minutes on 2 cores.
+
+Messages (a run trained, a run evaluated, a warning) go to ``log``, by default INFO on the
+:mod:`logging` loggers ``iamarl.reproduce`` and ``evaluation.pipeline`` (workers too).
+The ``iamarl`` command shows them as plain lines on stderr
+(:func:`simcore.progress.log_to_stderr` of :data:`LOGGERS`); a Python caller configures
+:mod:`logging` the same way or passes its own ``log``. ``progress=True`` adds a
+:class:`simcore.progress.Progress` for the training (a step per run) and for the
+evaluation (a step per run and per group's mixed teams).
 """
 
 from __future__ import annotations
