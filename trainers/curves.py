@@ -37,8 +37,10 @@ CURVES_FILE = "curves.png"
 SMOOTHING = 10
 """Iterations in the moving mean of each curve."""
 REDRAW_INTERVAL_S = 30.0
-"""Least wall time between two pictures drawn during training (one picture of 1,300 iterations
-takes about 0.7 s to draw, so this costs the trainer about 2 % of its time)."""
+"""Least wall time between two pictures drawn during training. One picture takes about 0.4 s
+(550 or 1,300 iterations; matplotlib's import adds 0.4 s to the first), so this costs the
+trainer about 1.5 % of its time (timed: :func:`write_curves` on copies of
+``results/paper-reproduction/runs/R3-matrpo-s3`` and ``C2-iatrpo-s0``, median of 5, load 3 on 2 cores)."""
 
 
 def curves_path(run_dir: str | Path) -> Path:
