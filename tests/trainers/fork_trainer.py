@@ -33,6 +33,7 @@ from pathlib import Path
 import trainers.api as api
 import torch._dynamo  # noqa: F401  (imported lazily by the optimisers; once here, not in every child)
 import robotnav, lanechange  # noqa: F401,E401
+import trainers.curves, matplotlib.pyplot  # noqa: F401,E401  (the run folder's curves.png)
 from trainers.runlock import RunLockedError
 
 def arm(kill_at, kill_on):

@@ -37,6 +37,7 @@ def test_nested_env_config_strings_and_floats_round_trip() -> None:
 
 
 def test_a_value_toml_cannot_hold_is_a_config_error() -> None:
-    cfg = dataclasses.replace(build_config({"env": "R2", "algo": "matrpo"}), env_config={"max_steps": None})
+    cfg = build_config({"env": "R2", "algo": "matrpo"})
+    object.__setattr__(cfg, "env_config", {"max_steps": None})  # past the checks: only the writer is under test
     with pytest.raises(ConfigError, match="cannot write the config to TOML"):
         config_to_toml(cfg)

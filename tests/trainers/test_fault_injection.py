@@ -51,12 +51,14 @@ def trainer(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
 @pytest.fixture(scope="module")
 def whole(trainer: ForkTrainer, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, float]:
-    """The uninterrupted run every faulty one is compared with, and its wall time."""
+    """The uninterrupted run every faulty one is compared with, and the span to draw kill moments from:
+    its training time (``wall_time`` of the last row) plus a third for the start-up and the final files."""
     run_dir = tmp_path_factory.mktemp("whole") / "run"
-    start = time.perf_counter()
     pid = trainer.start(RUN["env"], RUN["algo"], RUN["seed"], run_dir, RUN["overrides"])
     assert trainer.wait(pid) == 0
-    return run_dir, time.perf_counter() - start
+    header, *rows = (run_dir / "metrics.csv").read_text().splitlines()
+    training = float(rows[-1].split(",")[header.split(",").index("wall_time")])
+    return run_dir, 1.33 * training
 
 
 def assert_same_run(run_dir: Path, whole: Path) -> None:
@@ -70,7 +72,7 @@ def assert_same_run(run_dir: Path, whole: Path) -> None:
 def test_sigkill_at_random_moments_then_resume_is_bit_identical(
     trainer: ForkTrainer, whole: tuple[Path, float], tmp_path: Path
 ) -> None:
-    reference, duration = whole
+    reference, span = whole
     rng = np.random.default_rng(2026)
     kills = runs = 0
     rows_at_kill: set[int] = set()  # how far the runs had got when killed: the kills' moments differ
@@ -80,7 +82,7 @@ def test_sigkill_at_random_moments_then_resume_is_bit_identical(
         while not is_done(run_dir):  # bounded: once KILLS kills are done, the next start runs to the end
             pid = trainer.start(RUN["env"], RUN["algo"], RUN["seed"], run_dir, RUN["overrides"])
             if kills < KILLS:
-                time.sleep(float(rng.uniform(0.0, duration)))
+                time.sleep(float(rng.uniform(0.0, span)))
                 trainer.kill(pid)
             code = trainer.wait(pid)
             assert code in (0, -9)
