@@ -93,7 +93,8 @@ def register(subparsers: Any) -> None:
     r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
                               description=REPRODUCE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("--quick", action="store_true",
-                   help="small version: C2-fixed and R2, 2 seeds, iatrpo + matrpo, tiny budgets, 200 episodes")
+                   help="small version: C2-fixed and R2, IATRPO, 2 seeds, shortened budgets (80 + 120 "
+                        "iterations), 200 episodes")
     r.add_argument("--out", type=Path, default=None,
                    help="report folder (default reports/paper-reproduction, or reports/quick with --quick)")
     r.add_argument("--jobs", type=_positive, default=None, help="parallel processes (default: the CPU count)")

@@ -20,7 +20,7 @@ Evaluation uses every finished run, groups them by env and algorithm and, with `
 
 Budgets: each run uses the trainer's defaults and its tuned ``trainers/configs/<env>-<algo>.toml``,
 then :attr:`Protocol.overrides` (``--set key=value``) on top. :data:`QUICK` is the small
-version (R2 and C2-fixed, 2 seeds, IATRPO and MATRPO, tiny budgets, 200 evaluation
+version (R2 and C2-fixed, 2 seeds, IATRPO, shortened budgets, 200 evaluation
 episodes) that finishes in a few minutes on 2 cores.
 
 Messages (a run trained, a run evaluated, a warning) go to ``log``, by default INFO on the
@@ -76,6 +76,8 @@ class Protocol:
     overrides: dict[str, Any] = field(default_factory=dict)
     gifs: bool = True
     threads: int = 1
+    note: str = ""
+    """Said at the top of the report's protocol section (e.g. that the budgets are shortened)."""
 
     def __post_init__(self) -> None:
         unknown = [e for e in self.envs if e not in ENVIRONMENTS]
@@ -109,17 +111,22 @@ class Protocol:
 QUICK_OVERRIDES: dict[str, Any] = {
     "num_envs": 64,
     "rollout_steps": 64,
-    "iterations": 60,
-    "stage1_iterations": 30,
-    "stage2_iterations": 30,
-    "checkpoint_every": 10,
+    "stage1_iterations": 80,
+    "stage2_iterations": 120,
+    "checkpoint_every": 20,
     "tensorboard": False,
 }
-"""Small budgets of ``--quick``: 4,096 env steps per iteration (the tuned configs' batch),
-60 iterations per run (IATRPO: 30 + 30) instead of the configs' 350-550."""
+"""Shortened budgets of ``--quick``: the tuned configs' batch (4,096 env steps per iteration),
+IATRPO 80 + 120 iterations instead of the configs' 150 + 400. The committed runs' stage 1
+reaches 90 % goal reach by iteration 27-65 and stage 2 90 % success 30-80 iterations after
+it starts (``results/paper-reproduction/runs/*-iatrpo-s*/metrics.csv``)."""
 
-QUICK = Protocol(envs=("C2-fixed", "R2"), algos=("iatrpo", "matrpo"), seeds=2, episodes=200,
-                 overrides=QUICK_OVERRIDES, gifs=True)
+QUICK_NOTE = ("**Shortened budgets.** This is the quick version of the protocol: IATRPO only, 2 seeds, "
+              "80 + 120 training iterations per run instead of the tuned configs' 150 + 400, and 200 "
+              "evaluation episodes instead of 1000. The full protocol: `iamarl reproduce`.")
+
+QUICK = Protocol(envs=("C2-fixed", "R2"), algos=("iatrpo",), seeds=2, episodes=200,
+                 overrides=QUICK_OVERRIDES, gifs=True, note=QUICK_NOTE)
 
 
 @dataclass(frozen=True)
@@ -298,7 +305,7 @@ def _training_notes(protocol: Protocol, rows: Sequence[Sequence[Any]], failures:
     """The report's protocol section; ``train_seconds`` None: this call trained nothing (``--no-train``)."""
     from trainers.api import default_config_file
 
-    lines = ["## Protocol", "",
+    lines = ["## Protocol", "", *([protocol.note, ""] if protocol.note else []),
              f"- environments: {', '.join(protocol.envs)}; algorithms: {', '.join(protocol.algos)}; "
              f"seeds: 0..{protocol.seeds - 1}",
              f"- evaluation: {protocol.episodes} seeded episodes per run (seed {protocol.eval_seed}, the same "
