@@ -27,8 +27,9 @@ def test_protocol_defaults_are_the_paper_and_quick_is_small() -> None:
     assert full.envs == ("C2-fixed", "C2", "R2", "R3") and full.algos == ("matrpo", "iatrpo", "independent")
     assert (full.seeds, full.episodes, full.mixed_teams) == (5, 1000, 20)
     assert len(full.jobs(Path("runs"))) == 60
-    assert set(QUICK.envs) == {"R2", "C2-fixed"} and set(QUICK.algos) == {"iatrpo", "matrpo"}
+    assert set(QUICK.envs) == {"R2", "C2-fixed"} and set(QUICK.algos) == {"iatrpo"}
     assert QUICK.seeds == 2 and QUICK.episodes == 200
+    assert "Shortened budgets" in QUICK.note  # the quick report says its budgets are not the tuned ones
 
 
 def test_jobs_are_named_like_the_trainer_and_longest_first() -> None:
@@ -172,3 +173,11 @@ def test_the_iamarl_command_has_every_subcommand_and_the_trainer_its_own() -> No
     assert commands(build_parser()) == ["train", "evaluate", "reproduce", "sumo-eval", "sumo-net"]
     assert commands(trainers.cli.build_parser()) == ["train"]
     assert main([]) == 2  # no subcommand: the help, exit code 2
+
+
+def test_the_protocol_note_opens_the_reports_protocol_section() -> None:
+    from iamarl.reproduce import _training_notes
+
+    lines = _training_notes(QUICK, [], {}, train_seconds=1.0)
+    assert lines[:3] == ["## Protocol", "", QUICK.note]
+    assert _training_notes(Protocol(), [], {}, train_seconds=1.0)[2].startswith("- environments")
