@@ -43,6 +43,12 @@ Entry points:
   :class:`simcore.domain.Domain` (found by the core through the ``iamarl.domains`` entry
   point ``lanechange``).
 
+Background traffic (opt-in): ``batched_env("C2", 1024, traffic="medium")`` (any view or
+host built from the config, too) adds the batched IDM/MOBIL traffic of that level of the
+variant's scenario file (``lanechange/scenarios/<variant>.toml``, the file the SUMO host
+reads); ``observe_traffic=True, num_observed_others=K, observation_radius=R`` let the cars
+see their K nearest road users within R. See :mod:`simcore.traffic` and ``docs/traffic.md``.
+
 Pictures of an episode (GIF and five-frame filmstrip): ``python -m lanechange.pictures``.
 """
 
@@ -101,7 +107,7 @@ def single_agent_env(variant: str = "C2", agent: str | int = 0, render_mode: str
 def batched_env(
     variant: str = "C2", num_envs: int = 1, *, solo: bool = False, seed: int | None = None, **config: Any
 ) -> BatchedMultiAgentEnv:
-    """Batched training env of C2 or C2-fixed."""
+    """Batched training env of C2 or C2-fixed (``traffic="medium"`` etc. adds background traffic)."""
     return BatchedMultiAgentEnv(make_scenario(variant, **config), num_envs, solo=solo, seed=seed)
 
 

@@ -21,12 +21,24 @@ Decisions the paper leaves open (all config, fields of :class:`LaneChangeConfig`
   centre of the upper goal lane (so they swap lanes), x = ``start_x_min`` + U(0,
   ``start_x_range``);
 * dt = 0.1, episodes truncated after ``max_steps`` = 200 steps.
+
+Background traffic (opt-in, off by default): ``traffic`` names a level of the variant's
+scenario file (``lanechange/scenarios/<variant>.toml``, the file the SUMO host reads); the
+scenario then brings a :class:`simcore.traffic.BatchedTraffic` provider with that level's
+densities, vehicle types, IDM and MOBIL parameters (:meth:`LaneChangeScenario.make_entities`),
+so every world built from it (the batched env, the views, the highway-env host) has the
+traffic. ``observe_traffic`` (None: the file's ``traffic.observe``) says whether the cars
+see it among their K = ``num_observed_others`` nearest others, ``observation_radius``
+(None: unlimited) hides others farther than it, ``traffic_capacity`` (None: from the
+level) sets the entity slots per env.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -35,10 +47,16 @@ from simcore.geometry import ShapeConfig
 from simcore.kinematics import STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario, shared_fields
+from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError
+from simcore.traffic_file import TrafficSpec, load_traffic_spec
 
 VARIANTS = ("C2", "C2-fixed")
 AGENT_NAMES = ("bottom", "top")
 AGENT_COLOURS = {"bottom": "tab:orange", "top": "tab:blue"}
+SCENARIO_DIR = Path(__file__).with_name("scenarios")
+"""The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``)."""
+TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity"})
+"""The :class:`LaneChangeConfig` fields that choose the batched traffic (not keys of a scenario file's ``[agents]``)."""
 
 
 def _bicycle() -> KinematicsConfig:
@@ -70,8 +88,22 @@ class LaneChangeConfig:
     shape: ShapeConfig = nested(_car, doc="car footprint (box)")  # type: ignore[arg-type]  # noqa: RUF009
     reward: RewardConfig = nested(RewardConfig, doc="paper reward constants")  # noqa: RUF009
     noise: NoiseConfig = nested(NoiseConfig, doc="paper noise constants")  # noqa: RUF009
+    observation_radius: float | None = field(
+        default=None, metadata={"doc": "others farther than this are not observed (None: unlimited)"}
+    )
+    traffic: str | None = field(default=None, metadata={"doc": "traffic level of the variant's scenario file"})
+    observe_traffic: bool | None = field(
+        default=None, metadata={"doc": "cars see the traffic among their K nearest (None: the file's traffic.observe)"}
+    )
+    traffic_capacity: int | None = field(default=None, metadata={"doc": "traffic slots per env (None: from the level)"})
 
     def __post_init__(self) -> None:
+        radius = self.observation_radius
+        if radius is not None and not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
+            raise TrafficConfigError(
+                f"config field 'LaneChangeConfig.observation_radius' = {radius!r} must be None or a finite "
+                "number; allowed (0, inf)"
+            )
         if self.kinematics.model != "bicycle":
             raise ValueError("config field 'LaneChangeConfig.kinematics.model' must be 'bicycle' for cars")
         low, high = self.fixed_goal_lanes
@@ -109,6 +141,7 @@ class LaneChangeScenario(Scenario):
     """C2 / C2-fixed as a :class:`~simcore.scenario.Scenario` (agents: bottom, top)."""
 
     config: LaneChangeConfig = field(default_factory=LaneChangeConfig)
+    traffic_config: TrafficConfig | None = None
 
     @classmethod
     def from_config(cls, config: LaneChangeConfig) -> LaneChangeScenario:
@@ -121,8 +154,17 @@ class LaneChangeScenario(Scenario):
             bounds=(0.0, config.road_length, 0.0, config.road_width),
             goal_set=goal_set,
             config=config,
+            observation_radius=config.observation_radius,
+            traffic_config=level_traffic_config(config),
             **shared_fields(config),
         )
+
+    def make_entities(self) -> BatchedTraffic | None:
+        """A fresh batched-traffic provider of the configured level (None without traffic)."""
+        if self.traffic_config is None:
+            return None
+        shape = self.config.shape
+        return BatchedTraffic(self.traffic_config, 0.5 * shape.length, 0.5 * shape.width)
 
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
         """Draw order: C2 -> goal pair index, then x [count, 2], then y [count, 2];
@@ -150,3 +192,21 @@ class LaneChangeScenario(Scenario):
         goals[:, 0, Y] = c.lane_centre(pairs[:, 1])
         goals[:, 1, Y] = c.lane_centre(pairs[:, 0])
         return state, goals
+
+
+@functools.lru_cache(maxsize=16)
+def shipped_traffic(variant: str, lanes: int) -> TrafficSpec:
+    """The traffic tables of the variant's shipped scenario file, for a road of ``lanes`` lanes (cached)."""
+    return load_traffic_spec(SCENARIO_DIR / f"{variant}.toml", lanes)
+
+
+def level_traffic_config(config: LaneChangeConfig, spec: TrafficSpec | None = None) -> TrafficConfig | None:
+    """The batched traffic parameters of ``config.traffic`` (None without traffic), from
+    ``spec`` (default: the variant's shipped scenario file), on the configured road."""
+    if config.traffic is None:
+        return None
+    spec = shipped_traffic(config.variant, config.lanes) if spec is None else spec
+    return spec.model_config(
+        config.traffic, lane_width=config.lane_width, course_length=config.road_length, dt=config.kinematics.dt,
+        capacity=config.traffic_capacity, observed=config.observe_traffic,
+    )  # fmt: skip

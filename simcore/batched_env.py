@@ -53,7 +53,14 @@ among the other agents and the entities (:mod:`simcore.observation`; K may then 
 ``N - 1 + capacity``). The provider's random draws are its own, so the world's draw order
 above is the same with or without entities. Without a provider (or with capacity 0)
 nothing of this runs; in solo mode the provider is not used (stage 1 is the empty road).
-The episode summary then also holds ``broken_traffic``.
+The episode summary then also holds ``broken_traffic``. Without ``entities=`` the world
+takes the scenario's own (:meth:`~simcore.scenario.Scenario.make_entities`, e.g. the lane
+change's background traffic; none by default); a ``seed`` given here also seeds the
+provider (:meth:`~simcore.entities.EntityProvider.seed`), as ``reset(seed=...)`` does.
+
+Visibility (``scenario.observation_radius``, None by default): others farther than the
+radius from an agent (true centre distance) are absent from its others part, exactly as
+an inactive agent's slot is (zeros, present = 0).
 """
 
 from __future__ import annotations
@@ -123,6 +130,8 @@ class BatchedMultiAgentEnv:
         self.num_agents = n = len(indices)
         if entities is not None and not isinstance(entities, EntityProvider):
             raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
+        if entities is None and not solo:
+            entities = scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
         self.provider: EntityProvider = NoEntities() if entities is None or solo else entities
         m = self.provider.capacity
         EntityBatch(0, m)  # checks the capacity (an integer >= 0) with a named error
@@ -135,6 +144,9 @@ class BatchedMultiAgentEnv:
         self.layout = ObservationLayout(k)
         self._fixed_slots = k == n - 1 and not self.observe_entities  # each other agent has its slot
         self.rng = np.random.default_rng(seed)
+        if seed is not None:
+            self.provider.seed(seed)
+        self.radius = scenario.observation_radius
         e = num_envs
         work = self._work = _StepWork(e, n, self.layout, m, scenario.shape)
         self.entities = work.entities_ext.rows(slice(0, e))
@@ -199,6 +211,7 @@ class BatchedMultiAgentEnv:
         write_observations(
             self.obs, self.state, self.goals, visible, self.layout,
             noise.own_observation, noise.others_observation, self.rng, scratch=self._work.scratch, pool=pool,
+            radius=self.radius,
         )  # fmt: skip
 
     def _pool(self, agent_visible: np.ndarray, restarted: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -250,7 +263,7 @@ class BatchedMultiAgentEnv:
         draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[e:], others[e:])
         assemble_observations(
             work.obs_ext[: e + r], work.state_ext[: e + r], work.goals_ext[: e + r], visible, self.layout,
-            own, others, scratch=work.scratch, pool=pool,
+            own, others, scratch=work.scratch, pool=pool, radius=self.radius,
         )  # fmt: skip
         if self.obs.base is not work.obs_ext:
             self.obs[...] = work.obs_ext[:e]

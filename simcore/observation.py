@@ -18,7 +18,9 @@ With other road users (entities, :mod:`simcore.entities`) the candidates are the
 followed by the entity slots (a *pool* of N + M road users): each agent observes its K
 nearest visible road users among them, listed in pool order (agents first). When no
 entity is visible this is exactly the agents-only observation (same slots, same values,
-same draws). Entities have no goal; their ``w`` column is whatever their provider sets.
+same draws). With a visibility radius, others farther than it count as not visible
+(their slots are empty, as an absent agent's). Entities have no goal; their ``w`` column
+is whatever their provider sets.
 Noise is uniform: own x, y, v, w, heading each ``U(-own, own)``; each observer draws its
 own ``U(-others, others)`` for every observed other's x, y, v, w, heading.
 """
@@ -79,23 +81,35 @@ def fixed_slots(n: int) -> np.ndarray:
 
 
 def select_others(
-    state: np.ndarray, visible: np.ndarray, num_others: int, pool: np.ndarray | None = None
+    state: np.ndarray,
+    visible: np.ndarray,
+    num_others: int,
+    pool: np.ndarray | None = None,
+    radius: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``[E, N, K]`` of each agent's K nearest visible others, in index order.
 
     ``visible[e, i, j]`` says whether agent i may observe road user j of ``pool``
-    (``[E, P, 5]``; default: the agents themselves, P = N). Returns the indices into the
-    pool and a ``present`` mask (False where fewer than K others are visible).
+    (``[E, P, 5]``; default: the agents themselves, P = N); with ``radius``, only those
+    within it (centre distance). Returns the indices into the pool and a ``present`` mask
+    (False where fewer than K others are visible).
     """
     n = state.shape[-2]
     if pool is None and num_others == n - 1:
         slots = fixed_slots(n)
         present = visible[..., np.arange(n)[:, None], slots]
+        if radius is not None:
+            dx = state[..., slots, X] - state[..., :, None, X]
+            dy = state[..., slots, Y] - state[..., :, None, Y]
+            present = present & (dx * dx + dy * dy <= radius * radius)
         return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
     pool = state if pool is None else pool
     dx = pool[..., None, :, X] - state[..., :, None, X]
     dy = pool[..., None, :, Y] - state[..., :, None, Y]
-    dist = np.where(visible, dx * dx + dy * dy, np.inf)
+    squared = dx * dx + dy * dy
+    if radius is not None:
+        visible = visible & (squared <= radius * radius)
+    dist = np.where(visible, squared, np.inf)
     nearest = np.argsort(dist, axis=-1, kind="stable")[..., :num_others]
     nearest.sort(axis=-1)
     present = np.take_along_axis(visible, nearest, axis=-1)
@@ -185,6 +199,7 @@ def write_observations(
     *,
     scratch: ObservationScratch | None = None,
     pool: np.ndarray | None = None,
+    radius: float | None = None,
 ) -> None:
     """Fill ``out[E, N, layout.size]`` from the true ``state[E, N, 5]`` and ``goals[E, N, 2]``
     (and, with ``pool [E, P, 5]``, the other road users; see :func:`assemble_observations`).
@@ -199,7 +214,7 @@ def write_observations(
     own = scratch.get("own_noise", own_shape)
     others = scratch.get("others_noise", others_shape)
     draw_observation_noise(rng, own_noise, others_noise, own, others)
-    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch, pool=pool)
+    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch, pool=pool, radius=radius)
 
 
 def assemble_observations(
@@ -213,12 +228,14 @@ def assemble_observations(
     *,
     scratch: ObservationScratch | None = None,
     pool: np.ndarray | None = None,
+    radius: float | None = None,
 ) -> None:
     """:func:`write_observations` with the noise already drawn (no random draws);
     ``own_noise`` is overwritten (it becomes the noisy own state).
 
     ``pool`` (``[E, P, 5]``, optional) is the set of observable road users, the agents
-    followed by the entities; ``visible`` is then ``[E, N, P]``.
+    followed by the entities; ``visible`` is then ``[E, N, P]``. ``radius`` (optional)
+    hides the others farther than it (see :func:`select_others`).
 
     Implementation note: for many (env, agent) rows numpy is slow on operations whose
     innermost axis is short (the 5 state columns, the K slots), so everything is computed
@@ -254,12 +271,12 @@ def assemble_observations(
         return
     m = n * k  # (agent, slot) entries, flattened
     noise = others_noise
-    if pool is None and k == n - 1:  # fixed slots
+    if pool is None and k == n - 1 and radius is None:  # fixed slots
         slots, flat = _fixed_slot_index(n)
         present = visible.reshape(*batch, n * n)[..., flat]
         seen_index: np.ndarray | None = None
     else:
-        nearest, present = select_others(state, visible, k, pool)
+        nearest, present = select_others(state, visible, k, pool, radius)
         seen_index = nearest.reshape(*batch, m)
         present = present.reshape(*batch, m)
     observer = _observer_index(n, k)

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from simcore.entities import EntityProvider
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import KinematicsConfig
 from simcore.rules import NoiseConfig, RewardConfig
@@ -44,6 +45,8 @@ class Scenario(ABC):
         num_observed_others: K of the others part (None: every other agent, N - 1).
         solo_goals: in solo mode, ``"own"`` keeps each agent's own goal distribution,
             ``"goal_set"`` draws each agent's goal uniformly from ``goal_set``.
+        observation_radius: others (agents or entities) farther than this from an agent
+            are absent from its others part (None: no limit).
     """
 
     name: str
@@ -57,10 +60,16 @@ class Scenario(ABC):
     max_steps: int = 200
     num_observed_others: int | None = None
     solo_goals: str = "goal_set"
+    observation_radius: float | None = None
 
     @property
     def num_agents(self) -> int:
         return len(self.agent_names)
+
+    def make_entities(self) -> EntityProvider | None:
+        """A fresh provider of the other road users this scenario brings (e.g. background
+        traffic), used by a world built without an explicit one; None: none."""
+        return None
 
     @abstractmethod
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:

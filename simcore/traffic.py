@@ -1,0 +1,652 @@
+"""Batched background traffic: an entity provider that drives every vehicle of every env with numpy.
+
+:class:`BatchedTraffic` is an :class:`~simcore.entities.EntityProvider` for a straight road
+of ``lanes`` lanes along +x (lane ``l`` has its centre at ``y = (l + 0.5) * lane_width``),
+from ``road_start`` to ``road_end`` (paper units; the learned cars' course lies inside).
+Every step it advances all ``E x M`` vehicle slots at once, with no Python loop over envs
+or vehicles:
+
+* **car following**: the Intelligent Driver Model (Treiber, Hennecke and Helbing 2000),
+  ``acc = a [1 - (v / v0)^delta - (s* / s)^2]``, ``s* = s0 + max(0, v T + v dv / (2 sqrt(a b)))``,
+  floored at ``-emergency_decel`` (as SUMO caps braking). The *leader* is the nearest road
+  user ahead in the same lane among the traffic **and the moving learned cars**; a learned
+  car counts in the lane its centre is in, with its speed along x. The speed and position
+  update is SUMO's default (Euler): ``v' = max(0, v + acc dt)``, ``x' = x + v' dt``.
+  Leaders are found by sorting each env's road users by ``(lane, x)`` (one ``argsort`` along
+  the env axis): the leader of a vehicle is the next one in its lane's run.
+* **lane changes**: MOBIL (Kesting, Treiber and Helbing 2007). A vehicle considers the
+  lanes beside it once every ``lane_change_interval`` (staggered over the slots, as
+  highway-env's ``LANE_CHANGE_DELAY`` does): it changes when the gap there is free (no
+  overlap with the new leader or follower), the new follower would brake no harder than
+  ``safe_decel`` (its own IDM, or the changer's parameters when the follower is a learned
+  car), the changer itself no harder than ``safe_decel``, and the incentive
+  ``acc~ - acc + p (dacc_new_follower + dacc_old_follower) + bias`` exceeds ``threshold``
+  (``bias`` = ``keep_right`` towards lane 0, minus it away from it; a learned car's
+  acceleration change is not counted, it is not driven by the model). The change is
+  instantaneous, as SUMO's default (``--lanechange.duration 0``); at most one vehicle per
+  env changes lanes per step, so two changers never meet in one gap.
+* **entry and exit**: each lane has an inflow (vehicles per time unit; exponential or even
+  headways). An arriving vehicle enters with its rear at ``road_start`` at its desired
+  speed when the IDM would not brake harder than its comfortable ``decel`` behind the
+  last road user of the lane (SUMO's ``departSpeed="desired"`` insertion check, in the
+  IDM's terms); otherwise it waits, and is dropped after ``max_depart_delay``. A vehicle
+  whose rear passes ``road_end`` leaves, and its slot is reused.
+* **episode start**: ``round(density * road length)`` vehicles per lane (as the SUMO routes
+  of the same level) at random positions with at least each vehicle's ``min_gap`` between
+  neighbours (uniform order statistics over the free length), at their desired speed;
+  then the vehicles within ``start_clearance`` of a learned car, or ``start_clearance_behind``
+  behind it, are removed (as the SUMO host does).
+* **vehicle types**: drawn by ``share``; each vehicle's desired speed is
+  ``min(max_speed, speed_limit * f)`` with a speed factor ``f ~ N(speed_factor, speed_dev)``
+  clipped to ``[0.2, 2]`` (SUMO's default ``speedFactor`` bounds).
+
+Why hand-written: highway-env's ``IDMVehicle`` / MOBIL are per-vehicle Python objects
+(thousands of times too slow for 1024 envs x 20 vehicles per step) and SUMO is one
+simulation per process; this is the same model family, vectorised over the batch.
+
+Random draws come from the provider's own ``numpy`` generator, re-seeded by :meth:`seed`
+(the world calls it with its own seed, at construction and at ``reset(seed=...)``), so the
+learned cars' draws never shift. The parameters are a typed, validated
+:class:`TrafficConfig` (:class:`TrafficConfigError` names the field and its allowed range).
+:attr:`BatchedTraffic.stats` counts entries, exits, lane changes and dropped arrivals.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from simcore.config import ConfigError, bounded, choice, validate
+from simcore.entities import EntityBatch, EntityProvider
+from simcore.geometry import boxes_overlap
+from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+
+TRAFFIC_SEED_STREAM = 0x7AFF1C
+"""Second word of the provider's seed (``default_rng([seed, TRAFFIC_SEED_STREAM])``)."""
+
+SPEED_FACTOR_BOUNDS = (0.2, 2.0)
+"""SUMO's default bounds of a vehicle's speed factor."""
+
+_NO_GAP = 1.0e9
+"""Gap to an absent leader (the IDM interaction term is then ~0)."""
+
+
+class TrafficConfigError(ConfigError):
+    """The traffic parameters are invalid; the message names the field and its allowed range."""
+
+
+@dataclass(frozen=True)
+class VehicleClass:
+    """One traffic vehicle type in the world's units (paper lengths and times)."""
+
+    name: str = "car"
+    share: float = bounded(1.0, 0.0, None, lo_open=True, doc="relative frequency in the mix")
+    length: float = bounded(4.5 / 3.5, 0.0, None, lo_open=True, doc="vehicle length")
+    width: float = bounded(1.8 / 3.5, 0.0, None, lo_open=True, doc="vehicle width")
+    accel: float = bounded(2.6 / 3.5, 0.0, None, lo_open=True, doc="IDM a: maximum acceleration")
+    decel: float = bounded(4.5 / 3.5, 0.0, None, lo_open=True, doc="IDM b: comfortable deceleration")
+    emergency_decel: float = bounded(9.0 / 3.5, 0.0, None, lo_open=True, doc="largest deceleration")
+    time_headway: float = bounded(1.0, 0.0, None, lo_open=True, doc="IDM T: desired time headway")
+    min_gap: float = bounded(2.5 / 3.5, 0.0, None, doc="IDM s0: standstill gap to the leader")
+    max_speed: float = bounded(13.89 / 3.5, 0.0, None, lo_open=True, doc="top speed")
+    delta: float = bounded(4.0, 0.0, None, lo_open=True, doc="IDM acceleration exponent")
+    speed_factor: float = bounded(1.0, 0.0, None, lo_open=True, doc="mean multiplier of the speed limit")
+    speed_dev: float = bounded(0.1, 0.0, None, doc="standard deviation of the speed factor")
+    politeness: float = bounded(0.3, 0.0, 1.0, doc="MOBIL p")
+    threshold: float = bounded(0.2 / 3.5, 0.0, None, doc="MOBIL acceleration gain threshold")
+    keep_right: float = bounded(0.0, 0.0, None, doc="MOBIL bias towards lane 0 (acceleration)")
+    safe_decel: float = bounded(4.5 / 3.5, 0.0, None, lo_open=True, doc="MOBIL b_safe")
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.emergency_decel < self.decel:
+            raise TrafficConfigError(
+                f"config field 'VehicleClass.emergency_decel' = {self.emergency_decel} of {self.name!r} must be "
+                f">= its decel {self.decel}; allowed [{self.decel}, inf)"
+            )
+
+    @property
+    def spacing(self) -> float:
+        """Road length one standing vehicle takes: its length plus its minimum gap."""
+        return self.length + self.min_gap
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    """Everything :class:`BatchedTraffic` needs, in the world's units (lengths in paper
+    units, times in paper time units; per-lane tuples have one value per lane, lane 0 at
+    the bottom, or one value for all lanes)."""
+
+    lanes: int = bounded(4, 1, None, doc="number of lanes")
+    lane_width: float = bounded(1.0, 0.0, None, lo_open=True, doc="lane width")
+    road_start: float = bounded(-20.0, None, None, doc="x of the upstream end, where traffic enters")
+    road_end: float = bounded(20.0, None, None, doc="x of the downstream end, where traffic leaves")
+    speed_limit: float = bounded(2.0, 0.0, None, lo_open=True, doc="lane speed")
+    dt: float = bounded(0.1, 0.0, None, lo_open=True, doc="time step")
+    vehicle_types: tuple[VehicleClass, ...] = (VehicleClass(),)
+    density: tuple[float, ...] = bounded((0.0,), 0.0, None, doc="vehicles per length unit and lane at the start")
+    inflow: tuple[float, ...] = bounded((0.0,), 0.0, None, doc="vehicles per time unit entering each lane")
+    insertion: str = choice("poisson", ("poisson", "uniform"), doc="inflow headways: exponential or even")
+    populate: bool = True
+    max_depart_delay: float = bounded(5.0, 0.0, None, doc="time an arrival waits for room before it is dropped")
+    start_clearance: float = bounded(0.5, 0.0, None, doc="clearance around each learned car at an episode start")
+    start_clearance_behind: float = bounded(4.0, 0.0, None, doc="extra clearance behind each learned car")
+    lane_change: bool = True
+    lane_change_interval: float = bounded(1.0, 0.0, None, lo_open=True, doc="time between a vehicle's MOBIL checks")
+    capacity: int | None = None
+    observed: bool = True
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.road_end <= self.road_start:
+            raise TrafficConfigError(
+                f"config field 'TrafficConfig.road_end' = {self.road_end} must be > road_start {self.road_start}; "
+                f"allowed ({self.road_start}, inf)"
+            )
+        for name in ("density", "inflow"):
+            values = getattr(self, name)
+            if len(values) not in (1, self.lanes):
+                raise TrafficConfigError(
+                    f"config field 'TrafficConfig.{name}' = {list(values)} must have 1 or {self.lanes} (lanes) values"
+                )
+        if not self.vehicle_types:
+            if any(self.lane_density) or any(self.lane_inflow):
+                raise TrafficConfigError("config field 'TrafficConfig.vehicle_types' is empty but there is traffic")
+        else:
+            spacing = max(t.spacing for t in self.vehicle_types)
+            limit = 1.0 / spacing
+            for lane, density in enumerate(self.lane_density):
+                if density * self.road_length > math.floor(self.road_length / spacing) + 1e-9:
+                    raise TrafficConfigError(
+                        f"config field 'TrafficConfig.density' = {density:g} in lane {lane} is more vehicles than "
+                        f"the road holds at the minimum gap (vehicle length + min_gap = {spacing:g}); "
+                        f"allowed [0, {limit:g}] vehicles per length unit"
+                    )
+        if self.capacity is not None:
+            if isinstance(self.capacity, bool) or not isinstance(self.capacity, int) or self.capacity < 1:
+                raise TrafficConfigError(
+                    f"config field 'TrafficConfig.capacity' = {self.capacity!r} must be an integer >= 1 or None"
+                )
+            need = self.initial_count
+            if self.capacity < need:
+                raise TrafficConfigError(
+                    f"config field 'TrafficConfig.capacity' = {self.capacity} is too small for the {need} vehicles "
+                    f"an episode starts with; allowed [{need}, inf)"
+                )
+
+    @property
+    def road_length(self) -> float:
+        return self.road_end - self.road_start
+
+    @property
+    def lane_density(self) -> tuple[float, ...]:
+        return tuple(self.density) * self.lanes if len(self.density) == 1 else tuple(self.density)
+
+    @property
+    def lane_inflow(self) -> tuple[float, ...]:
+        return tuple(self.inflow) * self.lanes if len(self.inflow) == 1 else tuple(self.inflow)
+
+    @property
+    def lane_counts(self) -> tuple[int, ...]:
+        """Vehicles per lane at an episode start (``round(density * road length)``, 0 without populate)."""
+        if not self.populate:
+            return (0,) * self.lanes
+        return tuple(round(d * self.road_length) for d in self.lane_density)
+
+    @property
+    def initial_count(self) -> int:
+        return sum(self.lane_counts)
+
+    @property
+    def slots(self) -> int:
+        """Entity slots per env: ``capacity``, or by default the start population plus a
+        quarter of it and one per lane for fluctuations (an arrival that finds no free slot
+        waits like a blocked one, counted in ``stats["dropped_no_slot"]`` if dropped)."""
+        if self.capacity is not None:
+            return self.capacity
+        n = self.initial_count
+        return max(1, n + (n + 3) // 4 + self.lanes) if n or any(self.lane_inflow) else 0
+
+
+def _idm(
+    v: np.ndarray, gap: np.ndarray, dv: np.ndarray, p: dict[str, np.ndarray], delta4: bool
+) -> np.ndarray:
+    """IDM acceleration for speeds ``v``, gaps ``gap`` (bumper to bumper) and approach
+    rates ``dv = v - v_leader``; ``p`` holds the matching parameter arrays."""
+    ratio = v * p["inv_v0"]
+    if delta4:
+        ratio *= ratio
+        ratio *= ratio
+    else:
+        ratio = ratio ** p["delta"]
+    desired = v * p["time_headway"]
+    desired += v * dv * p["inv_two_sqrt_ab"]
+    np.maximum(desired, 0.0, out=desired)
+    desired += p["min_gap"]
+    desired /= np.maximum(gap, 1e-6)
+    desired *= desired
+    acc = 1.0 - ratio
+    acc -= desired
+    acc *= p["accel"]
+    np.maximum(acc, -p["emergency_decel"], out=acc)
+    return acc
+
+
+class BatchedTraffic(EntityProvider):
+    """Background traffic of a straight multi-lane road for every env (module docstring).
+
+    Args:
+        config: the validated parameters (world units).
+        agent_half_length, agent_half_width: half the learned cars' length and width (their
+            extent as leaders and in the start clearance).
+        seed: seeds the provider's generator (the world re-seeds it with its own seed).
+    """
+
+    PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
+              "inv_two_sqrt_ab", "politeness", "threshold", "keep_right", "safe_decel")  # fmt: skip
+
+    def __init__(
+        self, config: TrafficConfig, agent_half_length: float, agent_half_width: float, *, seed: int | None = None
+    ) -> None:
+        if not isinstance(config, TrafficConfig):
+            raise TypeError(f"config must be a TrafficConfig, got {type(config).__name__}")
+        self.config = config
+        self.capacity = config.slots
+        self.observed = config.observed
+        self.agent_half_length = float(agent_half_length)
+        self.agent_half_width = float(agent_half_width)
+        self.rng = np.random.default_rng(None if seed is None else [seed, TRAFFIC_SEED_STREAM])
+        types = config.vehicle_types
+        self._delta4 = all(t.delta == 4.0 for t in types)
+        shares = np.array([t.share for t in types]) if types else np.ones(1)
+        self._cum_share = np.cumsum(shares / shares.sum())
+        self._cum_share[-1] = 1.0
+        self._table: dict[str, np.ndarray] = {}
+        for name in ("length", "width", "accel", "decel", "emergency_decel", "time_headway", "min_gap",
+                     "max_speed", "delta", "speed_factor", "speed_dev", "politeness", "threshold", "keep_right",
+                     "safe_decel"):  # fmt: skip
+            self._table[name] = np.array([getattr(t, name) for t in types]) if types else np.ones(1)
+        self._table["inv_two_sqrt_ab"] = 1.0 / (2.0 * np.sqrt(self._table["accel"] * self._table["decel"]))
+        self._lane_counts = np.array(config.lane_counts, dtype=np.int64)
+        self._inflow = np.array(config.lane_inflow, dtype=np.float64)
+        self._check_every = max(1, round(config.lane_change_interval / config.dt))
+        self._num_envs = 0
+        self.stats = self._new_stats()
+
+    @staticmethod
+    def _new_stats() -> dict[str, int]:
+        return {"entered": 0, "exited": 0, "lane_changes": 0, "dropped_blocked": 0, "dropped_no_slot": 0}
+
+    # ------------------------------------------------------------------ state
+    def _allocate(self, e: int, n: int) -> None:
+        m, lanes = self.capacity, self.config.lanes
+        self._num_envs, self._num_agents = e, n
+        self.lane = np.zeros((e, m), dtype=np.int64)
+        self.params = {name: np.ones((e, m)) for name in self.PARAMS}
+        self.v0 = np.ones((e, m))
+        self.next_arrival = np.full((e, lanes), np.inf)
+        self.pending_type = np.zeros((e, lanes), dtype=np.int64)
+        self.pending_factor = np.ones((e, lanes))
+        self.steps = 0
+        p = m + n
+        # the pool of road users that can lead (traffic slots, then the learned cars)
+        self._px = np.zeros((e, p))
+        self._pv = np.zeros((e, p))
+        self._phl = np.zeros((e, p))
+        self._phl[:, m:] = self.agent_half_length
+        self._plane = np.zeros((e, p), dtype=np.int64)
+        self._key = np.zeros((e, p))
+        self._width = self.config.road_length + 64.0
+        self._group_base = (np.arange(e) * (lanes + 1))[:, None]
+        self._phase = np.arange(m) % self._check_every
+        self._gap = np.zeros((e, p))
+        self._dv = np.zeros((e, p))
+
+    def seed(self, seed: int | None) -> None:
+        if seed is not None:
+            self.rng = np.random.default_rng([seed, TRAFFIC_SEED_STREAM])
+        self.stats = self._new_stats()
+
+    def _draw_types(self, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Vehicle type indices and speed factors of ``shape`` new vehicles."""
+        kind = np.searchsorted(self._cum_share, self.rng.random(shape), side="right")
+        np.minimum(kind, len(self._cum_share) - 1, out=kind)
+        t = self._table
+        factor = t["speed_factor"][kind] + t["speed_dev"][kind] * self.rng.standard_normal(shape)
+        np.clip(factor, *SPEED_FACTOR_BOUNDS, out=factor)
+        return kind, factor
+
+    def _first_arrivals(self, count: int) -> np.ndarray:
+        """``[count, lanes]`` time to each lane's first arrival of an episode (inf without
+        inflow): exponential (memoryless) or, for even headways, a uniform phase."""
+        out = np.full((count, self.config.lanes), np.inf)
+        lanes = np.flatnonzero(self._inflow > 0.0)
+        if len(lanes):
+            mean = 1.0 / self._inflow[lanes]
+            if self.config.insertion == "uniform":
+                out[:, lanes] = self.rng.random((count, len(lanes))) * mean
+            else:
+                out[:, lanes] = self.rng.exponential(1.0, (count, len(lanes))) * mean
+        return out
+
+    def _set_vehicles(self, env: np.ndarray, slot: np.ndarray, kind: np.ndarray, factor: np.ndarray) -> np.ndarray:
+        """Store the parameters of new vehicles at ``(env, slot)``; returns their desired speeds."""
+        t = self._table
+        v0 = np.minimum(t["max_speed"][kind], self.config.speed_limit * factor)
+        self.v0[env, slot] = v0
+        for name in self.PARAMS:
+            if name == "inv_v0":
+                self.params[name][env, slot] = 1.0 / v0
+            else:
+                self.params[name][env, slot] = t[name][kind]
+        return v0
+
+    # ------------------------------------------------------------------ hooks
+    def reset(self, starts: np.ndarray, goals: np.ndarray, rows: np.ndarray, out: EntityBatch) -> None:
+        c = self.config
+        r, n = starts.shape[0], starts.shape[1]
+        if self._num_envs == 0 or self._num_agents != n:
+            self._allocate(int(np.max(rows)) + 1 if len(rows) else r, n)
+        if len(rows) == 0:
+            return
+        self.next_arrival[rows] = self._first_arrivals(r)
+        kind, factor = self._draw_types((r, c.lanes))
+        self.pending_type[rows], self.pending_factor[rows] = kind, factor
+        count = int(self._lane_counts.sum())
+        if count == 0:
+            return
+        lane_of = np.repeat(np.arange(c.lanes), self._lane_counts)  # [n]: vehicles grouped by lane
+        kind, factor = self._draw_types((r, count))
+        t = self._table
+        length = t["length"][kind]
+        spacing = length + t["min_gap"][kind]
+        # uniform order statistics over each lane's free length, plus the spacing of those behind
+        u = self.rng.random((r, count))
+        u += lane_of
+        u.sort(axis=1)
+        u -= lane_of
+        starts_of = np.concatenate(([0], np.cumsum(self._lane_counts)[:-1]))
+        cum = np.cumsum(spacing, axis=1)
+        block_sum = np.add.reduceat(spacing, starts_of[self._lane_counts > 0], axis=1)
+        lane_sum = np.zeros((r, c.lanes))
+        lane_sum[:, self._lane_counts > 0] = block_sum
+        before = np.concatenate((np.zeros((r, 1)), cum[:, :-1]), axis=1)
+        start_cum = before[:, starts_of[lane_of]]
+        rear = c.road_start + u * (c.road_length - lane_sum[:, lane_of]) + (before - start_cum)
+        x = rear + 0.5 * length
+        y = (lane_of + 0.5) * c.lane_width
+        hit = self._clear_hits(starts, x, y, length, t["width"][kind])
+        env = np.repeat(np.asarray(rows), count).reshape(r, count)
+        slot = np.broadcast_to(np.arange(count), (r, count))
+        v0 = self._set_vehicles(env, slot, kind, factor)
+        self.lane[env, slot] = lane_of
+        out.state[:, :count, X] = x
+        out.state[:, :count, Y] = y
+        out.state[:, :count, V] = v0
+        out.state[:, :count, 3] = 0.0
+        out.state[:, :count, HEADING] = 0.0
+        out.half_length[:, :count] = 0.5 * length
+        out.half_width[:, :count] = 0.5 * t["width"][kind]
+        out.mask[:, :count] = ~hit
+
+    def _clear_hits(
+        self, starts: np.ndarray, x: np.ndarray, y: np.ndarray, length: np.ndarray, width: np.ndarray
+    ) -> np.ndarray:
+        """``[R, n]`` vehicles inside a learned car's start clearance (the SUMO host's rule)."""
+        c = self.config
+        behind = c.start_clearance_behind
+        h = starts[:, :, HEADING][:, :, None]
+        cx = starts[:, :, X][:, :, None] - 0.5 * behind * np.cos(h)
+        cy = starts[:, :, Y][:, :, None] - 0.5 * behind * np.sin(h)
+        yy = np.broadcast_to(y, x.shape)
+        hit = boxes_overlap(
+            cx, cy, h, x[:, None, :], yy[:, None, :], np.zeros((1, 1, 1)),
+            self.agent_half_length + c.start_clearance + 0.5 * behind, self.agent_half_width + c.start_clearance,
+            0.5 * length[:, None, :], 0.5 * width[:, None, :],
+        )  # fmt: skip
+        return np.asarray(hit.any(axis=1), dtype=bool)
+
+    def step(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
+        c = self.config
+        m = out.mask.shape[1]
+        if m == 0:
+            return
+        n, lanes = state.shape[1], c.lanes
+        s = out.state
+        mask = out.mask
+        self.steps += 1
+        # ---- the pool: traffic slots then learned cars, keyed by (env, lane, x)
+        px, pv, phl, plane, key = self._px, self._pv, self._phl, self._plane, self._key
+        px[:, :m] = s[..., X]
+        px[:, m:] = state[..., X]
+        pv[:, :m] = s[..., V]
+        np.multiply(state[..., V], np.cos(state[..., HEADING]), out=pv[:, m:])
+        phl[:, :m] = out.half_length
+        plane[:, :m] = self.lane
+        car_lane = np.floor_divide(state[..., Y], c.lane_width)
+        np.clip(car_lane, 0, lanes - 1, out=car_lane)
+        plane[:, m:] = car_lane
+        np.copyto(plane[:, :m], lanes, where=~mask)
+        np.copyto(plane[:, m:], lanes, where=~moving)
+        np.add(plane, self._group_base, out=key)
+        key *= self._width
+        key += px
+        key -= c.road_start - 16.0
+        order = np.argsort(key, axis=1)
+        sk = np.take_along_axis(key, order, axis=1)
+        sg = np.take_along_axis(plane, order, axis=1)
+        sx = np.take_along_axis(px, order, axis=1)
+        sv = np.take_along_axis(pv, order, axis=1)
+        shl = np.take_along_axis(phl, order, axis=1)
+        # leader of sorted position q is q + 1 when in the same (present) lane
+        same = sg[:, 1:] == sg[:, :-1]
+        same &= sg[:, :-1] < lanes
+        gap_sorted = np.full(sx.shape, _NO_GAP)
+        dv_sorted = np.zeros(sx.shape)
+        g = sx[:, 1:] - shl[:, 1:]
+        g -= sx[:, :-1]
+        g -= shl[:, :-1]
+        np.copyto(gap_sorted[:, :-1], g, where=same)
+        np.copyto(dv_sorted[:, :-1], sv[:, :-1] - sv[:, 1:], where=same)
+        gap, dv = self._gap, self._dv
+        np.put_along_axis(gap, order, gap_sorted, axis=1)
+        np.put_along_axis(dv, order, dv_sorted, axis=1)
+        v = s[..., V]
+        acc = _idm(v, gap[:, :m], dv[:, :m], self.params, self._delta4)
+        if c.lane_change and lanes > 1:
+            self._lane_changes(order, sk, sg, sx, sv, shl, same, gap, dv, acc, mask, m, n, out)
+        # ---- integrate (Euler, as SUMO's default)
+        v_new = v + acc * c.dt
+        np.maximum(v_new, 0.0, out=v_new)
+        s[..., V] = v_new
+        s[..., X] += v_new * c.dt
+        # ---- exits
+        gone = mask & (s[..., X] - out.half_length > c.road_end)
+        if gone.any():
+            self.stats["exited"] += int(np.count_nonzero(gone))
+            mask &= ~gone
+        self._arrivals(state, moving, out)
+
+    def _lane_changes(
+        self, order: np.ndarray, sk: np.ndarray, sg: np.ndarray, sx: np.ndarray, sv: np.ndarray,
+        shl: np.ndarray, same: np.ndarray, gap: np.ndarray, dv: np.ndarray, acc: np.ndarray,
+        mask: np.ndarray, m: int, n: int, out: EntityBatch,
+    ) -> None:  # fmt: skip
+        """MOBIL for this step's candidates (a staggered 1 / interval of the slots); at most
+        one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place."""
+        c = self.config
+        lanes = c.lanes
+        cand = mask & (self._phase == self.steps % self._check_every)
+        ce, cm = np.nonzero(cand)
+        if len(ce) == 0:
+            return
+        e, p = sk.shape
+        flat_key = sk.ravel()
+        flat_x, flat_v, flat_hl, flat_g = sx.ravel(), sv.ravel(), shl.ravel(), sg.ravel()
+        # sorted position of every pool member, and who is behind each candidate now
+        pos = np.empty_like(order)
+        np.put_along_axis(pos, order, np.broadcast_to(np.arange(p), (e, p)), axis=1)
+        cpos = pos[ce, cm]  # in its row
+        cflat = ce * p + cpos
+        x, v, hl = flat_x[cflat], flat_v[cflat], flat_hl[cflat]
+        lane = self.lane[ce, cm]
+        params = {k: a[ce, cm] for k, a in self.params.items()}
+        acc_now = acc[ce, cm]
+        # the old follower: sorted predecessor in the same lane; its acceleration now and after the change
+        has_f = (cpos > 0) & (flat_g[np.maximum(cflat - 1, 0)] == lane)
+        fo = np.maximum(cflat - 1, 0)
+        fo_row_slot = order.ravel()[fo]  # pool index of that follower
+        fo_is_traffic = has_f & (fo_row_slot < m)
+        lead_gap = gap[ce, cm]
+        # follower's new gap = to the candidate's leader: gap(fo->cand) + cand length + gap(cand->leader)
+        gap_fo_now = x - hl - flat_x[fo] - flat_hl[fo]
+        gap_after = gap_fo_now + 2.0 * hl + lead_gap
+        fslot = np.where(fo_is_traffic, fo_row_slot, 0)
+        fparams = {k: a[ce, fslot] for k, a in self.params.items()}
+        fv = flat_v[fo]
+        lead_v = flat_v[np.minimum(cflat + 1, e * p - 1)]
+        has_lead = lead_gap < _NO_GAP
+        acc_fo_now = np.where(fo_is_traffic, acc[ce, fslot], 0.0)
+        acc_fo_after = _idm(fv, np.where(has_lead, gap_after, _NO_GAP), np.where(has_lead, fv - lead_v, 0.0),
+                            fparams, self._delta4)  # fmt: skip
+        old_term = np.where(fo_is_traffic, acc_fo_after - acc_fo_now, 0.0)
+        best = np.full(len(ce), -np.inf)
+        best_lane = lane.copy()
+        best_acc = acc_now.copy()
+        for d in (-1, 1):
+            target = lane + d
+            valid = (target >= 0) & (target < lanes)
+            tl = np.clip(target, 0, lanes - 1)
+            base = (ce * (lanes + 1) + tl) * self._width
+            query = base + x - (c.road_start - 16.0)
+            idx = np.searchsorted(flat_key, query)
+            idx_c = np.minimum(idx, e * p - 1)
+            has_nl = (idx < e * p) & (flat_key[idx_c] < base + self._width) & (flat_key[idx_c] >= base)
+            fidx = np.maximum(idx - 1, 0)
+            has_nf = (idx > 0) & (flat_key[fidx] >= base) & (flat_key[fidx] < base + self._width)
+            gap_front = np.where(has_nl, flat_x[idx_c] - flat_hl[idx_c] - x - hl, _NO_GAP)
+            gap_back = np.where(has_nf, x - hl - flat_x[fidx] - flat_hl[fidx], _NO_GAP)
+            free = valid & (gap_front > 0.0) & (gap_back > 0.0)
+            acc_self = _idm(v, gap_front, np.where(has_nl, v - flat_v[idx_c], 0.0), params, self._delta4)
+            nf_pool = order.ravel()[fidx]
+            nf_traffic = has_nf & (nf_pool < m)
+            nslot = np.where(nf_traffic, nf_pool, 0)
+            nparams = {k: np.where(nf_traffic, a[ce, nslot], params[k]) for k, a in self.params.items()}
+            nfv = flat_v[fidx]
+            acc_nf_after = _idm(nfv, gap_back, nfv - v, nparams, self._delta4)
+            # the new follower's acceleration now: behind its current leader (the new leader, or none)
+            gap_nf_now = np.where(has_nl, flat_x[idx_c] - flat_hl[idx_c] - flat_x[fidx] - flat_hl[fidx], _NO_GAP)
+            acc_nf_now = _idm(nfv, gap_nf_now, np.where(has_nl, nfv - flat_v[idx_c], 0.0), nparams, self._delta4)
+            safe = free & (acc_self >= -params["safe_decel"])
+            safe &= ~has_nf | (acc_nf_after >= -params["safe_decel"])
+            new_term = np.where(nf_traffic, acc_nf_after - acc_nf_now, 0.0)
+            bias = params["keep_right"] * (-d)
+            incentive = acc_self - acc_now + params["politeness"] * (new_term + old_term) + bias - params["threshold"]
+            better = safe & (incentive > 0.0) & (incentive > best)
+            best = np.where(better, incentive, best)
+            best_lane = np.where(better, target, best_lane)
+            best_acc = np.where(better, acc_self, best_acc)
+        go = np.isfinite(best)
+        if not go.any():
+            return
+        # one change per env: the largest incentive
+        grid = np.full((e, m), -np.inf)
+        grid[ce[go], cm[go]] = best[go]
+        winner = np.argmax(grid, axis=1)
+        rows = np.flatnonzero(np.isfinite(grid[np.arange(e), winner]))
+        slots = winner[rows]
+        lookup = np.full((e, m), -1, dtype=np.int64)
+        lookup[ce, cm] = np.arange(len(ce))
+        k = lookup[rows, slots]
+        self.lane[rows, slots] = best_lane[k]
+        out.state[rows, slots, Y] = (best_lane[k] + 0.5) * c.lane_width
+        acc[rows, slots] = best_acc[k]
+        self.stats["lane_changes"] += len(rows)
+
+    def _arrivals(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
+        """Advance the arrival clocks and insert the arrivals that have room (module docstring)."""
+        c = self.config
+        self.next_arrival -= c.dt
+        due_e, due_l = np.nonzero(self.next_arrival <= 0.0)
+        if len(due_e) == 0:
+            return
+        t = self._table
+        kind = self.pending_type[due_e, due_l]
+        factor = self.pending_factor[due_e, due_l]
+        length = t["length"][kind]
+        v0 = np.minimum(t["max_speed"][kind], c.speed_limit * factor)
+        # the last road user of the lane: smallest rear among the lane's traffic and moving cars
+        s = out.state[due_e]
+        in_lane = out.mask[due_e] & (self.lane[due_e] == due_l[:, None])
+        rear = np.where(in_lane, s[..., X] - out.half_length[due_e], np.inf)
+        last = np.argmin(rear, axis=1)
+        rows = np.arange(len(due_e))
+        last_rear, last_v = rear[rows, last], s[rows, last, V]
+        car_lane = np.clip(np.floor_divide(state[due_e, :, Y], c.lane_width), 0, c.lanes - 1)
+        car_in = moving[due_e] & (car_lane == due_l[:, None])
+        car_rear = np.where(car_in, state[due_e, :, X] - self.agent_half_length, np.inf)
+        car = np.argmin(car_rear, axis=1)
+        use_car = car_rear[rows, car] < last_rear
+        last_rear = np.where(use_car, car_rear[rows, car], last_rear)
+        last_v = np.where(use_car, state[due_e, car, V] * np.cos(state[due_e, car, HEADING]), last_v)
+        gap = last_rear - (c.road_start + length)
+        p = {name: t[name][kind] for name in ("accel", "time_headway", "min_gap", "delta", "inv_two_sqrt_ab",
+                                               "emergency_decel")}  # fmt: skip
+        p["inv_v0"] = 1.0 / v0
+        acc = _idm(v0, np.where(np.isfinite(gap), gap, _NO_GAP), np.where(np.isfinite(gap), v0 - last_v, 0.0),
+                   p, self._delta4)  # fmt: skip
+        room = acc >= -t["decel"][kind]
+        # free slots: the rank-th inserting lane of an env takes that env's rank-th free slot
+        inserted_before = np.cumsum(room)
+        first = np.searchsorted(due_e, due_e, side="left")
+        rank = inserted_before - 1 - np.where(first > 0, inserted_before[np.maximum(first - 1, 0)], 0)
+        cum_free = np.cumsum(~out.mask[due_e], axis=1)
+        has_slot = cum_free[:, -1] > rank
+        insert = room & has_slot
+        if insert.any():
+            slot = np.argmax(cum_free > rank[:, None], axis=1)
+            ie, il, islot, ik = due_e[insert], due_l[insert], slot[insert], kind[insert]
+            self._set_vehicles(ie, islot, ik, factor[insert])
+            self.lane[ie, islot] = il
+            new = out.state[ie, islot]
+            new[:, X] = c.road_start + 0.5 * length[insert]
+            new[:, Y] = (il + 0.5) * c.lane_width
+            new[:, V] = v0[insert]
+            new[:, 3] = 0.0
+            new[:, HEADING] = 0.0
+            out.state[ie, islot] = new
+            out.half_length[ie, islot] = 0.5 * length[insert]
+            out.half_width[ie, islot] = 0.5 * t["width"][ik]
+            out.mask[ie, islot] = True
+            self.stats["entered"] += int(np.count_nonzero(insert))
+        drop = ~insert & (self.next_arrival[due_e, due_l] < -c.max_depart_delay)
+        if drop.any():
+            self.stats["dropped_blocked"] += int(np.count_nonzero(drop & ~room))
+            self.stats["dropped_no_slot"] += int(np.count_nonzero(drop & room))
+        done = insert | drop
+        if done.any():
+            de, dl = due_e[done], due_l[done]
+            self.next_arrival[de, dl] += self._headway(dl)
+            self.pending_type[de, dl], self.pending_factor[de, dl] = self._draw_types((len(de),))
+
+    def _headway(self, lane: np.ndarray) -> np.ndarray:
+        """Time from one arrival to the next in each of ``lane`` (lanes with an inflow)."""
+        mean = 1.0 / self._inflow[lane]
+        if self.config.insertion == "uniform":
+            return mean
+        out: np.ndarray = self.rng.exponential(1.0, len(lane)) * mean
+        return out
+
+
+def config_dict(config: TrafficConfig) -> dict[str, Any]:
+    """A plain dict of a traffic config (vehicle types as dicts), for logs and tests."""
+    out = dataclasses.asdict(config)
+    out["vehicle_types"] = [dataclasses.asdict(t) for t in config.vehicle_types]
+    return out
+
+
+__all__ = ["STATE_DIM", "BatchedTraffic", "TrafficConfig", "TrafficConfigError", "VehicleClass", "config_dict"]
