@@ -61,7 +61,7 @@ from typing import Any
 import numpy as np
 
 from simcore.config import ConfigError, bounded, choice, validate
-from simcore.entities import EntityBatch, EntityProvider
+from simcore.entities import EntityBatch, EntityError, EntityProvider
 from simcore.geometry import boxes_overlap
 from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
 
@@ -73,10 +73,20 @@ SPEED_FACTOR_BOUNDS = (0.2, 2.0)
 
 _NO_GAP = 1.0e9
 """Gap to an absent leader (the IDM interaction term is then ~0)."""
+_IDM_PARAMS = ("accel", "inv_v0", "delta", "time_headway", "min_gap", "inv_two_sqrt_ab", "emergency_decel")
+_MOBIL_PARAMS = ("politeness", "threshold", "keep_right", "safe_decel")
 
 
 class TrafficConfigError(ConfigError):
     """The traffic parameters are invalid; the message names the field and its allowed range."""
+
+
+def _validate(config: Any) -> None:
+    """The fields' own ranges (:func:`simcore.config.validate`), as a :class:`TrafficConfigError`."""
+    try:
+        validate(config)
+    except ConfigError as error:
+        raise TrafficConfigError(str(error)) from None
 
 
 @dataclass(frozen=True)
@@ -102,7 +112,7 @@ class VehicleClass:
     safe_decel: float = bounded(4.5 / 3.5, 0.0, None, lo_open=True, doc="MOBIL b_safe")
 
     def __post_init__(self) -> None:
-        validate(self)
+        _validate(self)
         if self.emergency_decel < self.decel:
             raise TrafficConfigError(
                 f"config field 'VehicleClass.emergency_decel' = {self.emergency_decel} of {self.name!r} must be "
@@ -141,7 +151,7 @@ class TrafficConfig:
     observed: bool = True
 
     def __post_init__(self) -> None:
-        validate(self)
+        _validate(self)
         if self.road_end <= self.road_start:
             raise TrafficConfigError(
                 f"config field 'TrafficConfig.road_end' = {self.road_end} must be > road_start {self.road_start}; "
@@ -286,25 +296,40 @@ class BatchedTraffic(EntityProvider):
         m, lanes = self.capacity, self.config.lanes
         self._num_envs, self._num_agents = e, n
         self.lane = np.zeros((e, m), dtype=np.int64)
-        self.params = {name: np.ones((e, m)) for name in self.PARAMS}
+        # the parameters of every slot, one [E, M] row per name of PARAMS (gathered together)
+        self._param_rows = np.ones((len(self.PARAMS), e, m))
+        self._param_flat = self._param_rows.reshape(len(self.PARAMS), e * m)
+        self.params = {name: self._param_rows[i] for i, name in enumerate(self.PARAMS)}
         self.v0 = np.ones((e, m))
         self.next_arrival = np.full((e, lanes), np.inf)
         self.pending_type = np.zeros((e, lanes), dtype=np.int64)
         self.pending_factor = np.ones((e, lanes))
         self.steps = 0
         p = m + n
-        # the pool of road users that can lead (traffic slots, then the learned cars)
-        self._px = np.zeros((e, p))
-        self._pv = np.zeros((e, p))
-        self._phl = np.zeros((e, p))
+        # the pool of road users that can lead (traffic slots, then the learned cars), flat
+        # over envs, with one phantom leader at the end (far ahead, standing): the leader of
+        # whoever has none, so every gap is a gather (no masks)
+        self._px_flat = np.zeros(e * p + 1)
+        self._pv_flat = np.zeros(e * p + 1)
+        self._phl_flat = np.zeros(e * p + 1)
+        self._px_flat[-1] = _NO_GAP
+        self._px, self._pv, self._phl = (a[:-1].reshape(e, p) for a in (self._px_flat, self._pv_flat, self._phl_flat))
         self._phl[:, m:] = self.agent_half_length
+        self._phantom = e * p
         self._plane = np.zeros((e, p), dtype=np.int64)
         self._key = np.zeros((e, p))
         self._width = self.config.road_length + 64.0
+        self._key_offset = self.config.road_start - 16.0
         self._group_base = (np.arange(e) * (lanes + 1))[:, None]
+        self._row_base = (np.arange(e) * p)[:, None]
+        self._positions = np.broadcast_to(np.arange(p), (e, p))
         self._phase = np.arange(m) % self._check_every
-        self._gap = np.zeros((e, p))
-        self._dv = np.zeros((e, p))
+        self._leader_of = np.zeros(e * p, dtype=np.int64)
+        self._lead_sorted = np.zeros((e, p), dtype=np.int64)
+        self._lead_sorted[:, -1] = self._phantom
+        self._pos = np.zeros(e * p, dtype=np.int64)
+        self._tail = np.zeros((e, lanes + 1), dtype=np.int64)
+        self._first = np.ones((e, p), dtype=bool)
 
     def seed(self, seed: int | None) -> None:
         if seed is not None:
@@ -344,6 +369,45 @@ class BatchedTraffic(EntityProvider):
             else:
                 self.params[name][env, slot] = t[name][kind]
         return v0
+
+    def place(
+        self,
+        out: EntityBatch,
+        env: int,
+        x: np.ndarray | list[float],
+        lane: np.ndarray | list[int],
+        speed: np.ndarray | list[float] | None = None,
+        kind: int = 0,
+    ) -> np.ndarray:
+        """Put vehicles of type index ``kind`` (speed factor 1) into free slots of env ``env``
+        at centres ``x`` in lanes ``lane`` with speeds ``speed`` (default: desired), e.g. for a
+        scripted scene after ``world.reset()``; returns their slots. No free slot raises
+        :class:`~simcore.entities.EntityError`."""
+        x = np.atleast_1d(np.asarray(x, dtype=np.float64))
+        lane = np.broadcast_to(np.asarray(lane, dtype=np.int64), x.shape)
+        if self._num_envs == 0:
+            raise EntityError("place vehicles after the world's reset (the provider allocates there)")
+        if np.any((lane < 0) | (lane >= self.config.lanes)) or not 0 <= kind < len(self._cum_share):
+            raise EntityError(
+                f"lane must be in [0, {self.config.lanes - 1}] and kind in [0, {len(self._cum_share) - 1}]"
+            )
+        free = np.flatnonzero(~out.mask[env])
+        if len(free) < len(x):
+            raise EntityError(f"{len(x)} vehicles do not fit the {len(free)} free slots of env {env}")
+        slots = free[: len(x)]
+        kinds = np.full(len(x), kind)
+        envs = np.full(len(x), env)
+        v0 = self._set_vehicles(envs, slots, kinds, np.ones(len(x)))
+        self.lane[env, slots] = lane
+        t = self._table
+        out.state[env, slots] = 0.0
+        out.state[env, slots, X] = x
+        out.state[env, slots, Y] = (lane + 0.5) * self.config.lane_width
+        out.state[env, slots, V] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
+        out.half_length[env, slots] = 0.5 * t["length"][kinds]
+        out.half_width[env, slots] = 0.5 * t["width"][kinds]
+        out.mask[env, slots] = True
+        return slots
 
     # ------------------------------------------------------------------ hooks
     def reset(self, starts: np.ndarray, goals: np.ndarray, rows: np.ndarray, out: EntityBatch) -> None:
@@ -415,11 +479,11 @@ class BatchedTraffic(EntityProvider):
         m = out.mask.shape[1]
         if m == 0:
             return
-        n, lanes = state.shape[1], c.lanes
+        lanes = c.lanes
         s = out.state
         mask = out.mask
         self.steps += 1
-        # ---- the pool: traffic slots then learned cars, keyed by (env, lane, x)
+        # ---- the pool: traffic slots then moving learned cars, sorted by (env, lane, x)
         px, pv, phl, plane, key = self._px, self._pv, self._phl, self._plane, self._key
         px[:, :m] = s[..., X]
         px[:, m:] = state[..., X]
@@ -430,51 +494,59 @@ class BatchedTraffic(EntityProvider):
         car_lane = np.floor_divide(state[..., Y], c.lane_width)
         np.clip(car_lane, 0, lanes - 1, out=car_lane)
         plane[:, m:] = car_lane
-        np.copyto(plane[:, :m], lanes, where=~mask)
+        np.copyto(plane[:, :m], lanes, where=~mask)  # absent: group ``lanes``, after the lanes
         np.copyto(plane[:, m:], lanes, where=~moving)
         np.add(plane, self._group_base, out=key)
         key *= self._width
         key += px
-        key -= c.road_start - 16.0
+        key -= self._key_offset
         order = np.argsort(key, axis=1)
-        sk = np.take_along_axis(key, order, axis=1)
-        sg = np.take_along_axis(plane, order, axis=1)
-        sx = np.take_along_axis(px, order, axis=1)
-        sv = np.take_along_axis(pv, order, axis=1)
-        shl = np.take_along_axis(phl, order, axis=1)
-        # leader of sorted position q is q + 1 when in the same (present) lane
+        order += self._row_base  # flat pool indices, sorted
+        sg = plane.ravel()[order]
+        # the leader of sorted position q is q + 1 in the same present lane, else the phantom
+        lead = self._lead_sorted
         same = sg[:, 1:] == sg[:, :-1]
         same &= sg[:, :-1] < lanes
-        gap_sorted = np.full(sx.shape, _NO_GAP)
-        dv_sorted = np.zeros(sx.shape)
-        g = sx[:, 1:] - shl[:, 1:]
-        g -= sx[:, :-1]
-        g -= shl[:, :-1]
-        np.copyto(gap_sorted[:, :-1], g, where=same)
-        np.copyto(dv_sorted[:, :-1], sv[:, :-1] - sv[:, 1:], where=same)
-        gap, dv = self._gap, self._dv
-        np.put_along_axis(gap, order, gap_sorted, axis=1)
-        np.put_along_axis(dv, order, dv_sorted, axis=1)
-        v = s[..., V]
-        acc = _idm(v, gap[:, :m], dv[:, :m], self.params, self._delta4)
+        np.copyto(lead[:, :-1], order[:, 1:])
+        np.copyto(lead[:, :-1], self._phantom, where=~same)
+        leader_of = self._leader_of
+        leader_of[order] = lead
+        # each lane's last road user: the first of its run (absent group ``lanes`` included)
+        tail = self._tail
+        tail.fill(self._phantom)
+        first = self._first
+        np.not_equal(sg[:, 1:], sg[:, :-1], out=first[:, 1:])
+        te, tq = np.nonzero(first)
+        tail[te, sg[te, tq]] = order[te, tq]
+        li = leader_of.reshape(px.shape)[:, :m]
+        x, v, hl = s[..., X], s[..., V], out.half_length
+        gap = self._px_flat[li]
+        gap -= self._phl_flat[li]
+        gap -= x
+        gap -= hl
+        dv = v - self._pv_flat[li]
+        acc = _idm(v, gap, dv, self.params, self._delta4)
         if c.lane_change and lanes > 1:
-            self._lane_changes(order, sk, sg, sx, sv, shl, same, gap, dv, acc, mask, m, n, out)
+            self._lane_changes(order, sg, gap, li, acc, mask, m, out)
         # ---- integrate (Euler, as SUMO's default)
-        v_new = v + acc * c.dt
+        v_new = acc
+        v_new *= c.dt
+        v_new += v
         np.maximum(v_new, 0.0, out=v_new)
         s[..., V] = v_new
-        s[..., X] += v_new * c.dt
+        v_new *= c.dt
+        s[..., X] += v_new
         # ---- exits
-        gone = mask & (s[..., X] - out.half_length > c.road_end)
+        gone = s[..., X] - hl > c.road_end
+        gone &= mask
         if gone.any():
             self.stats["exited"] += int(np.count_nonzero(gone))
             mask &= ~gone
         self._arrivals(state, moving, out)
 
     def _lane_changes(
-        self, order: np.ndarray, sk: np.ndarray, sg: np.ndarray, sx: np.ndarray, sv: np.ndarray,
-        shl: np.ndarray, same: np.ndarray, gap: np.ndarray, dv: np.ndarray, acc: np.ndarray,
-        mask: np.ndarray, m: int, n: int, out: EntityBatch,
+        self, order: np.ndarray, sg: np.ndarray, gap: np.ndarray, li: np.ndarray, acc: np.ndarray,
+        mask: np.ndarray, m: int, out: EntityBatch,
     ) -> None:  # fmt: skip
         """MOBIL for this step's candidates (a staggered 1 / interval of the slots); at most
         one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place."""
@@ -484,88 +556,87 @@ class BatchedTraffic(EntityProvider):
         ce, cm = np.nonzero(cand)
         if len(ce) == 0:
             return
-        e, p = sk.shape
-        flat_key = sk.ravel()
-        flat_x, flat_v, flat_hl, flat_g = sx.ravel(), sv.ravel(), shl.ravel(), sg.ravel()
-        # sorted position of every pool member, and who is behind each candidate now
-        pos = np.empty_like(order)
-        np.put_along_axis(pos, order, np.broadcast_to(np.arange(p), (e, p)), axis=1)
-        cpos = pos[ce, cm]  # in its row
-        cflat = ce * p + cpos
-        x, v, hl = flat_x[cflat], flat_v[cflat], flat_hl[cflat]
+        e, p = sg.shape
+        fx, fv, fhl = self._px_flat, self._pv_flat, self._phl_flat
+        flat_order = order.ravel()
+        flat_key = self._key.ravel()[flat_order]  # sorted keys, one run per (env, lane)
+        flat_g = sg.ravel()
+        pos = self._pos
+        pos[flat_order] = self._positions.ravel()  # sorted position of each pool member (within its row)
+        me = ce * p + cm  # the candidates' pool indices
+        cflat = ce * p + pos[me]  # their sorted indices
+        x, v, hl = fx[me], fv[me], fhl[me]
         lane = self.lane[ce, cm]
-        params = {k: a[ce, cm] for k, a in self.params.items()}
-        acc_now = acc[ce, cm]
-        # the old follower: sorted predecessor in the same lane; its acceleration now and after the change
-        has_f = (cpos > 0) & (flat_g[np.maximum(cflat - 1, 0)] == lane)
-        fo = np.maximum(cflat - 1, 0)
-        fo_row_slot = order.ravel()[fo]  # pool index of that follower
-        fo_is_traffic = has_f & (fo_row_slot < m)
-        lead_gap = gap[ce, cm]
-        # follower's new gap = to the candidate's leader: gap(fo->cand) + cand length + gap(cand->leader)
-        gap_fo_now = x - hl - flat_x[fo] - flat_hl[fo]
-        gap_after = gap_fo_now + 2.0 * hl + lead_gap
-        fslot = np.where(fo_is_traffic, fo_row_slot, 0)
-        fparams = {k: a[ce, fslot] for k, a in self.params.items()}
-        fv = flat_v[fo]
-        lead_v = flat_v[np.minimum(cflat + 1, e * p - 1)]
-        has_lead = lead_gap < _NO_GAP
-        acc_fo_now = np.where(fo_is_traffic, acc[ce, fslot], 0.0)
-        acc_fo_after = _idm(fv, np.where(has_lead, gap_after, _NO_GAP), np.where(has_lead, fv - lead_v, 0.0),
-                            fparams, self._delta4)  # fmt: skip
-        old_term = np.where(fo_is_traffic, acc_fo_after - acc_fo_now, 0.0)
+        ci = ce * m + cm  # the candidates' slots, flat
+        params = self._gather_params(ci)
+        acc_now = acc.ravel()[ci]
+        # the old follower: sorted predecessor in the same lane (its gain when the candidate leaves)
+        prev = np.maximum(cflat - 1, 0)
+        has_f = (pos[me] > 0) & (flat_g[prev] == lane)
+        fo = flat_order[prev]  # pool index
+        fo_traffic = has_f & (fo - ce * p < m)
+        fi = np.where(fo_traffic, ce * m + (fo - ce * p), ci)
+        lead_gap = gap.ravel()[ci]
+        leader = li.ravel()[ci]
+        gap_after = 2.0 * hl + lead_gap + (x - hl - fx[fo] - fhl[fo])
+        f_speed = fv[fo]
+        acc_fo_after = _idm(f_speed, gap_after, f_speed - fv[leader], self._gather_params(fi), self._delta4)
+        old_term = np.where(fo_traffic, acc_fo_after - acc.ravel()[fi], 0.0)
         best = np.full(len(ce), -np.inf)
         best_lane = lane.copy()
         best_acc = acc_now.copy()
+        top = e * p - 1
         for d in (-1, 1):
             target = lane + d
             valid = (target >= 0) & (target < lanes)
-            tl = np.clip(target, 0, lanes - 1)
-            base = (ce * (lanes + 1) + tl) * self._width
-            query = base + x - (c.road_start - 16.0)
-            idx = np.searchsorted(flat_key, query)
-            idx_c = np.minimum(idx, e * p - 1)
-            has_nl = (idx < e * p) & (flat_key[idx_c] < base + self._width) & (flat_key[idx_c] >= base)
-            fidx = np.maximum(idx - 1, 0)
-            has_nf = (idx > 0) & (flat_key[fidx] >= base) & (flat_key[fidx] < base + self._width)
-            gap_front = np.where(has_nl, flat_x[idx_c] - flat_hl[idx_c] - x - hl, _NO_GAP)
-            gap_back = np.where(has_nf, x - hl - flat_x[fidx] - flat_hl[fidx], _NO_GAP)
-            free = valid & (gap_front > 0.0) & (gap_back > 0.0)
-            acc_self = _idm(v, gap_front, np.where(has_nl, v - flat_v[idx_c], 0.0), params, self._delta4)
-            nf_pool = order.ravel()[fidx]
-            nf_traffic = has_nf & (nf_pool < m)
-            nslot = np.where(nf_traffic, nf_pool, 0)
-            nparams = {k: np.where(nf_traffic, a[ce, nslot], params[k]) for k, a in self.params.items()}
-            nfv = flat_v[fidx]
-            acc_nf_after = _idm(nfv, gap_back, nfv - v, nparams, self._delta4)
-            # the new follower's acceleration now: behind its current leader (the new leader, or none)
-            gap_nf_now = np.where(has_nl, flat_x[idx_c] - flat_hl[idx_c] - flat_x[fidx] - flat_hl[fidx], _NO_GAP)
-            acc_nf_now = _idm(nfv, gap_nf_now, np.where(has_nl, nfv - flat_v[idx_c], 0.0), nparams, self._delta4)
-            safe = free & (acc_self >= -params["safe_decel"])
+            base = (ce * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
+            idx = np.searchsorted(flat_key, base + (x - self._key_offset))
+            ahead = np.minimum(idx, top)
+            behind = np.maximum(idx - 1, 0)
+            has_nl = (idx <= top) & (flat_key[ahead] >= base) & (flat_key[ahead] < base + self._width)
+            has_nf = (idx > 0) & (flat_key[behind] >= base) & (flat_key[behind] < base + self._width)
+            nl = np.where(has_nl, flat_order[ahead], self._phantom)
+            nf = flat_order[behind]
+            gap_front = fx[nl] - fhl[nl] - x - hl
+            gap_back = np.where(has_nf, x - hl - fx[nf] - fhl[nf], _NO_GAP)
+            acc_self = _idm(v, gap_front, v - fv[nl], params, self._delta4)
+            nf_traffic = has_nf & (nf - ce * p < m)
+            nparams = self._gather_params(np.where(nf_traffic, ce * m + (nf - ce * p), ci))
+            nf_speed = fv[nf]
+            acc_nf_after = _idm(nf_speed, gap_back, nf_speed - v, nparams, self._delta4)
+            gap_nf_now = fx[nl] - fhl[nl] - fx[nf] - fhl[nf]
+            acc_nf_now = _idm(nf_speed, gap_nf_now, nf_speed - fv[nl], nparams, self._delta4)
+            safe = valid & (gap_front > 0.0) & (gap_back > 0.0) & (acc_self >= -params["safe_decel"])
             safe &= ~has_nf | (acc_nf_after >= -params["safe_decel"])
             new_term = np.where(nf_traffic, acc_nf_after - acc_nf_now, 0.0)
-            bias = params["keep_right"] * (-d)
-            incentive = acc_self - acc_now + params["politeness"] * (new_term + old_term) + bias - params["threshold"]
+            incentive = acc_self - acc_now + params["politeness"] * (new_term + old_term)
+            incentive -= params["keep_right"] * d + params["threshold"]
             better = safe & (incentive > 0.0) & (incentive > best)
             best = np.where(better, incentive, best)
             best_lane = np.where(better, target, best_lane)
             best_acc = np.where(better, acc_self, best_acc)
-        go = np.isfinite(best)
-        if not go.any():
+        go = np.flatnonzero(np.isfinite(best))
+        if len(go) == 0:
             return
-        # one change per env: the largest incentive
-        grid = np.full((e, m), -np.inf)
-        grid[ce[go], cm[go]] = best[go]
-        winner = np.argmax(grid, axis=1)
-        rows = np.flatnonzero(np.isfinite(grid[np.arange(e), winner]))
-        slots = winner[rows]
-        lookup = np.full((e, m), -1, dtype=np.int64)
-        lookup[ce, cm] = np.arange(len(ce))
-        k = lookup[rows, slots]
+        # one change per env: the largest incentive (candidates come in env order)
+        order_go = go[np.lexsort((-best[go], ce[go]))]
+        first = np.concatenate(([True], ce[order_go][1:] != ce[order_go][:-1]))
+        k = order_go[first]
+        rows, slots = ce[k], cm[k]
         self.lane[rows, slots] = best_lane[k]
         out.state[rows, slots, Y] = (best_lane[k] + 0.5) * c.lane_width
         acc[rows, slots] = best_acc[k]
-        self.stats["lane_changes"] += len(rows)
+        # a changer behind the target lane's last road user becomes its last (for the arrivals)
+        tail = self._tail[rows, best_lane[k]]
+        rear = fx[me[k]] - fhl[me[k]]
+        behind = (tail == self._phantom) | (rear < fx[tail] - fhl[tail])
+        self._tail[rows[behind], best_lane[k][behind]] = me[k][behind]
+        self.stats["lane_changes"] += len(k)
+
+    def _gather_params(self, flat_slots: np.ndarray) -> dict[str, np.ndarray]:
+        """Every parameter of the slots ``flat_slots`` (indices into the flattened ``[E, M]``), in one gather."""
+        rows = self._param_flat[:, flat_slots]
+        return {name: rows[i] for i, name in enumerate(self.PARAMS)}
 
     def _arrivals(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
         """Advance the arrival clocks and insert the arrivals that have room (module docstring)."""
@@ -579,20 +650,16 @@ class BatchedTraffic(EntityProvider):
         factor = self.pending_factor[due_e, due_l]
         length = t["length"][kind]
         v0 = np.minimum(t["max_speed"][kind], c.speed_limit * factor)
-        # the last road user of the lane: smallest rear among the lane's traffic and moving cars
-        s = out.state[due_e]
-        in_lane = out.mask[due_e] & (self.lane[due_e] == due_l[:, None])
-        rear = np.where(in_lane, s[..., X] - out.half_length[due_e], np.inf)
-        last = np.argmin(rear, axis=1)
-        rows = np.arange(len(due_e))
-        last_rear, last_v = rear[rows, last], s[rows, last, V]
-        car_lane = np.clip(np.floor_divide(state[due_e, :, Y], c.lane_width), 0, c.lanes - 1)
-        car_in = moving[due_e] & (car_lane == due_l[:, None])
-        car_rear = np.where(car_in, state[due_e, :, X] - self.agent_half_length, np.inf)
-        car = np.argmin(car_rear, axis=1)
-        use_car = car_rear[rows, car] < last_rear
-        last_rear = np.where(use_car, car_rear[rows, car], last_rear)
-        last_v = np.where(use_car, state[due_e, car, V] * np.cos(state[due_e, car, HEADING]), last_v)
+        # the last road user of the lane (the first of its sorted run this step), where it is now
+        tail = self._tail[due_e, due_l]
+        m, n = self.capacity, state.shape[1]
+        slot = tail - due_e * (m + n)
+        is_car = slot >= m
+        tslot = np.minimum(slot, m - 1)
+        car = np.clip(slot - m, 0, n - 1)
+        last_x = np.where(is_car, state[due_e, car, X], out.state[due_e, tslot, X])
+        last_v = np.where(is_car, state[due_e, car, V] * np.cos(state[due_e, car, HEADING]), out.state[due_e, tslot, V])
+        last_rear = np.where(tail == self._phantom, np.inf, last_x - self._phl_flat[tail])
         gap = last_rear - (c.road_start + length)
         p = {name: t[name][kind] for name in ("accel", "time_headway", "min_gap", "delta", "inv_two_sqrt_ab",
                                                "emergency_decel")}  # fmt: skip

@@ -1,0 +1,197 @@
+"""The batched background traffic (simcore.traffic): IDM, learned cars as leaders, MOBIL,
+entry and exit at the level's density, seeding, the named errors, and seeing traffic
+within the visibility radius."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from simcore.batched_env import BatchedMultiAgentEnv
+from simcore.entities import EntityBatch
+from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+from simcore.observation import OTHER_DIM, ObservationLayout
+from simcore.rules import NoiseConfig
+from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError, VehicleClass
+from tests.simcore.conftest import toy_scenario
+
+CAR = VehicleClass()
+PARKED = VehicleClass(name="parked", max_speed=1e-6, accel=1e-9, politeness=0.0)  # stands still, stays in lane
+
+
+def standalone(config: TrafficConfig, envs: int = 1, agents: int = 2, seed: int = 0) -> tuple[BatchedTraffic, EntityBatch]:
+    """A provider reset for ``envs`` envs with the learned cars far off the road."""
+    provider = BatchedTraffic(config, 0.3, 0.15, seed=seed)
+    out = EntityBatch(envs, provider.capacity)
+    starts = np.zeros((envs, agents, STATE_DIM))
+    starts[..., Y] = -100.0
+    provider.reset(starts, np.zeros((envs, agents, 2)), np.arange(envs), out)
+    return provider, out
+
+
+def cars_away(envs: int = 1, agents: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    state = np.zeros((envs, agents, STATE_DIM))
+    state[..., Y] = -100.0
+    return state, np.zeros((envs, agents), dtype=bool)
+
+
+def one_lane(**changes: object) -> TrafficConfig:
+    base = {"lanes": 1, "road_start": 0.0, "road_end": 1000.0, "vehicle_types": (CAR, PARKED), "capacity": 4}
+    return TrafficConfig(**{**base, **changes})  # type: ignore[arg-type]
+
+
+def test_idm_stops_behind_a_stopped_leader_without_collision() -> None:
+    provider, out = standalone(one_lane())
+    provider.place(out, 0, [60.0], [0], speed=[0.0], kind=1)  # parked leader
+    provider.place(out, 0, [5.0], [0], speed=[CAR.max_speed * 0.5])
+    state, moving = cars_away()
+    smallest = np.inf
+    for _ in range(1500):
+        provider.step(state, moving, out)
+        lead, follow = out.state[0, 0], out.state[0, 1]
+        gap = lead[X] - follow[X] - out.half_length[0, 0] - out.half_length[0, 1]
+        smallest = min(smallest, gap)
+    assert out.state[0, 1, V] < 1e-3
+    assert 0.5 * CAR.min_gap < smallest <= gap < 2.0 * CAR.min_gap
+
+
+def test_free_road_speed_tends_to_the_desired_speed() -> None:
+    provider, out = standalone(one_lane(speed_limit=10.0))
+    provider.place(out, 0, [1.0], [0], speed=[0.0])
+    state, moving = cars_away()
+    for _ in range(600):
+        provider.step(state, moving, out)
+    v0 = min(CAR.max_speed, 10.0)
+    assert out.state[0, 0, V] == pytest.approx(v0, rel=0.01)
+    assert out.state[0, 0, V] <= v0
+
+
+def test_a_learned_car_is_a_leader_in_the_lane_of_its_centre() -> None:
+    config = one_lane(lanes=2, lane_change=False)
+    provider, out = standalone(config)
+    provider.place(out, 0, [5.0, 5.0], [0, 1], speed=[1.0, 1.0])
+    state, moving = cars_away()
+    state[0, 0, [X, Y]] = (40.0, 0.4)  # stopped, centre in lane 0
+    moving[0, 0] = True
+    state[0, 1, [X, Y]] = (40.0, 1.6)  # in lane 1 but not moving (finished): ignored
+    for _ in range(1500):
+        provider.step(state, moving, out)
+    behind_car = out.state[0, 0]
+    assert behind_car[V] < 1e-3 and behind_car[X] < 40.0 - 0.3
+    assert out.state[0, 1, X] > 100.0  # the lane-1 vehicle drove past the finished car
+
+
+def test_mobil_changes_lane_past_a_slow_leader_but_not_into_an_occupied_gap() -> None:
+    config = one_lane(lanes=2, capacity=6, lane_change_interval=0.1)
+    provider, out = standalone(config)
+    provider.place(out, 0, [20.0], [0], speed=[0.0], kind=1)  # parked in lane 0
+    (follower,) = provider.place(out, 0, [12.0], [0], speed=[1.0])
+    state, moving = cars_away()
+    for _ in range(30):
+        provider.step(state, moving, out)
+    assert provider.lane[0, follower] == 1 and out.state[0, follower, Y] == pytest.approx(1.5)
+    # the same scene with lane 1 occupied beside the follower: it stays and stops
+    provider, out = standalone(config)
+    provider.place(out, 0, [20.0], [0], speed=[0.0], kind=1)
+    (follower,) = provider.place(out, 0, [12.0], [0], speed=[1.0])
+    # a column parked beside it, with gaps (1.21) shorter than a car (1.29): no room anywhere
+    provider.place(out, 0, [12.5, 15.0, 17.5, 20.0], [1, 1, 1, 1], speed=0.0, kind=1)
+    for _ in range(200):
+        provider.step(state, moving, out)
+        assert provider.lane[0, follower] == 0
+    assert out.state[0, follower, V] < 1e-2
+
+
+def test_vehicles_enter_and_leave_and_the_density_stays_near_the_levels() -> None:
+    density = 36.0 * 3.5 / 1000.0  # 36 vehicles per km and lane, in vehicles per unit (3.5 m)
+    config = TrafficConfig(
+        vehicle_types=(dataclasses.replace(CAR, speed_dev=0.0),), density=(density,), inflow=(density * 2.0,)
+    )
+    provider, out = standalone(config, envs=64)
+    state, moving = cars_away(64)
+    counts = []
+    for _ in range(600):
+        provider.step(state, moving, out)
+        counts.append(out.mask.sum(axis=1).mean())
+        assert np.all(out.state[..., X][out.mask] - out.half_length[out.mask] <= config.road_end)
+    assert provider.stats["entered"] > 100 and provider.stats["exited"] > 100
+    expected = density * config.road_length * config.lanes
+    assert np.mean(counts[300:]) == pytest.approx(expected, rel=0.15)
+    assert out.mask.sum(axis=1).max() <= provider.capacity
+
+
+def test_seeding_is_reproducible() -> None:
+    density = 0.12
+    config = TrafficConfig(vehicle_types=(CAR, VehicleClass(name="van", share=0.3, length=1.7)),
+                           density=(density,), inflow=(0.2,))  # fmt: skip
+
+    def run(seed: int) -> np.ndarray:
+        world = BatchedMultiAgentEnv(toy_like(), 8, seed=seed, entities=BatchedTraffic(config, 0.3, 0.15))
+        world.reset()
+        for _ in range(40):
+            world.step(np.zeros((8, 2, 2)))
+        return np.concatenate([world.entities.state[world.entities.mask].ravel(), world.obs.ravel()])
+
+    assert np.array_equal(run(3), run(3))
+    assert not np.array_equal(run(3), run(4))
+
+
+def toy_like(**changes: object):  # type: ignore[no-untyped-def]
+    """The toy scenario of two agents (y = 2 and y = 0) without noise."""
+    return dataclasses.replace(toy_scenario(2, noise=NoiseConfig(0.0, 0.0, 0.0), max_steps=1000), **changes)
+
+
+@pytest.mark.parametrize(
+    ("build", "field"),
+    [
+        (lambda: TrafficConfig(density=(-0.1,)), "TrafficConfig.density"),
+        (lambda: VehicleClass(max_speed=-1.0), "VehicleClass.max_speed"),
+        (lambda: TrafficConfig(speed_limit=-2.0), "TrafficConfig.speed_limit"),
+        (lambda: TrafficConfig(density=(0.6,)), "TrafficConfig.density"),  # > 1 / (length + min_gap)
+        (lambda: TrafficConfig(density=(0.1,), capacity=3), "TrafficConfig.capacity"),
+        (lambda: TrafficConfig(density=(0.1, 0.2)), "TrafficConfig.density"),
+    ],
+)
+def test_bad_parameters_are_named_errors(build, field: str) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(TrafficConfigError, match=field.replace(".", r"\.") + r".*allowed|" + field.replace(".", r"\.")):
+        build()
+
+
+def test_too_many_vehicles_names_the_allowed_density() -> None:
+    spacing = CAR.length + CAR.min_gap
+    with pytest.raises(TrafficConfigError, match=rf"allowed \[0, {1.0 / spacing:.4g}"):
+        TrafficConfig(density=(0.6,))
+    with pytest.raises(TrafficConfigError, match=r"capacity' = 3 is too small .* allowed \[16, inf\)"):
+        TrafficConfig(density=(0.1,), capacity=3)
+
+
+def test_k_larger_than_the_capacity_is_a_named_error() -> None:
+    provider = BatchedTraffic(TrafficConfig(density=(0.1,)), 0.3, 0.15)
+    with pytest.raises(ValueError, match=r"num_observed_others must be in \[0, 2[0-9]\]"):
+        BatchedMultiAgentEnv(toy_like(num_observed_others=100), 1, entities=provider)
+
+
+@pytest.mark.parametrize("radius", [None, 3.0])
+def test_the_k_nearest_see_a_vehicle_within_the_radius_but_not_beyond(radius: float | None) -> None:
+    config = TrafficConfig(lanes=2, road_start=-5.0, road_end=5.0, vehicle_types=(PARKED,), capacity=4,
+                           start_clearance=0.0, start_clearance_behind=0.0)  # fmt: skip
+    scenario = toy_like(num_observed_others=3, observation_radius=radius)
+    world = BatchedMultiAgentEnv(scenario, 1, seed=0, entities=BatchedTraffic(config, 0.3, 0.15))
+    world.reset()
+    x0 = world.state[0, 0, X]  # agent 0 drives along y = 2, agent 1 along y = 0 (about 2 away)
+    world.provider.place(world.entities, 0, [x0 + 1.0, x0 + 4.0], [1, 1], speed=[0.0, 0.0])
+    world.step(np.zeros((1, 2, 2)))
+    me, cars = world.state[0, 0], world.entities.state[0]
+    distances = np.hypot(cars[:2, X] - me[X], cars[:2, Y] - me[Y])
+    assert distances[0] < 3.0 < distances[1]
+    others = world.obs[0, 0, ObservationLayout(3).others].reshape(3, OTHER_DIM)
+    seen = others[others[:, 6] == 1.0]
+    offsets = {round(float(dx), 9) for dx in seen[:, 0]}
+    other_agent, near, far = (round(float(x - me[X]), 9) for x in (world.state[0, 1, X], cars[0, X], cars[1, X]))
+    if radius is None:  # K = 3: the other agent and both vehicles
+        assert offsets == {other_agent, near, far}
+    else:  # the far vehicle's slot is empty, as an absent agent's
+        assert offsets == {other_agent, near}
+        assert np.all(others[others[:, 6] == 0.0] == 0.0)
