@@ -153,3 +153,41 @@ def test_a_binary_scenario_file_is_a_named_error(tmp_path: Path) -> None:
     path.write_bytes(bytes(range(128, 256)))
     with pytest.raises(ScenarioFileError, match=r"photo.toml[\s\S]*not a text \(UTF-8\) TOML file"):
         load_scenario(path)
+
+
+def test_the_batched_traffic_reads_the_same_tables_as_sumo() -> None:
+    """One parser: the file's batched traffic equals lanechange's for the shipped file, and
+    the MOBIL keys sit next to the vTypes."""
+    sf = load_scenario("C2")
+    assert [t.mobil_politeness for t in sf.vehicle_types] == [0.3, 0.3]
+    ours = sf.batched_env(2, seed=0, traffic="heavy")
+    theirs = lanechange.batched_env("C2", 2, seed=0, traffic="heavy")
+    assert ours.provider.config == theirs.provider.config
+    np.testing.assert_array_equal(ours.reset()[0], theirs.reset()[0])
+    np.testing.assert_array_equal(ours.entities.state, theirs.entities.state)
+    assert sf.lanechange_scenario().traffic_config is None  # no level, no traffic
+
+
+def test_format_1_files_without_the_new_keys_load_unchanged(tmp_path: Path) -> None:
+    text = (SCENARIO_DIR / "C2.toml").read_text()
+    old = "\n".join(line for line in text.splitlines() if not line.startswith("mobil_"))
+    path = tmp_path / "old.toml"
+    path.write_text(old)
+    sf = load_scenario(path)
+    assert sf == load_scenario("C2")  # the same content, the defaults filled in
+    assert sf.vehicle_types[0].mobil_threshold == 0.2  # the defaults are the shipped values
+
+
+def test_traffic_errors_name_the_field() -> None:
+    with pytest.raises(ScenarioFileError) as info:
+        load_scenario("C2", {"traffic": {"levels": {"heavy": {"density": 130.0}}}})
+    assert "traffic.levels.heavy.density: = 130 vehicles/km in lane 0 is more than the road holds" in str(info.value)
+    assert "allowed [0, 117.6]" in str(info.value)
+    with pytest.raises(ScenarioFileError, match=r"traffic.vehicle_types\[0\].mobil_politeness: .*allowed \[0.0, 1.0\]"):
+        load_scenario("C2", {"traffic": {"vehicle_types": [{"id": "car", "mobil_politeness": 2.0}]}})
+    with pytest.raises(ScenarioFileError, match=r"traffic.vehicle_types\[0\].max_speed: .*out of range"):
+        load_scenario("C2", {"traffic": {"vehicle_types": [{"id": "car", "max_speed": -1.0}]}})
+    with pytest.raises(ScenarioFileError, match=r"traffic.levels.light.density: .*out of range"):
+        load_scenario("C2", {"traffic": {"levels": {"light": {"density": -1.0}}}})
+    with pytest.raises(ScenarioFileError, match=r"agents.traffic: unknown key"):
+        load_scenario("C2", {"agents": {"traffic": "medium"}})

@@ -1,0 +1,98 @@
+"""Background traffic wired into the lane change: ``batched_env(..., traffic=LEVEL)`` and
+everything built from the config (registry, views), the scenario file's levels, the
+default without traffic unchanged, and the SUMO host's observation layout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lanechange
+from lanechange.scenario import SCENARIO_DIR, shipped_traffic
+from simcore.entities import NoEntities
+from simcore.registry import make_batched
+from simcore.traffic import BatchedTraffic, TrafficConfigError
+from simcore.traffic_file import load_traffic_spec
+
+
+def test_the_level_comes_from_the_variants_scenario_file() -> None:
+    env = lanechange.batched_env("C2", 4, seed=0, traffic="medium")
+    provider = env.provider
+    assert isinstance(provider, BatchedTraffic)
+    spec = load_traffic_spec(SCENARIO_DIR / "C2.toml")
+    config = provider.config
+    # 36 vehicles per km and lane on 20 + 12 + 8 units of 3.5 m: round(5.04) = 5 per lane
+    assert config.lane_density == pytest.approx((36.0 * 3.5 / 1000.0,) * 4)
+    assert config.lane_counts == (5, 5, 5, 5)
+    assert (config.road_start, config.road_end) == (-20.0, 20.0)
+    assert [t.name for t in config.vehicle_types] == [t.id for t in spec.vehicle_types] == ["car", "van"]
+    van = config.vehicle_types[1]
+    assert van.length == pytest.approx(6.0 / 3.5) and van.time_headway == 1.2 and van.accel == pytest.approx(1.8 / 3.5)
+    assert config.lane_inflow == pytest.approx(tuple(q / 3600.0 for q in spec.inflow("medium")))
+    assert provider.observed is False  # the file's traffic.observe
+    obs, _ = env.reset()
+    assert env.entities.mask.sum(axis=1).min() > 10
+    assert obs.shape == (4, 2, 17)
+
+
+def test_light_and_heavy_differ_and_none_brings_no_vehicles() -> None:
+    counts = {}
+    for level in ("none", "light", "heavy"):
+        env = lanechange.batched_env("C2-fixed", 16, seed=1, traffic=level)
+        env.reset()
+        counts[level] = env.entities.mask.sum() / 16 if env.provider.capacity else 0.0
+    assert counts["none"] == 0.0
+    assert 3 < counts["light"] < 10 < 25 < counts["heavy"] < 40
+
+
+def test_unknown_level_is_a_named_error_listing_the_levels() -> None:
+    with pytest.raises(TrafficConfigError, match=r"unknown traffic level 'rush'.*'traffic'.*\['none', 'light'"):
+        lanechange.batched_env("C2", 1, traffic="rush")
+
+
+def test_seeing_traffic_and_k_larger_than_the_capacity() -> None:
+    env = lanechange.batched_env("C2", 8, seed=2, traffic="medium", observe_traffic=True, num_observed_others=6)
+    obs, _ = env.reset()
+    others = obs[..., 10:].reshape(8, 2, 6, 7)
+    assert others[..., 6].sum(axis=-1).min() == 6  # the road is full enough: six present slots
+    capacity = env.provider.capacity
+    with pytest.raises(ValueError, match=rf"num_observed_others must be in \[0, {capacity + 1}\]"):
+        lanechange.batched_env("C2", 1, traffic="medium", observe_traffic=True, num_observed_others=capacity + 2)
+    with pytest.raises(ValueError, match=r"observation_radius' = -1"):
+        lanechange.batched_env("C2", 1, observation_radius=-1.0)
+
+
+def test_registry_and_views_build_the_same_traffic() -> None:
+    a = make_batched("C2", 4, seed=5, traffic="light", observe_traffic=True, num_observed_others=3)
+    b = lanechange.batched_env("C2", 4, seed=5, traffic="light", observe_traffic=True, num_observed_others=3)
+    actions = np.random.default_rng(0).uniform(-1, 1, (50, 4, 2, 2))
+    for env in (a, b):
+        env.reset()
+        for step in actions:
+            env.step(step)
+    np.testing.assert_array_equal(a.obs, b.obs)
+    np.testing.assert_array_equal(a.entities.state, b.entities.state)
+    view = lanechange.parallel_env("C2", traffic="light")
+    view.reset(seed=0)
+    assert isinstance(view.batched.provider, BatchedTraffic)
+
+
+def test_without_traffic_nothing_changes() -> None:
+    plain = lanechange.batched_env("C2", 32, seed=7)
+    explicit = lanechange.batched_env("C2", 32, seed=7, traffic=None, observation_radius=None)
+    assert isinstance(plain.provider, NoEntities) and isinstance(explicit.provider, NoEntities)
+    actions = np.random.default_rng(1).uniform(-1, 1, (60, 32, 2, 2))
+    for env in (plain, explicit):
+        env.reset()
+        for step in actions:
+            out = env.step(step)
+    np.testing.assert_array_equal(plain.obs, explicit.obs)
+    assert "broken_traffic" not in out[-1]
+
+
+def test_the_shipped_spec_is_cached_and_follows_the_lane_count() -> None:
+    assert shipped_traffic("C2", 4) is shipped_traffic("C2", 4)
+    env = lanechange.batched_env("C2", 2, seed=0, traffic="medium", lanes=5)
+    assert env.provider.config.lanes == 5
+    env.reset()
+    assert env.entities.state[..., 1][env.entities.mask].max() < 5.0
