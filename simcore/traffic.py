@@ -295,7 +295,6 @@ class BatchedTraffic(EntityProvider):
     def _allocate(self, e: int, n: int) -> None:
         m, lanes = self.capacity, self.config.lanes
         self._num_envs, self._num_agents = e, n
-        self.lane = np.zeros((e, m), dtype=np.int64)
         # the parameters of every slot, one [E, M] row per name of PARAMS (gathered together)
         self._param_rows = np.ones((len(self.PARAMS), e, m))
         self._param_flat = self._param_rows.reshape(len(self.PARAMS), e * m)
@@ -317,6 +316,10 @@ class BatchedTraffic(EntityProvider):
         self._phl[:, m:] = self.agent_half_length
         self._phantom = e * p
         self._plane = np.zeros((e, p), dtype=np.int64)
+        # the traffic's own state: views of the pool (the entity batch gets x and v each
+        # step); ``lane`` is ``lanes`` for an empty slot, so it sorts after every lane
+        self.lane, self.x, self.v, self.hl = (a[:, :m] for a in (self._plane, self._px, self._pv, self._phl))
+        self.lane.fill(lanes)
         self._key = np.zeros((e, p))
         self._width = self.config.road_length + 64.0
         self._key_offset = self.config.road_start - 16.0
@@ -400,6 +403,9 @@ class BatchedTraffic(EntityProvider):
         v0 = self._set_vehicles(envs, slots, kinds, np.ones(len(x)))
         self.lane[env, slots] = lane
         t = self._table
+        self.x[env, slots] = x
+        self.v[env, slots] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
+        self.hl[env, slots] = 0.5 * t["length"][kinds]
         out.state[env, slots] = 0.0
         out.state[env, slots, X] = x
         out.state[env, slots, Y] = (lane + 0.5) * self.config.lane_width
@@ -417,6 +423,7 @@ class BatchedTraffic(EntityProvider):
             self._allocate(int(np.max(rows)) + 1 if len(rows) else r, n)
         if len(rows) == 0:
             return
+        self.lane[rows] = c.lanes  # every slot empty
         self.next_arrival[rows] = self._first_arrivals(r)
         kind, factor = self._draw_types((r, c.lanes))
         self.pending_type[rows], self.pending_factor[rows] = kind, factor
@@ -447,7 +454,10 @@ class BatchedTraffic(EntityProvider):
         env = np.repeat(np.asarray(rows), count).reshape(r, count)
         slot = np.broadcast_to(np.arange(count), (r, count))
         v0 = self._set_vehicles(env, slot, kind, factor)
-        self.lane[env, slot] = lane_of
+        self.lane[env, slot] = np.where(hit, c.lanes, lane_of)
+        self.x[env, slot] = x
+        self.v[env, slot] = v0
+        self.hl[env, slot] = 0.5 * length
         out.state[:, :count, X] = x
         out.state[:, :count, Y] = y
         out.state[:, :count, V] = v0
@@ -483,19 +493,14 @@ class BatchedTraffic(EntityProvider):
         s = out.state
         mask = out.mask
         self.steps += 1
-        # ---- the pool: traffic slots then moving learned cars, sorted by (env, lane, x)
-        px, pv, phl, plane, key = self._px, self._pv, self._phl, self._plane, self._key
-        px[:, :m] = s[..., X]
+        # ---- the pool: traffic slots (its own arrays) then the moving learned cars, sorted by (env, lane, x)
+        px, pv, plane, key = self._px, self._pv, self._plane, self._key
         px[:, m:] = state[..., X]
-        pv[:, :m] = s[..., V]
         np.multiply(state[..., V], np.cos(state[..., HEADING]), out=pv[:, m:])
-        phl[:, :m] = out.half_length
-        plane[:, :m] = self.lane
         car_lane = np.floor_divide(state[..., Y], c.lane_width)
         np.clip(car_lane, 0, lanes - 1, out=car_lane)
+        np.copyto(car_lane, lanes, where=~moving)
         plane[:, m:] = car_lane
-        np.copyto(plane[:, :m], lanes, where=~mask)  # absent: group ``lanes``, after the lanes
-        np.copyto(plane[:, m:], lanes, where=~moving)
         np.add(plane, self._group_base, out=key)
         key *= self._width
         key += px
@@ -519,7 +524,7 @@ class BatchedTraffic(EntityProvider):
         te, tq = np.nonzero(first)
         tail[te, sg[te, tq]] = order[te, tq]
         li = leader_of.reshape(px.shape)[:, :m]
-        x, v, hl = s[..., X], s[..., V], out.half_length
+        x, v, hl = self.x, self.v, self.hl
         gap = self._px_flat[li]
         gap -= self._phl_flat[li]
         gap -= x
@@ -529,19 +534,21 @@ class BatchedTraffic(EntityProvider):
         if c.lane_change and lanes > 1:
             self._lane_changes(order, sg, gap, li, acc, mask, m, out)
         # ---- integrate (Euler, as SUMO's default)
-        v_new = acc
-        v_new *= c.dt
-        v_new += v
-        np.maximum(v_new, 0.0, out=v_new)
-        s[..., V] = v_new
-        v_new *= c.dt
-        s[..., X] += v_new
+        acc *= c.dt
+        v += acc
+        np.maximum(v, 0.0, out=v)
+        acc[...] = v
+        acc *= c.dt
+        x += acc
+        s[..., V] = v
+        s[..., X] = x
         # ---- exits
-        gone = s[..., X] - hl > c.road_end
+        gone = x - hl > c.road_end
         gone &= mask
         if gone.any():
             self.stats["exited"] += int(np.count_nonzero(gone))
             mask &= ~gone
+            self.lane[gone] = lanes
         self._arrivals(state, moving, out)
 
     def _lane_changes(
@@ -563,25 +570,47 @@ class BatchedTraffic(EntityProvider):
         flat_g = sg.ravel()
         pos = self._pos
         pos[flat_order] = self._positions.ravel()  # sorted position of each pool member (within its row)
-        me = ce * p + cm  # the candidates' pool indices
-        cflat = ce * p + pos[me]  # their sorted indices
+        flat_acc = acc.ravel()
+        rows = self._param_flat
+        accel, inv_v0 = self.PARAMS.index("accel"), self.PARAMS.index("inv_v0")
+
+        def held(slots: np.ndarray) -> np.ndarray:
+            """How much the leader holds each slot back: free-road minus actual acceleration."""
+            ratio = self.v.ravel()[slots] * rows[inv_v0, slots]
+            ratio *= ratio
+            return rows[accel, slots] * (1.0 - ratio * ratio) - flat_acc[slots]
+
+        def followers(ce: np.ndarray, cm: np.ndarray) -> tuple[np.ndarray, ...]:
+            me = ce * p + cm  # pool indices
+            cflat = ce * p + pos[me]  # sorted indices
+            lane = self.lane[ce, cm]
+            prev = np.maximum(cflat - 1, 0)
+            fo = flat_order[prev]  # the old follower: sorted predecessor in the same lane
+            fo_traffic = (pos[me] > 0) & (flat_g[prev] == lane) & (fo - ce * p < m)
+            ci = ce * m + cm
+            fi = np.where(fo_traffic, ce * m + (fo - ce * p), ci)
+            return me, lane, fo, fo_traffic, ci, fi
+
+        me, lane, fo, fo_traffic, ci, fi = followers(ce, cm)
+        # only vehicles held back (or holding their follower back) can gain more than the
+        # threshold by a change (a vehicle's acceleration is at most its free-road one); with
+        # a keep-right bias, every vehicle off lane 0 is considered
+        gain = held(ci) + rows[self.PARAMS.index("politeness"), ci] * np.where(fo_traffic, held(fi), 0.0)
+        gain += rows[self.PARAMS.index("keep_right"), ci] * (lane > 0)
+        keep = gain > rows[self.PARAMS.index("threshold"), ci]
+        if not keep.any():
+            return
+        ce, cm = ce[keep], cm[keep]
+        me, lane, fo, fo_traffic, ci, fi = followers(ce, cm)
         x, v, hl = fx[me], fv[me], fhl[me]
-        lane = self.lane[ce, cm]
-        ci = ce * m + cm  # the candidates' slots, flat
         params = self._gather_params(ci)
-        acc_now = acc.ravel()[ci]
-        # the old follower: sorted predecessor in the same lane (its gain when the candidate leaves)
-        prev = np.maximum(cflat - 1, 0)
-        has_f = (pos[me] > 0) & (flat_g[prev] == lane)
-        fo = flat_order[prev]  # pool index
-        fo_traffic = has_f & (fo - ce * p < m)
-        fi = np.where(fo_traffic, ce * m + (fo - ce * p), ci)
+        acc_now = flat_acc[ci]
         lead_gap = gap.ravel()[ci]
         leader = li.ravel()[ci]
         gap_after = 2.0 * hl + lead_gap + (x - hl - fx[fo] - fhl[fo])
         f_speed = fv[fo]
         acc_fo_after = _idm(f_speed, gap_after, f_speed - fv[leader], self._gather_params(fi), self._delta4)
-        old_term = np.where(fo_traffic, acc_fo_after - acc.ravel()[fi], 0.0)
+        old_term = np.where(fo_traffic, acc_fo_after - flat_acc[fi], 0.0)
         best = np.full(len(ce), -np.inf)
         best_lane = lane.copy()
         best_acc = acc_now.copy()
@@ -652,20 +681,13 @@ class BatchedTraffic(EntityProvider):
         v0 = np.minimum(t["max_speed"][kind], c.speed_limit * factor)
         # the last road user of the lane (the first of its sorted run this step), where it is now
         tail = self._tail[due_e, due_l]
-        m, n = self.capacity, state.shape[1]
-        slot = tail - due_e * (m + n)
-        is_car = slot >= m
-        tslot = np.minimum(slot, m - 1)
-        car = np.clip(slot - m, 0, n - 1)
-        last_x = np.where(is_car, state[due_e, car, X], out.state[due_e, tslot, X])
-        last_v = np.where(is_car, state[due_e, car, V] * np.cos(state[due_e, car, HEADING]), out.state[due_e, tslot, V])
-        last_rear = np.where(tail == self._phantom, np.inf, last_x - self._phl_flat[tail])
+        last_rear = self._px_flat[tail] - self._phl_flat[tail]  # the phantom: far ahead
+        last_v = self._pv_flat[tail]
         gap = last_rear - (c.road_start + length)
         p = {name: t[name][kind] for name in ("accel", "time_headway", "min_gap", "delta", "inv_two_sqrt_ab",
                                                "emergency_decel")}  # fmt: skip
         p["inv_v0"] = 1.0 / v0
-        acc = _idm(v0, np.where(np.isfinite(gap), gap, _NO_GAP), np.where(np.isfinite(gap), v0 - last_v, 0.0),
-                   p, self._delta4)  # fmt: skip
+        acc = _idm(v0, gap, v0 - last_v, p, self._delta4)
         room = acc >= -t["decel"][kind]
         # free slots: the rank-th inserting lane of an env takes that env's rank-th free slot
         inserted_before = np.cumsum(room)
@@ -679,6 +701,9 @@ class BatchedTraffic(EntityProvider):
             ie, il, islot, ik = due_e[insert], due_l[insert], slot[insert], kind[insert]
             self._set_vehicles(ie, islot, ik, factor[insert])
             self.lane[ie, islot] = il
+            self.x[ie, islot] = c.road_start + 0.5 * length[insert]
+            self.v[ie, islot] = v0[insert]
+            self.hl[ie, islot] = 0.5 * length[insert]
             new = out.state[ie, islot]
             new[:, X] = c.road_start + 0.5 * length[insert]
             new[:, Y] = (il + 0.5) * c.lane_width

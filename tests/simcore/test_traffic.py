@@ -11,7 +11,7 @@ import pytest
 
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.entities import EntityBatch
-from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+from simcore.kinematics import STATE_DIM, V, X, Y
 from simcore.observation import OTHER_DIM, ObservationLayout
 from simcore.rules import NoiseConfig
 from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError, VehicleClass
@@ -21,7 +21,9 @@ CAR = VehicleClass()
 PARKED = VehicleClass(name="parked", max_speed=1e-6, accel=1e-9, politeness=0.0)  # stands still, stays in lane
 
 
-def standalone(config: TrafficConfig, envs: int = 1, agents: int = 2, seed: int = 0) -> tuple[BatchedTraffic, EntityBatch]:
+def standalone(
+    config: TrafficConfig, envs: int = 1, agents: int = 2, seed: int = 0
+) -> tuple[BatchedTraffic, EntityBatch]:
     """A provider reset for ``envs`` envs with the learned cars far off the road."""
     provider = BatchedTraffic(config, 0.3, 0.15, seed=seed)
     out = EntityBatch(envs, provider.capacity)

@@ -191,3 +191,28 @@ def test_traffic_errors_name_the_field() -> None:
         load_scenario("C2", {"traffic": {"levels": {"light": {"density": -1.0}}}})
     with pytest.raises(ScenarioFileError, match=r"agents.traffic: unknown key"):
         load_scenario("C2", {"agents": {"traffic": "medium"}})
+
+
+def test_sumo_with_observe_true_has_the_batched_traffic_layout_and_radius(cache_dir: Path) -> None:
+    import sumo_scenarios
+
+    config = {"num_observed_others": 4, "observation_radius": 3.0}
+    batched = lanechange.batched_env("C2", 1, seed=0, traffic="light", observe_traffic=True, **config)
+    env = sumo_scenarios.parallel_env(
+        "C2", "light", cache_dir=str(cache_dir), traffic_config={"observe": True}, **config
+    )
+    try:
+        obs, _ = env.reset(seed=0)
+        assert env.layout == batched.layout and env.batched.radius == batched.radius == 3.0
+        for _ in range(20):
+            obs, *_ = env.step({a: np.array([0.5, 0.0]) for a in env.agents})
+        world = env.batched
+        for agent in env.possible_agents:
+            if agent not in obs:
+                continue
+            others = obs[agent][world.layout.others].reshape(4, 7)
+            seen = others[others[:, 6] == 1.0]
+            # every present slot is within the radius (noise: at most 0.1 per coordinate)
+            assert np.all(np.hypot(seen[:, 0], seen[:, 1]) <= 3.0 + 0.3)
+    finally:
+        env.close()

@@ -1,0 +1,102 @@
+"""Batched C2 with background traffic: env-steps per second on one core, against no traffic in the same run.
+
+Configurations (all ``lanechange.batched_env("C2", num_envs, ...)``, autoreset on, uniform
+random actions from a pre-generated pool of 64 steps):
+
+* ``no traffic``: the default env (the baseline);
+* ``medium, unobserved``: ``traffic="medium"`` (about 20 vehicles per env; the cars collide
+  with the traffic but their others part holds the other car only, K = 1);
+* ``medium, observed K=4 r=4``: ``observe_traffic=True, num_observed_others=4,
+  observation_radius=4.0`` (the cars see their 4 nearest road users within 4 units);
+* ``static 20 entities, observed K=4``: 20 scripted constant-velocity entities, the world's
+  own entity cost (collisions and the pooled observation) without a traffic model.
+
+The configurations are stepped in alternating blocks of about ``--seconds`` CPU seconds
+each (so all see the same machine load), ``--repeats`` times; rates are env steps (one
+step of one env, both cars) per second of the process's CPU time, median of the blocks,
+with the ratio to the baseline of the same run. Threads are pinned to 1 before numpy loads.
+
+    .venv/bin/python benchmarks/traffic_throughput.py                 # docs/traffic.md
+    .venv/bin/python benchmarks/traffic_throughput.py --num-envs 256 --repeats 3
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_var] = "1"
+
+import argparse  # noqa: E402  (the thread settings must precede the numpy import)
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import time  # noqa: E402
+from collections.abc import Callable  # noqa: E402
+from typing import Any  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import lanechange  # noqa: E402
+from simcore.batched_env import BatchedMultiAgentEnv  # noqa: E402
+from simcore.entities import ConstantVelocityEntities  # noqa: E402
+
+
+def static_entities(num_envs: int, seed: int) -> BatchedMultiAgentEnv:
+    count = 20
+    initial = np.zeros((count, 5))
+    initial[:, 0] = np.linspace(-20.0, 20.0, count)
+    initial[:, 1] = 0.5 + np.arange(count) % 4
+    provider = ConstantVelocityEntities(initial, 0.64, 0.26, 0.1)
+    scenario = lanechange.make_scenario("C2", num_observed_others=4)
+    return BatchedMultiAgentEnv(scenario, num_envs, seed=seed, entities=provider)
+
+
+CONFIGS: dict[str, Callable[[int, int], Any]] = {
+    "no traffic": lambda e, s: lanechange.batched_env("C2", e, seed=s),
+    "medium, unobserved": lambda e, s: lanechange.batched_env("C2", e, seed=s, traffic="medium"),
+    "medium, observed K=4 r=4": lambda e, s: lanechange.batched_env(
+        "C2", e, seed=s, traffic="medium", observe_traffic=True, num_observed_others=4, observation_radius=4.0
+    ),
+    "static 20 entities, observed K=4": static_entities,
+}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--num-envs", type=int, default=1024)
+    parser.add_argument("--seconds", type=float, default=2.0)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    e = args.num_envs
+    envs = {name: build(e, args.seed) for name, build in CONFIGS.items()}
+    actions = np.random.default_rng(args.seed).uniform(-1.0, 1.0, (64, e, 2, 2))
+    steps = {}
+    for name, env in envs.items():
+        env.reset()
+        start = time.process_time()
+        for k in range(20):
+            env.step(actions[k % 64])
+        steps[name] = max(5, int(args.seconds / ((time.process_time() - start) / 20)))
+    rates: dict[str, list[float]] = {name: [] for name in envs}
+    vehicles: dict[str, list[float]] = {name: [] for name in envs}
+    for _ in range(args.repeats):
+        for name, env in envs.items():
+            start = time.process_time()
+            for k in range(steps[name]):
+                env.step(actions[k % 64])
+            rates[name].append(steps[name] * e / (time.process_time() - start))
+            vehicles[name].append(float(env.entities.mask.sum()) / e)
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    print(f"num_envs = {e}, {args.repeats} blocks of ~{args.seconds:g} CPU s each, env-steps per CPU second")
+    base = statistics.median(rates["no traffic"])
+    print("| configuration | vehicles per env | env-steps/s (median) | best | ratio to no traffic |")
+    print("|---|---|---|---|---|")
+    for name in envs:
+        median = statistics.median(rates[name])
+        print(f"| {name} | {statistics.mean(vehicles[name]):.1f} | {median:,.0f} | {max(rates[name]):,.0f} "
+              f"| {median / base:.3f} |")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
