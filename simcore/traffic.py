@@ -299,6 +299,8 @@ class BatchedTraffic(EntityProvider):
         self._param_rows = np.ones((len(self.PARAMS), e, m))
         self._param_flat = self._param_rows.reshape(len(self.PARAMS), e * m)
         self.params = {name: self._param_rows[i] for i, name in enumerate(self.PARAMS)}
+        # the same values slot by slot ([E * M, len(PARAMS)]), so a few slots' parameters are one gather
+        self._param_by_slot = np.ones((e * m, len(self.PARAMS)))
         self.v0 = np.ones((e, m))
         self.next_arrival = np.full((e, lanes), np.inf)
         self.pending_type = np.zeros((e, lanes), dtype=np.int64)
@@ -371,6 +373,8 @@ class BatchedTraffic(EntityProvider):
                 self.params[name][env, slot] = 1.0 / v0
             else:
                 self.params[name][env, slot] = t[name][kind]
+        flat = (np.asarray(env) * self.capacity + np.asarray(slot)).ravel()
+        self._param_by_slot[flat] = self._param_flat[:, flat].T
         return v0
 
     def place(
@@ -664,8 +668,8 @@ class BatchedTraffic(EntityProvider):
 
     def _gather_params(self, flat_slots: np.ndarray) -> dict[str, np.ndarray]:
         """Every parameter of the slots ``flat_slots`` (indices into the flattened ``[E, M]``), in one gather."""
-        rows = self._param_flat[:, flat_slots]
-        return {name: rows[i] for i, name in enumerate(self.PARAMS)}
+        rows = self._param_by_slot[flat_slots]
+        return {name: rows[:, i] for i, name in enumerate(self.PARAMS)}
 
     def _arrivals(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
         """Advance the arrival clocks and insert the arrivals that have room (module docstring)."""
