@@ -3,7 +3,7 @@
 ================  ==========================================================
 Import            ``import sumo_scenarios`` (never needs SUMO; SUMO is imported when
                   an env first resets)
-Scenarios         shipped: ``C2``, ``C2-fixed`` (``sumo_scenarios/scenarios/*.toml``); or
+Scenarios         shipped: ``C2``, ``C2-fixed`` (``lanechange/scenarios/*.toml``); or
                   a path to your own ``.toml`` (format: ``sumo_scenarios/README.md``)
 Traffic levels    ``none``, ``light``, ``medium`` (about 20 vehicles), ``heavy``
 Agents            ``bottom``, ``top`` (the learned cars)
