@@ -330,6 +330,9 @@ class BatchedMultiAgentEnv:
         }
         if self.provider.capacity:
             state["entities"] = self.entities.copy_state()
+            provider_state = getattr(self.provider, "get_state", None)  # a provider with state of its own
+            if provider_state is not None:
+                state["provider"] = provider_state()
         return state
 
     def set_state(self, state: dict[str, Any]) -> None:
@@ -345,6 +348,8 @@ class BatchedMultiAgentEnv:
         self.rng.bit_generator.state = state["rng"]
         if "entities" in state:
             self.entities.load_state(state["entities"])
+        if "provider" in state:
+            self.provider.set_state(state["provider"])  # type: ignore[attr-defined]
 
     def broken_by_kind(self) -> dict[str, np.ndarray]:
         """``{kind: [E, N]}``: which agents broke on each of :data:`COLLISION_KINDS` this episode."""

@@ -53,7 +53,6 @@ learned cars' draws never shift. The parameters are a typed, validated
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -63,7 +62,7 @@ import numpy as np
 from simcore.config import ConfigError, bounded, choice, validate
 from simcore.entities import EntityBatch, EntityError, EntityProvider
 from simcore.geometry import boxes_overlap
-from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
+from simcore.kinematics import HEADING, V, X, Y
 
 TRAFFIC_SEED_STREAM = 0x7AFF1C
 """Second word of the provider's seed (``default_rng([seed, TRAFFIC_SEED_STREAM])``)."""
@@ -335,6 +334,40 @@ class BatchedTraffic(EntityProvider):
         self._pos = np.zeros(e * p, dtype=np.int64)
         self._tail = np.zeros((e, lanes + 1), dtype=np.int64)
         self._first = np.ones((e, p), dtype=bool)
+
+    _STATE_ARRAYS = ("_px_flat", "_pv_flat", "_phl_flat", "_plane", "_param_rows", "_param_by_slot", "v0",
+                     "next_arrival", "pending_type", "pending_factor")  # fmt: skip
+
+    def get_state(self) -> dict[str, Any]:
+        """Copies of the provider's own state (vehicles, parameters, arrival clocks, step
+        counter, generator, stats): with the world's entity arrays, enough to continue exactly
+        (:meth:`simcore.batched_env.BatchedMultiAgentEnv.get_state` includes it)."""
+        if self._num_envs == 0:
+            return {}
+        return {
+            "arrays": {name: getattr(self, name).copy() for name in self._STATE_ARRAYS},
+            "steps": self.steps,
+            "rng": self.rng.bit_generator.state,
+            "stats": dict(self.stats),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore what :meth:`get_state` returned (after a reset of a world of the same shape)."""
+        if not state:
+            return
+        if self._num_envs == 0:
+            raise EntityError("restore the traffic state after the world's reset (the provider allocates there)")
+        for name, value in state["arrays"].items():
+            current = getattr(self, name)
+            value = np.asarray(value)
+            if value.shape != current.shape:
+                raise EntityError(
+                    f"saved traffic array {name!r} has shape {value.shape}, the provider has {current.shape}"
+                )
+            current[...] = value
+        self.steps = int(state["steps"])
+        self.rng.bit_generator.state = state["rng"]
+        self.stats = dict(state["stats"])
 
     def seed(self, seed: int | None) -> None:
         if seed is not None:
@@ -738,11 +771,4 @@ class BatchedTraffic(EntityProvider):
         return out
 
 
-def config_dict(config: TrafficConfig) -> dict[str, Any]:
-    """A plain dict of a traffic config (vehicle types as dicts), for logs and tests."""
-    out = dataclasses.asdict(config)
-    out["vehicle_types"] = [dataclasses.asdict(t) for t in config.vehicle_types]
-    return out
-
-
-__all__ = ["STATE_DIM", "BatchedTraffic", "TrafficConfig", "TrafficConfigError", "VehicleClass", "config_dict"]
+__all__ = ["BatchedTraffic", "TrafficConfig", "TrafficConfigError", "VehicleClass"]

@@ -197,3 +197,20 @@ def test_the_k_nearest_see_a_vehicle_within_the_radius_but_not_beyond(radius: fl
     else:  # the far vehicle's slot is empty, as an absent agent's
         assert offsets == {other_agent, near}
         assert np.all(others[others[:, 6] == 0.0] == 0.0)
+
+
+def test_the_world_state_restores_the_traffic_exactly() -> None:
+    config = TrafficConfig(vehicle_types=(CAR,), density=(0.12,), inflow=(0.3,))
+    world = BatchedMultiAgentEnv(toy_like(), 4, seed=1, entities=BatchedTraffic(config, 0.3, 0.15))
+    world.reset()
+    actions = np.random.default_rng(0).uniform(-1, 1, (30, 4, 2, 2))
+    for step in actions[:10]:
+        world.step(step)
+    saved = world.get_state()
+    runs = []
+    for _ in range(2):
+        world.set_state(saved)
+        for step in actions[10:]:
+            world.step(step)
+        runs.append(np.concatenate([world.entities.state.ravel(), world.obs.ravel(), world.entities.mask.ravel()]))
+    np.testing.assert_array_equal(runs[0], runs[1])
