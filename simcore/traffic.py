@@ -648,39 +648,44 @@ class BatchedTraffic(EntityProvider):
         f_speed = fv[fo]
         acc_fo_after = _idm(f_speed, gap_after, f_speed - fv[leader], self._gather_params(fi), self._delta4)
         old_term = np.where(fo_traffic, acc_fo_after - flat_acc[fi], 0.0)
-        best = np.full(len(ce), -np.inf)
-        best_lane = lane.copy()
-        best_acc = acc_now.copy()
+        # both neighbour lanes in one pass: the first C entries look right (lane - 1), the next C left
+        count = len(ce)
+        d = np.repeat([-1, 1], count)
+        ce2, x2, v2, hl2, ci2 = (np.concatenate((a, a)) for a in (ce, x, v, hl, ci))
+        params2 = {k: np.concatenate((a, a)) for k, a in params.items()}
+        target = np.concatenate((lane, lane)) + d
         top = e * p - 1
-        for d in (-1, 1):
-            target = lane + d
-            valid = (target >= 0) & (target < lanes)
-            base = (ce * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
-            idx = np.searchsorted(flat_key, base + (x - self._key_offset))
-            ahead = np.minimum(idx, top)
-            behind = np.maximum(idx - 1, 0)
-            has_nl = (idx <= top) & (flat_key[ahead] >= base) & (flat_key[ahead] < base + self._width)
-            has_nf = (idx > 0) & (flat_key[behind] >= base) & (flat_key[behind] < base + self._width)
-            nl = np.where(has_nl, flat_order[ahead], self._phantom)
-            nf = flat_order[behind]
-            gap_front = fx[nl] - fhl[nl] - x - hl
-            gap_back = np.where(has_nf, x - hl - fx[nf] - fhl[nf], _NO_GAP)
-            acc_self = _idm(v, gap_front, v - fv[nl], params, self._delta4)
-            nf_traffic = has_nf & (nf - ce * p < m)
-            nparams = self._gather_params(np.where(nf_traffic, ce * m + (nf - ce * p), ci))
-            nf_speed = fv[nf]
-            acc_nf_after = _idm(nf_speed, gap_back, nf_speed - v, nparams, self._delta4)
-            gap_nf_now = fx[nl] - fhl[nl] - fx[nf] - fhl[nf]
-            acc_nf_now = _idm(nf_speed, gap_nf_now, nf_speed - fv[nl], nparams, self._delta4)
-            safe = valid & (gap_front > 0.0) & (gap_back > 0.0) & (acc_self >= -params["safe_decel"])
-            safe &= ~has_nf | (acc_nf_after >= -params["safe_decel"])
-            new_term = np.where(nf_traffic, acc_nf_after - acc_nf_now, 0.0)
-            incentive = acc_self - acc_now + params["politeness"] * (new_term + old_term)
-            incentive -= params["keep_right"] * d + params["threshold"]
-            better = safe & (incentive > 0.0) & (incentive > best)
-            best = np.where(better, incentive, best)
-            best_lane = np.where(better, target, best_lane)
-            best_acc = np.where(better, acc_self, best_acc)
+        valid = (target >= 0) & (target < lanes)
+        base = (ce2 * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
+        idx = np.searchsorted(flat_key, base + (x2 - self._key_offset))
+        ahead = np.minimum(idx, top)
+        behind = np.maximum(idx - 1, 0)
+        has_nl = (idx <= top) & (flat_key[ahead] >= base) & (flat_key[ahead] < base + self._width)
+        has_nf = (idx > 0) & (flat_key[behind] >= base) & (flat_key[behind] < base + self._width)
+        nl = np.where(has_nl, flat_order[ahead], self._phantom)
+        nf = flat_order[behind]
+        gap_front = fx[nl] - fhl[nl] - x2 - hl2
+        gap_back = np.where(has_nf, x2 - hl2 - fx[nf] - fhl[nf], _NO_GAP)
+        acc_self = _idm(v2, gap_front, v2 - fv[nl], params2, self._delta4)
+        nf_traffic = has_nf & (nf - ce2 * p < m)
+        nparams = self._gather_params(np.where(nf_traffic, ce2 * m + (nf - ce2 * p), ci2))
+        nf_speed = fv[nf]
+        acc_nf_after = _idm(nf_speed, gap_back, nf_speed - v2, nparams, self._delta4)
+        gap_nf_now = fx[nl] - fhl[nl] - fx[nf] - fhl[nf]
+        acc_nf_now = _idm(nf_speed, gap_nf_now, nf_speed - fv[nl], nparams, self._delta4)
+        safe = valid & (gap_front > 0.0) & (gap_back > 0.0) & (acc_self >= -params2["safe_decel"])
+        safe &= ~has_nf | (acc_nf_after >= -params2["safe_decel"])
+        new_term = np.where(nf_traffic, acc_nf_after - acc_nf_now, 0.0)
+        incentive = acc_self - np.concatenate((acc_now, acc_now))
+        incentive += params2["politeness"] * (new_term + np.concatenate((old_term, old_term)))
+        incentive -= params2["keep_right"] * d + params2["threshold"]
+        eligible = safe & (incentive > 0.0)
+        incentive[~eligible] = -np.inf
+        right, left = incentive[:count], incentive[count:]
+        go_left = left > right  # a tie goes right
+        best = np.where(go_left, left, right)
+        best_lane = np.where(go_left, target[count:], target[:count])
+        best_acc = np.where(go_left, acc_self[count:], acc_self[:count])
         go = np.flatnonzero(np.isfinite(best))
         if len(go) == 0:
             return
