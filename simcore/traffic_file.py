@@ -305,6 +305,15 @@ class TrafficSpec:
         ``observed`` None takes ``traffic.observe``; ``max_depart_delay`` is in seconds."""
         m, s = self.units.metres_per_unit, self.units.seconds_per_unit
         chosen = self.level(level)
+        if capacity is None and not any(self.per_lane(chosen.density)) and not any(self.inflow(level)):
+            # an empty level keeps the slots of the file's largest, so a K that fits the
+            # other levels fits it too (one observation layout for every level)
+            others = [
+                self.model_config(name, lane_width=lane_width, course_length=course_length, dt=dt).slots
+                for name in self.level_names
+                if any(self.per_lane(self.level(name).density)) or any(self.inflow(name))
+            ]
+            capacity = max(others, default=None)
         return TrafficConfig(
             lanes=self.lanes, lane_width=lane_width, road_start=-self.road.upstream,
             road_end=course_length + self.road.downstream, speed_limit=self.road.speed_limit, dt=dt,

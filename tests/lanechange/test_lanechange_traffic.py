@@ -43,6 +43,13 @@ def test_light_and_heavy_differ_and_none_brings_no_vehicles() -> None:
         counts[level] = env.entities.mask.sum() / 16 if env.provider.capacity else 0.0
     assert counts["none"] == 0.0
     assert 3 < counts["light"] < 10 < 25 < counts["heavy"] < 40
+    # an empty level keeps the largest level's slots: a K that fits heavy fits none
+    heavy = lanechange.batched_env("C2", 1, traffic="heavy").provider.capacity
+    none = lanechange.batched_env("C2", 1, traffic="none", observe_traffic=True, num_observed_others=heavy)
+    assert none.provider.capacity == heavy
+    obs, _ = none.reset(seed=0)
+    present = obs[0, :, 10:].reshape(2, heavy, 7)[..., 6]
+    assert present.sum(axis=1).tolist() == [1.0, 1.0]  # nothing but the other car to see
 
 
 def test_unknown_level_is_a_named_error_listing_the_levels() -> None:
