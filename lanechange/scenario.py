@@ -26,11 +26,12 @@ Background traffic (opt-in, off by default): ``traffic`` names a level of the va
 scenario file (``lanechange/scenarios/<variant>.toml``, the file the SUMO host reads); the
 scenario then brings a :class:`simcore.traffic.BatchedTraffic` provider with that level's
 densities, vehicle types, IDM and MOBIL parameters (:meth:`LaneChangeScenario.make_entities`),
-so every world built from it (the batched env, the views, the highway-env host) has the
-traffic. ``observe_traffic`` (None: the file's ``traffic.observe``) says whether the cars
-see it among their K = ``num_observed_others`` nearest others, ``observation_radius``
-(None: unlimited) hides others farther than it, ``traffic_capacity`` (None: from the
-level) sets the entity slots per env.
+so every world built from it (the batched env, the PettingZoo and Gymnasium views) has the
+traffic; a host with road users of its own (the highway-env host) refuses it by name.
+``observe_traffic`` (None: the file's ``traffic.observe``) says whether the cars see it
+among their K = ``num_observed_others`` nearest others, ``observation_radius`` (None:
+unlimited) hides others farther than it, ``traffic_capacity`` (None: from the level) sets
+the entity slots per env.
 """
 
 from __future__ import annotations

@@ -55,7 +55,8 @@ above is the same with or without entities. Without a provider (or with capacity
 nothing of this runs; in solo mode the provider is not used (stage 1 is the empty road).
 The episode summary then also holds ``broken_traffic``. Without ``entities=`` the world
 takes the scenario's own (:meth:`~simcore.scenario.Scenario.make_entities`, e.g. the lane
-change's background traffic; none by default); a ``seed`` given here also seeds the
+change's background traffic; none by default; both at once is a ``ValueError``); a ``seed``
+given here also seeds the
 provider (:meth:`~simcore.entities.EntityProvider.seed`), as ``reset(seed=...)`` does.
 
 Visibility (``scenario.observation_radius``, None by default): others farther than the
@@ -130,8 +131,13 @@ class BatchedMultiAgentEnv:
         self.num_agents = n = len(indices)
         if entities is not None and not isinstance(entities, EntityProvider):
             raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
-        if entities is None and not solo:
-            entities = scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
+        own = None if solo else scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
+        if own is not None and entities is not None:
+            raise ValueError(
+                f"scenario {scenario.name!r} brings its own road users ({type(own).__name__}, e.g. from traffic=...) "
+                f"and the host passes entities={type(entities).__name__}; use one of the two"
+            )
+        entities = own if entities is None else entities
         self.provider: EntityProvider = NoEntities() if entities is None or solo else entities
         m = self.provider.capacity
         EntityBatch(0, m)  # checks the capacity (an integer >= 0) with a named error

@@ -103,3 +103,10 @@ def test_the_shipped_spec_is_cached_and_follows_the_lane_count() -> None:
     assert env.provider.config.lanes == 5
     env.reset()
     assert env.entities.state[..., 1][env.entities.mask].max() < 5.0
+
+
+def test_a_host_with_its_own_road_users_refuses_the_scenarios_traffic() -> None:
+    import gymnasium
+
+    with pytest.raises(ValueError, match=r"brings its own road users \(BatchedTraffic.*entities=RoadVehicles"):
+        gymnasium.make("lanechange/C2-v0", config={"traffic": "medium"}).reset(seed=0)
