@@ -131,14 +131,17 @@ class BatchedMultiAgentEnv:
         self.num_agents = n = len(indices)
         if entities is not None and not isinstance(entities, EntityProvider):
             raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
-        own = None if solo else scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
+        own = scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
+        # a solo world has no road users, but keeps the layout of the world it trains for (K slots)
+        layout_slots = own.capacity if solo and own is not None and own.observed else 0
+        own = None if solo else own
         if own is not None and entities is not None:
             raise ValueError(
                 f"scenario {scenario.name!r} brings its own road users ({type(own).__name__}, e.g. from traffic=...) "
                 f"and the host passes entities={type(entities).__name__}; use one of the two"
             )
         entities = own if entities is None else entities
-        self.provider: EntityProvider = NoEntities() if entities is None or solo else entities
+        self.provider: EntityProvider = NoEntities(layout_slots) if entities is None or solo else entities
         m = self.provider.capacity
         EntityBatch(0, m)  # checks the capacity (an integer >= 0) with a named error
         self.observe_entities = bool(m > 0 and self.provider.observed)

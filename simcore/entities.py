@@ -212,9 +212,15 @@ class EntityProvider(ABC):
 
 
 class NoEntities(EntityProvider):
-    """No other road users: the scenes of the paper."""
+    """No other road users: the scenes of the paper.
 
-    capacity = 0
+    ``capacity`` > 0 keeps that many slots, always empty and observed, so a world without
+    road users has the observation layout (K up to N - 1 + capacity) of one with them: the
+    solo stage of a scenario with traffic trains the policy that will see the traffic.
+    """
+
+    def __init__(self, capacity: int = 0) -> None:
+        self.capacity = capacity
 
     def reset(self, starts: np.ndarray, goals: np.ndarray, rows: np.ndarray, out: EntityBatch) -> None:
         return None

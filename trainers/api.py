@@ -30,6 +30,17 @@ def default_config_file(env_name: str, algo: str) -> Path | None:
     return path if path.is_file() else None
 
 
+def traffic_config_file(env_name: str, algo: str) -> Path:
+    """``trainers/configs/<env>-traffic-<algo>.toml``, the tuned config for training in traffic
+    (a :class:`ConfigError` naming the tuned ones if the env x algo has none)."""
+    path = CONFIG_DIR / f"{env_name}-traffic-{algo}.toml"
+    if not path.is_file():
+        have = sorted(p.name for p in CONFIG_DIR.glob("*-traffic-*.toml"))
+        raise ConfigError(f"no tuned traffic config for {env_name} x {algo} ({str(path)!r}); tuned ones: {have}; "
+                          "give --config FILE")
+    return path
+
+
 def resolve_config(
     env_name: str,
     algo: str,

@@ -60,22 +60,38 @@ class RolloutBuffer:
 
 
 def env_state_dict(env: BatchedMultiAgentEnv) -> dict[str, Any]:
-    """:meth:`BatchedMultiAgentEnv.get_state` with the arrays as tensors (for ``torch.save``)."""
-    state = env.get_state()
-    return {
-        "arrays": {k: torch.from_numpy(v) for k, v in state["arrays"].items()},
-        "summary": {k: torch.from_numpy(v) for k, v in state["summary"].items()},
-        "rng": state["rng"],
-    }
+    """:meth:`BatchedMultiAgentEnv.get_state` with every numpy array as a tensor and every numpy
+    scalar as a Python number (for ``torch.save`` / ``torch.load(weights_only=True)``), nested
+    parts included: the entity batch and an entity provider's own state (background traffic)."""
+    converted: dict[str, Any] = _to_torch(env.get_state())
+    return converted
 
 
 def load_env_state(env: BatchedMultiAgentEnv, state: dict[str, Any]) -> None:
     """Inverse of :func:`env_state_dict`."""
-    env.set_state({
-        "arrays": {k: np.asarray(v) for k, v in state["arrays"].items()},
-        "summary": {k: np.asarray(v) for k, v in state["summary"].items()},
-        "rng": state["rng"],
-    })
+    env.set_state(_to_numpy(state))
+
+
+def _to_torch(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return torch.from_numpy(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, dict):
+        return {k: _to_torch(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_torch(v) for v in value)
+    return value
+
+
+def _to_numpy(value: Any) -> Any:
+    if isinstance(value, torch.Tensor):
+        return value.numpy()
+    if isinstance(value, dict):
+        return {k: _to_numpy(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return type(value)(_to_numpy(v) for v in value)
+    return value
 
 
 class Collector:

@@ -30,6 +30,9 @@ per iteration), TensorBoard events in tb/ (unless tensorboard=false), checkpoint
 final policy.
 
 Without --config the tuned file trainers/configs/<env>-<algo>.toml is used when it exists.
+--traffic LEVEL (C2, C2-fixed) trains in the batched background traffic of that level of the
+env's scenario file, with the tuned file trainers/configs/<env>-traffic-<algo>.toml (cars that
+see the traffic); it sets env_config.traffic = LEVEL.
 --set key=value (repeatable) overrides single fields, by their flat name (max_kl=0.02)
 or their section (trpo.max_kl=0.02); dotted keys reach into tables, e.g.
 env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
@@ -37,6 +40,7 @@ env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
 examples:
   iamarl train --env C2-fixed --algo iatrpo --seed 0
   iamarl train --env R2 --algo matrpo --seed 1 --config trainers/configs/R2-matrpo.toml --set iterations=50
+  iamarl train --env C2 --algo iatrpo --traffic medium        # -> runs/C2-traffic-iatrpo-s0
   iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 """
 
@@ -51,7 +55,11 @@ def register(subparsers: Any) -> None:
                    help="TOML config file (default: trainers/configs/<env>-<algo>.toml if present)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field (repeatable)")
-    p.add_argument("--run-dir", type=Path, help="run folder (default: runs/<env>-<algo>-s<seed>)")
+    p.add_argument("--traffic", metavar="LEVEL",
+                   help="train in background traffic of this level (C2, C2-fixed: none, light, medium, heavy) "
+                        "with trainers/configs/<env>-traffic-<algo>.toml")
+    p.add_argument("--run-dir", type=Path,
+                   help="run folder (default: runs/<env>-<algo>-s<seed>, or runs/<env>-traffic-<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
     p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
     p.add_argument("--no-progress", action="store_true",
@@ -60,7 +68,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trainers.api import train
+    from trainers.api import traffic_config_file, train
     from trainers.config import parse_overrides
     from trainers.runfolder import RunError, config_path, is_run_folder, read_config
 
@@ -85,9 +93,17 @@ def run(args: argparse.Namespace) -> int:
             if env is None or algo is None:
                 raise RunError("--env and --algo are required (or --resume with --run-dir)")
             seed = 0 if seed is None else seed
-        run_dir = args.run_dir if args.run_dir is not None else Path("runs") / f"{env}-{algo}-s{seed}"
+        config_file = args.config
+        if args.traffic is not None:
+            if args.resume:
+                raise RunError("--traffic cannot change on --resume (the run folder's config has its traffic)")
+            overrides.setdefault("env_config", {})["traffic"] = args.traffic
+            if config_file is None:
+                config_file = traffic_config_file(env, algo)
+        name = f"{env}-traffic-{algo}-s{seed}" if args.traffic is not None else f"{env}-{algo}-s{seed}"
+        run_dir = args.run_dir if args.run_dir is not None else Path("runs") / name
         print(f"training {algo} on {env} (seed {seed}) into {run_dir}", file=sys.stderr)
-        train(env, algo, seed, run_dir, overrides or None, progress=not args.no_progress, config_file=args.config,
+        train(env, algo, seed, run_dir, overrides or None, progress=not args.no_progress, config_file=config_file,
               resume=args.resume)
     except (ConfigError, RunError, ValueError) as error:
         print(f"iamarl train: error: {error}", file=sys.stderr)

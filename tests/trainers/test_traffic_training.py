@@ -1,0 +1,59 @@
+"""Training in background traffic: the tuned traffic configs, ``iamarl train --traffic``, and exact resume
+with the traffic's own state in the checkpoint."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from simcore.config import ConfigError
+from simcore.registry import make_batched
+from trainers.api import CONFIG_DIR, resolve_config, traffic_config_file, train
+from trainers.runfolder import final_model_path, read_config
+
+TINY = {"stage1_iterations": 2, "stage2_iterations": 3, "checkpoint_every": 1, "num_envs": 4, "rollout_steps": 32,
+        "tensorboard": False, "hidden": [16]}
+
+
+@pytest.mark.parametrize("env", ["C2", "C2-fixed"])
+@pytest.mark.parametrize("algo", ["iatrpo", "matrpo"])
+def test_every_traffic_config_trains_cars_that_see_the_traffic(env: str, algo: str) -> None:
+    cfg = resolve_config(env, algo, 0, None, traffic_config_file(env, algo))
+    assert cfg.env_config["traffic"] == "medium" and cfg.env_config["observe_traffic"] is True
+    world = make_batched(env, 2, seed=0, **cfg.env_config)
+    assert world.observe_entities and world.layout.num_others == 4
+    # the solo stage keeps the layout (its traffic slots stay empty), so stage 1's policy fits stage 2's input
+    solo = make_batched(env, 2, solo=True, seed=0, **cfg.env_config)
+    assert solo.layout.num_others == 4 and solo.obs.shape[-1] == world.obs.shape[-1]
+    solo.reset(seed=0)
+    assert not solo.entities.mask.any()
+
+
+def test_an_env_without_a_traffic_config_is_a_named_error() -> None:
+    with pytest.raises(ConfigError, match=r"no tuned traffic config for R2 x iatrpo"):
+        traffic_config_file("R2", "iatrpo")
+    assert sorted(p.name for p in CONFIG_DIR.glob("*-traffic-*.toml")) == [
+        "C2-fixed-traffic-iatrpo.toml", "C2-fixed-traffic-matrpo.toml", "C2-traffic-iatrpo.toml",
+        "C2-traffic-matrpo.toml"]
+
+
+def test_a_run_in_traffic_resumes_bit_identically(tmp_path: Path) -> None:
+    config = traffic_config_file("C2-fixed", "iatrpo")
+    whole = train("C2-fixed", "iatrpo", 0, tmp_path / "whole", TINY, progress=False, config_file=config)
+    parts = tmp_path / "parts"
+    train("C2-fixed", "iatrpo", 0, parts, TINY, progress=False, config_file=config, stop_after=4)  # inside stage 2
+    train("C2-fixed", "iatrpo", 0, parts, TINY, progress=False, config_file=config)
+    assert final_model_path(parts).read_bytes() == final_model_path(whole).read_bytes()
+    assert read_config(parts).env_config["traffic"] == "medium"
+
+
+def test_the_traffic_flag_picks_the_traffic_config_and_level(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from iamarl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["train", "--env", "C2-fixed", "--algo", "matrpo", "--traffic", "light", "--no-progress",
+            "--set", "iterations=1", "--set", "num_envs=2", "--set", "rollout_steps=8", "--set", "tensorboard=false"]
+    assert main(argv) == 0
+    cfg = read_config(tmp_path / "runs" / "C2-fixed-traffic-matrpo-s0")
+    assert cfg.env_config["traffic"] == "light" and cfg.env_config["num_observed_others"] == 4
