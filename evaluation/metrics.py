@@ -47,6 +47,8 @@ class EpisodeOutcomes:
         broken_agent: ``[E, A]`` the agent collided with another agent.
         reach_step: ``[E, A]`` step on which it reached (1-based), ``-1`` if never.
         episode_length: ``[E]`` steps the episode lasted.
+        broken_traffic: ``[E, A]`` the agent collided with a traffic vehicle (other road
+            users); None for a world without them.
     """
 
     agent_names: tuple[str, ...]
@@ -56,10 +58,12 @@ class EpisodeOutcomes:
     broken_agent: np.ndarray
     reach_step: np.ndarray
     episode_length: np.ndarray
+    broken_traffic: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         e, a = len(self.success), len(self.agent_names)
-        for name in ("reached", "broken_course", "broken_agent", "reach_step"):
+        names = ("reached", "broken_course", "broken_agent", "reach_step")
+        for name in (*names, "broken_traffic") if self.broken_traffic is not None else names:
             shape = np.shape(getattr(self, name))
             if shape != (e, a):
                 raise ValueError(f"EpisodeOutcomes.{name} must have shape ({e}, {a}), got {shape}")
@@ -81,7 +85,8 @@ class EpisodeOutcomes:
     @property
     def timeout(self) -> np.ndarray:
         """``[E, A]`` neither reached nor broke: still going at the time limit."""
-        return ~(np.asarray(self.reached) | self.broken_course | self.broken_agent)
+        ended = np.asarray(self.reached) | self.broken_course | self.broken_agent
+        return ~(ended | self.broken_traffic) if self.broken_traffic is not None else ~ended
 
 
 def first_arrival(outcomes: EpisodeOutcomes) -> tuple[np.ndarray, float, int]:
@@ -125,7 +130,8 @@ def place_shares(outcomes: EpisodeOutcomes) -> np.ndarray:
 def run_metrics(outcomes: EpisodeOutcomes) -> dict[str, float]:
     """Every scalar the evaluation reports for one run, keyed by a flat name.
 
-    Keys: ``success``, ``collision_course_any``, ``collision_agent_any``, ``timeout_any``,
+    Keys: ``success``, ``collision_course_any``, ``collision_agent_any``, ``timeout_any``
+    (``collision_traffic_any`` and per agent ``collision_traffic`` too in a world with traffic),
     ``episode_length``, ``first_arrival_ties``, ``episodes``, and per agent ``<key>/<agent>``
     for ``reached``, ``collision_course``, ``collision_agent``, ``timeout``, ``reach_step``
     (mean over the episodes it reached; NaN if never) and ``first_arrival``.
@@ -144,6 +150,8 @@ def run_metrics(outcomes: EpisodeOutcomes) -> dict[str, float]:
         "episode_length": float(np.mean(outcomes.episode_length)),
         "first_arrival_ties": ties,
     }
+    if outcomes.broken_traffic is not None:  # worlds with other road users only (keeps the paper's columns)
+        out["collision_traffic_any"] = float(np.asarray(outcomes.broken_traffic, dtype=bool).any(axis=1).mean())
     count = reached.sum(axis=0)
     step_sum = np.where(reached, outcomes.reach_step, 0).sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -156,6 +164,8 @@ def run_metrics(outcomes: EpisodeOutcomes) -> dict[str, float]:
         "reach_step": reach_step,
         "first_arrival": shares,
     }
+    if outcomes.broken_traffic is not None:
+        per_agent["collision_traffic"] = np.asarray(outcomes.broken_traffic, dtype=bool).mean(axis=0)
     for key, values in per_agent.items():
         for name, value in zip(outcomes.agent_names, values, strict=True):
             out[f"{key}/{name}"] = float(value)

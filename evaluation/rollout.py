@@ -109,6 +109,8 @@ def _run_chunk(
         "broken_course": np.zeros((episodes, n), dtype=bool),
         "broken_agent": np.zeros((episodes, n), dtype=bool),
     }
+    if env.provider.capacity:  # a world with other road users: its summary has broken_traffic
+        summary["broken_traffic"] = np.zeros((episodes, n), dtype=bool)
     finished = np.zeros(episodes, dtype=bool)
     positions = np.empty((episodes, horizon + 1, n, 2)) if record else None
     lengths = np.ones((episodes, n), dtype=np.int64)
@@ -179,6 +181,7 @@ def run_episodes(
         broken_agent=summary["broken_agent"],
         reach_step=summary["reach_step"],
         episode_length=summary["episode_length"],
+        broken_traffic=summary.get("broken_traffic"),
     )
     goals = np.concatenate([p[1] for p in parts])
     recorded = [p[2] for p in parts if p[2] is not None]

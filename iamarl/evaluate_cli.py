@@ -58,6 +58,10 @@ report.md, the CSV tables, evaluation.json and the figures into --out.
 examples:
   iamarl evaluate runs/R2-iatrpo-s0 runs/R2-iatrpo-s1 --episodes 1000 --out eval/R2
   iamarl evaluate runs/                    # every finished run folder below runs/
+  iamarl evaluate runs/C2-traffic-iatrpo-s0 --traffic all --episodes 200   # success per traffic level
+
+With --traffic LEVELS (comma-separated, or 'all': C2 and C2-fixed) it plays every run at each
+level of the batched background traffic instead, and writes traffic_levels.md, .csv and .png.
 """
 
 REPRODUCE_DESCRIPTION = """\
@@ -88,6 +92,9 @@ def register(subparsers: Any) -> None:
     e.add_argument("--no-frechet", action="store_true", help="skip the trajectory change (IATRPO runs)")
     e.add_argument("--no-mixed", action="store_true", help="skip the mixed-seed teams")
     e.add_argument("--no-figures", action="store_true", help="skip figures, filmstrips and GIFs")
+    e.add_argument("--traffic", metavar="LEVELS", default=None,
+                   help="instead: success per level of the batched traffic (comma-separated levels, or 'all'; "
+                        "lane-change runs)")
     e.set_defaults(func=run_evaluate)
 
     r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
@@ -126,6 +133,47 @@ def find_runs(paths: list[Path]) -> list[Path]:
     return list(dict.fromkeys(found))
 
 
+def traffic_levels_of(env_name: str, spec: str) -> tuple[list[str], dict[str, float]]:
+    """The levels of ``spec`` ('all' or comma-separated) of the env's scenario file, and their
+    mean density over the lanes (vehicles per km and lane); a named error for an unknown one."""
+    from lanechange.scenario import shipped_traffic
+    from simcore.registry import make_scenario
+
+    lanes = getattr(getattr(make_scenario(env_name), "config", None), "lanes", None)
+    if lanes is None:
+        raise ValueError(f"--traffic: {env_name!r} has no traffic levels (the lane change, C2 and C2-fixed, has)")
+    traffic = shipped_traffic(env_name, lanes)
+    available = list(traffic.level_names)
+    levels = available if spec == "all" else [s.strip() for s in spec.split(",") if s.strip()]
+    unknown = [level for level in levels if level not in available]
+    if unknown or not levels:
+        raise ValueError(f"--traffic {spec!r}: unknown level(s) {unknown}; choose from {available} or 'all'")
+    densities = {level: float(sum(traffic.level(level).density) / len(traffic.level(level).density))
+                 for level in levels}
+    return levels, densities
+
+
+def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
+    """``iamarl evaluate --traffic``: success per traffic level of the batched traffic."""
+    import torch
+
+    from evaluation.traffic_levels import summary_table, traffic_level_rows, write_traffic_levels
+    from trainers.policy import load_run
+
+    torch.set_num_threads(args.threads)
+    runs = [load_run(d) for d in dirs]
+    envs = sorted({run.env_name for run in runs})
+    if len(envs) != 1:
+        raise ValueError(f"--traffic evaluates runs of one env at a time; got {envs}")
+    levels, densities = traffic_levels_of(envs[0], args.traffic)
+    rows = traffic_level_rows(runs, levels, args.episodes or 200, seed=args.seed)
+    paths = write_traffic_levels(rows, levels, densities, args.out)
+    print("\n".join(summary_table(rows, levels)))
+    for kind, path in paths.items():
+        print(f"{kind:>9}: {path}", file=sys.stderr)
+    return 0
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     from evaluation.pipeline import write_outputs
     from evaluation.report import success_tables, write_report
@@ -138,6 +186,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
         if unfinished:
             raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
                                     "`iamarl train --run-dir RUN --resume` or leave them out")
+        if args.traffic is not None:
+            return run_traffic_levels(args, dirs)
         evaluation = evaluate_dirs(
             dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
             frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,

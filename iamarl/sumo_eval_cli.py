@@ -15,6 +15,7 @@ The SUMO network itself is ``iamarl sumo-net`` (:mod:`sumo_scenarios.cli`).
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -69,6 +70,24 @@ def _levels(spec: str, available: tuple[str, ...]) -> list[str]:
     return levels
 
 
+def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario-file overrides that give SUMO the observation a run was trained with.
+
+    A run's env config holds lane-change fields. The batched-traffic ones map as follows:
+    ``observe_traffic`` becomes the file's ``traffic.observe`` (the cars see SUMO's vehicles
+    among their K nearest, as they saw the batched traffic). ``traffic`` (the level it trained
+    in) and ``traffic_capacity`` (its batched slots) are not used: SUMO's levels come from
+    ``--traffic``, and its slots from the SUMO host. Every other field passes through as it is.
+    """
+    config = dict(env_config)
+    config.pop("traffic", None)
+    config.pop("traffic_capacity", None)
+    observe = config.pop("observe_traffic", None)
+    if observe is not None:
+        config["traffic"] = {"observe": bool(observe)}
+    return config
+
+
 def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
@@ -87,7 +106,7 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
         return fail(f"sumo-eval evaluates lane-change runs of an env with a shipped SUMO scenario "
                     f"({', '.join(shipped_scenarios())}); this run is {run.env_name!r} (or pass --scenario FILE)")
     try:
-        scenario = load_scenario(args.scenario or run.env_name, dict(run.env_config))
+        scenario = load_scenario(args.scenario or run.env_name, sumo_overrides(run.env_config))
         levels = _levels(args.traffic, scenario.level_names)
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))

@@ -1,0 +1,58 @@
+"""Success per traffic level (``iamarl evaluate --traffic``) and the SUMO overrides of a traffic-trained run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from evaluation.traffic_levels import traffic_level_rows, write_traffic_levels
+from iamarl.evaluate_cli import traffic_levels_of
+from iamarl.sumo_eval_cli import sumo_overrides
+
+TINY = {"iterations": 1, "num_envs": 2, "rollout_steps": 8, "hidden": [8], "tensorboard": False,
+        "critic_thread": False}
+
+
+@pytest.fixture(scope="module")
+def traffic_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from trainers.api import traffic_config_file, train
+
+    root = tmp_path_factory.mktemp("runs")
+    return train("C2-fixed", "matrpo", 0, root / "C2-fixed-traffic-matrpo-s0", TINY, progress=False,
+                 config_file=traffic_config_file("C2-fixed", "matrpo"))
+
+
+def test_every_run_is_played_at_every_level_with_collisions_by_kind(traffic_run: Path, tmp_path: Path) -> None:
+    from trainers.policy import load_run
+
+    run = load_run(traffic_run)
+    levels, densities = traffic_levels_of("C2-fixed", "none,heavy")
+    assert levels == ["none", "heavy"] and densities["none"] == 0.0 and densities["heavy"] > 0
+    rows = traffic_level_rows([run], levels, episodes=8, seed=0)
+    assert [row["level"] for row in rows] == levels
+    assert rows[0]["collision_traffic"] == 0.0  # no traffic, no traffic collisions
+    for row in rows:
+        kinds = (row["collision_road"], row["collision_traffic"], row["collision_car"])
+        assert max(kinds) <= row["collision_any"] <= min(1.0, sum(kinds))
+        assert row["success"] + row["collision_any"] <= 1.0 + 1e-9
+    again = traffic_level_rows([run], levels, episodes=8, seed=0)
+    assert again == rows  # seeded: the same episodes
+    paths = write_traffic_levels(rows, levels, densities, tmp_path)
+    assert all(p.is_file() for p in paths.values())
+    assert "heavy success (%)" in paths["markdown"].read_text()
+
+
+def test_unknown_levels_and_envs_without_traffic_are_named_errors() -> None:
+    with pytest.raises(ValueError, match=r"unknown level\(s\) \['rush'\]"):
+        traffic_levels_of("C2", "light,rush")
+    with pytest.raises(ValueError, match="has no traffic levels"):
+        traffic_levels_of("R2", "all")
+
+
+def test_sumo_gets_the_observation_a_run_was_trained_with() -> None:
+    config = {"traffic": "medium", "observe_traffic": True, "traffic_capacity": 30, "num_observed_others": 4,
+              "observation_radius": 4.0, "solo_goals": "own"}
+    assert sumo_overrides(config) == {"traffic": {"observe": True}, "num_observed_others": 4,
+                                      "observation_radius": 4.0, "solo_goals": "own"}
+    assert sumo_overrides({"max_steps": 300}) == {"max_steps": 300}  # empty-road runs: unchanged
