@@ -15,6 +15,7 @@ The SUMO network itself is ``iamarl sumo-net`` (:mod:`sumo_scenarios.cli`).
 from __future__ import annotations
 
 import argparse
+import sys
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--no-baseline", action="store_true", help="skip the no-learned-cars replay (no imposed delay)")
     p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: $IAMARL_SUMO_CACHE, else "
                         "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
+    p.add_argument("--allow-scenario-mismatch", action="store_true",
+                   help="evaluate even if the scenario's road or cars differ from the run's (a warning names them)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress indicator (on a terminal a bar; in a log file a line per 10 %% of the episodes)")
     p.set_defaults(func=sumo_eval_main)
@@ -88,6 +91,18 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
     return config
 
 
+MATCHED_FIELDS = ("variant", "lanes", "lane_width", "road_length", "goal_inset", "fixed_goal_lanes", "kinematics",
+                  "shape", "num_observed_others", "observation_radius")
+"""Lane-change fields a SUMO scenario must share with the run's training env (road, goals, cars, observation)."""
+
+
+def scenario_mismatches(trained: Any, scenario: Any) -> list[str]:
+    """``"field: trained X, scenario Y"`` for every :data:`MATCHED_FIELDS` field that differs
+    between the run's training config and the scenario file's (both ``LaneChangeConfig``)."""
+    return [f"{name}: trained {getattr(trained, name)!r}, scenario {getattr(scenario, name)!r}"
+            for name in MATCHED_FIELDS if getattr(trained, name) != getattr(scenario, name)]
+
+
 def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
@@ -110,6 +125,16 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
         levels = _levels(args.traffic, scenario.level_names)
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
+    from lanechange import make_scenario as make_lane_change
+
+    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
+    differences = scenario_mismatches(trained, scenario.lane_change)
+    if differences:
+        said = (f"scenario {scenario.name!r} differs from the road and cars run {str(args.run)!r} was trained on: "
+                + "; ".join(differences))
+        if not args.allow_scenario_mismatch:
+            return fail(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
+        print(f"warning: {said}", file=sys.stderr)
     out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
     bar = Progress(len(levels) * args.episodes, desc="sumo-eval", unit="episodes", enabled=not args.no_progress)
     try:

@@ -77,6 +77,9 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
         "scenario-wrong-type.toml": 'format = 1\n[road]\nlength = "long"\n',
         "scenario-nan.toml": "format = 1\n[road]\nlength = nan\n",
     }
+    shipped = (Path(__file__).resolve().parents[1] / "lanechange" / "scenarios" / "C2-fixed.toml").read_text()
+    contents["scenario-five-lane.toml"] = shipped.replace("\nlanes = 4", "\nlanes = 5").replace(
+        'name = "C2-fixed"', 'name = "five_lane"')
     for name, content in contents.items():
         path = root / name
         if isinstance(content, bytes):
@@ -183,6 +186,8 @@ CLI_CASES: list[tuple[str, list[str], str]] = [
     ("sumo-eval-missing-scenario", ["sumo-eval", "{run:C2-fixed}", "--scenario", "{tmp}/nope.toml"], "nope.toml"),
     ("sumo-eval-bad-scenario", ["sumo-eval", "{run:C2-fixed}", "--scenario", "{file:scenario-unknown-key.toml}"],
      "banking"),
+    ("sumo-eval-other-road", ["sumo-eval", "{run:C2-fixed}", "--scenario", "{file:scenario-five-lane.toml}"],
+     "lanes: trained 4, scenario 5"),
     ("sumo-eval-episodes-zero", ["sumo-eval", "{run:C2-fixed}", "--episodes", "0"], "episodes"),
     ("sumo-eval-bad-backend", ["sumo-eval", "{run:C2-fixed}", "--backend", "carla"], "invalid choice"),
     ("sumo-eval-negative-ttc", ["sumo-eval", "{run:C2-fixed}", "--ttc-threshold", "-1", "--episodes", "1"], "ttc"),

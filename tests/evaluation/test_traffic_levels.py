@@ -56,3 +56,14 @@ def test_sumo_gets_the_observation_a_run_was_trained_with() -> None:
     assert sumo_overrides(config) == {"traffic": {"observe": True}, "num_observed_others": 4,
                                       "observation_radius": 4.0, "solo_goals": "own"}
     assert sumo_overrides({"max_steps": 300}) == {"max_steps": 300}  # empty-road runs: unchanged
+
+
+def test_a_scenario_whose_road_differs_from_the_runs_is_named() -> None:
+    import lanechange
+    from iamarl.sumo_eval_cli import scenario_mismatches
+
+    trained = lanechange.make_scenario("C2-fixed").config
+    assert scenario_mismatches(trained, trained) == []
+    wider = lanechange.make_scenario("C2-fixed", lanes=5, observation_radius=3.0).config
+    assert scenario_mismatches(trained, wider) == ["lanes: trained 4, scenario 5",
+                                                   "observation_radius: trained None, scenario 3.0"]
