@@ -116,6 +116,10 @@ class TrafficLevelConfig:
     populate: bool = dataclasses.field(default=True, metadata={"doc": "start episodes with the road at density"})
 
 
+NO_TRAFFIC_LEVEL = "none"
+"""The one level of a file without ``[traffic.levels]`` (density 0), and then its default."""
+
+
 @dataclass(frozen=True)
 class TrafficOptions:
     """The scalar keys of ``[traffic]``."""
@@ -393,6 +397,10 @@ def parse_traffic_tables(
         if (any(level.density) or any(level.vehicles_per_hour)) and not types_raw:
             c.add(path, "has traffic but traffic.vehicle_types is empty")
         levels.append((level_name, level))
+    if "levels" not in traffic:  # left out: an empty road (a file that is about its road and cars)
+        levels = [(NO_TRAFFIC_LEVEL, TrafficLevelConfig())]
+        if options is not None and "default" not in traffic:
+            options = dataclasses.replace(options, default=NO_TRAFFIC_LEVEL)
     if not levels:
         c.add("traffic.levels", "must define at least one traffic level, e.g. [traffic.levels.none]")
     if options is not None and levels and options.default not in dict(levels):

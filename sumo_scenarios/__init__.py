@@ -69,7 +69,7 @@ def ensure_network(scenario: str | ScenarioFile = "C2", cache_dir: str | None = 
 
 def parallel_env(
     scenario: str | ScenarioFile = "C2",
-    traffic: str | None = "medium",
+    traffic: str | None = None,
     backend: str = "libsumo",
     *,
     gui: bool = False,

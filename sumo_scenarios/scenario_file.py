@@ -318,6 +318,8 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
     if fmt != FORMAT_VERSION:
         c.add("format", f"= {fmt!r} is not supported; this version reads format {FORMAT_VERSION}")
     name = table.get("name")
+    if name is None and ID_PATTERN.match(Path(source).stem):  # left out: the file's own name
+        name = Path(source).stem
     if not isinstance(name, str) or not ID_PATTERN.match(name):
         c.add("name", f"= {name!r} must be a non-empty string of letters, digits, '_', '.', '-'")
         name = "invalid"

@@ -216,3 +216,14 @@ def test_sumo_with_observe_true_has_the_batched_traffic_layout_and_radius(cache_
             assert np.all(np.hypot(seen[:, 0], seen[:, 1]) <= 3.0 + 0.3)
     finally:
         env.close()
+
+
+def test_a_file_with_only_a_road_table_loads_with_its_name_and_an_empty_road(tmp_path: Path) -> None:
+    from sumo_scenarios.scenario_file import load_scenario
+
+    path = tmp_path / "my_road.toml"
+    path.write_text("[road]\nlength = 14.0\n")
+    scenario = load_scenario(path)
+    assert scenario.name == "my_road"  # left out: the file's own name
+    assert scenario.level_names == ("none",) and scenario.traffic.default == "none"
+    assert scenario.lane_change.road_length == 14.0
