@@ -11,23 +11,27 @@ machine count against neither side). sb3-contrib is benchmark-only
 (``pip install -e ".[bench]"``).
 
     nice .venv/bin/python benchmarks/trainer_throughput.py [--threads 1] [--repeats 2]
+    # at the tuned configs' batch (trainers/configs/: 64 envs x 64 steps), sb3 with 8 envs:
+    nice .venv/bin/python benchmarks/trainer_throughput.py --num-envs 64 --iterations 20 --sb3-envs 8
 
 Ours runs as the trainer does by default (``critic_thread``: the critic fits on a second
 thread while the actor steps and the next rollout is collected, so two cores work) and
 without that (everything on one thread). sb3 runs twice: with its defaults (n_steps 2048,
 critic minibatch 128, 10 critic epochs, 15 CG steps, no Fisher subsampling) and
 "matched" to our hyper-parameters (10 CG steps, 5 critic epochs in 8 minibatches, Fisher
-on every 5th sample, lambda 0.98).
+on every 5th sample, lambda 0.98, 2048 samples per update). With ``--sb3-envs N`` (N > 1) sb3
+steps N envs in a ``DummyVecEnv`` (see :mod:`_shared`); its defaults then collect 2048 steps
+per env per update. The load average is printed before and after.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
-from typing import Any
 
 import numpy as np
 import torch
+from _shared import load_average, make_sb3_env, make_sb3_trpo, torch_threads
 
 import robotnav  # noqa: F401  (registers the Gymnasium ids)
 from simcore.batched_env import BatchedMultiAgentEnv
@@ -67,31 +71,15 @@ def ours(
             worker.close()
 
 
-def sb3(total: int, matched: bool, threads: int, seed: int = 0) -> tuple[float, float]:
-    import gymnasium as gym
-    from sb3_contrib import TRPO
-
-    ours_threads = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        return _sb3(gym.make(ENV_ID), TRPO, total, matched, seed)
-    finally:
-        torch.set_num_threads(ours_threads)
-
-
-def _sb3(env: Any, trpo: Any, total: int, matched: bool, seed: int) -> tuple[float, float]:
-    kwargs: dict[str, object] = {}
-    if matched:
-        kwargs = {"n_steps": 2048, "batch_size": 256, "n_critic_updates": 5, "cg_max_steps": 10, "cg_damping": 0.1,
-                  "target_kl": 0.01, "gae_lambda": 0.98, "sub_sampling_factor": 5, "learning_rate": 1e-3}
-    model = trpo(
-        "MlpPolicy", env, seed=seed, device="cpu", verbose=0,
-        policy_kwargs={"net_arch": {"pi": [128, 128], "vf": [128, 128]}, "activation_fn": torch.nn.ReLU}, **kwargs,
-    )
-    model.learn(2048)  # warm-up
-    start, cpu = time.perf_counter(), time.process_time()
-    model.learn(total, reset_num_timesteps=False)
-    return total / (time.perf_counter() - start), total / (time.process_time() - cpu)
+def sb3(total: int, matched: bool, threads: int, num_envs: int = 1, seed: int = 0) -> tuple[float, float]:
+    """sb3-contrib TRPO samples/s (wall, CPU) over ``total`` env steps after a 2048-step warm-up."""
+    with torch_threads(threads):
+        # matched: 2048 samples per update, as the first version of this script (see the module docstring)
+        model = make_sb3_trpo(make_sb3_env(ENV_ID, num_envs, seed), matched, seed, samples_per_update=2048)
+        model.learn(2048)  # warm-up
+        start, cpu = time.perf_counter(), time.process_time()
+        model.learn(total, reset_num_timesteps=False)
+        return total / (time.perf_counter() - start), total / (time.process_time() - cpu)
 
 
 def main() -> None:
@@ -100,6 +88,8 @@ def main() -> None:
     parser.add_argument("--sb3-threads", type=int, default=None, help="torch threads of sb3 (default: --threads)")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--sb3-steps", type=int, default=6144)
+    parser.add_argument("--sb3-envs", type=int, default=1,
+                        help="sb3 envs (1: the plain Gymnasium env; more: a DummyVecEnv of that many)")
     parser.add_argument("--num-envs", type=int, default=256)
     parser.add_argument("--rollout-steps", type=int, default=64)
     parser.add_argument("--iterations", type=int, default=6)
@@ -109,15 +99,17 @@ def main() -> None:
     sb3_threads = args.sb3_threads or args.threads
     results: dict[str, list[tuple[float, float]]] = {
         "sb3 default": [], "sb3 matched": [], "ours": [], "ours, no critic thread": []}
+    print(f"before: {load_average()}", flush=True)
     for _ in range(args.repeats):
-        results["sb3 default"].append(sb3(args.sb3_steps, False, sb3_threads))
+        results["sb3 default"].append(sb3(args.sb3_steps, False, sb3_threads, args.sb3_envs))
         results["ours"].append(ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, True))
-        results["sb3 matched"].append(sb3(args.sb3_steps, True, sb3_threads))
+        results["sb3 matched"].append(sb3(args.sb3_steps, True, sb3_threads, args.sb3_envs))
         results["ours, no critic thread"].append(
             ours(args.num_envs, args.rollout_steps, args.iterations, args.vf_iters, False))
     wall = {k: float(np.mean([v[0] for v in vals])) for k, vals in results.items()}
     cpu = {k: float(np.mean([v[1] for v in vals])) for k, vals in results.items()}
-    print(f"threads={args.threads} sb3_threads={sb3_threads}  ours: num_envs={args.num_envs} "
+    print(f"after: {load_average()}")
+    print(f"threads={args.threads} sb3_threads={sb3_threads} sb3_envs={args.sb3_envs}  ours: num_envs={args.num_envs} "
           f"rollout_steps={args.rollout_steps} vf_iters={args.vf_iters}")
     print(f"{'':24s} {'wall samples/s':>15s} {'CPU samples/s':>15s}")
     for key in results:
