@@ -12,7 +12,7 @@ machine count against neither side). sb3-contrib is benchmark-only
 
     nice .venv/bin/python benchmarks/trainer_throughput.py [--threads 1] [--repeats 2]
     # at the tuned configs' batch (trainers/configs/: 64 envs x 64 steps), sb3 with 8 envs:
-    nice .venv/bin/python benchmarks/trainer_throughput.py --num-envs 64 --iterations 20 --sb3-envs 8
+    nice .venv/bin/python benchmarks/trainer_throughput.py --num-envs 64 --iterations 20 --sb3-envs 8 --sb3-steps 32768
 
 Ours runs as the trainer does by default (``critic_thread``: the critic fits on a second
 thread while the actor steps and the next rollout is collected, so two cores work) and
@@ -72,14 +72,17 @@ def ours(
 
 
 def sb3(total: int, matched: bool, threads: int, num_envs: int = 1, seed: int = 0) -> tuple[float, float]:
-    """sb3-contrib TRPO samples/s (wall, CPU) over ``total`` env steps after a 2048-step warm-up."""
+    """sb3-contrib TRPO samples/s (wall, CPU) over at least ``total`` env steps (whole rollouts) after a warm-up."""
     with torch_threads(threads):
         # matched: 2048 samples per update, as the first version of this script (see the module docstring)
         model = make_sb3_trpo(make_sb3_env(ENV_ID, num_envs, seed), matched, seed, samples_per_update=2048)
-        model.learn(2048)  # warm-up
+        model.learn(2048)  # warm-up (at least one rollout and update)
+        before = model.num_timesteps
         start, cpu = time.perf_counter(), time.process_time()
         model.learn(total, reset_num_timesteps=False)
-        return total / (time.perf_counter() - start), total / (time.process_time() - cpu)
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        samples = model.num_timesteps - before  # whole rollouts: more than ``total`` if a rollout is longer
+        return samples / wall, samples / cpu
 
 
 def main() -> None:
@@ -87,7 +90,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads of ours")
     parser.add_argument("--sb3-threads", type=int, default=None, help="torch threads of sb3 (default: --threads)")
     parser.add_argument("--repeats", type=int, default=2)
-    parser.add_argument("--sb3-steps", type=int, default=6144)
+    parser.add_argument("--sb3-steps", type=int, default=6144, help="sb3 env steps timed (whole rollouts, counted)")
     parser.add_argument("--sb3-envs", type=int, default=1,
                         help="sb3 envs (1: the plain Gymnasium env; more: a DummyVecEnv of that many)")
     parser.add_argument("--num-envs", type=int, default=256)
