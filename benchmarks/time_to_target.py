@@ -28,7 +28,8 @@ runs alternate (ours, sb3, [sb3 matched]) for each task and repeat. The load ave
 printed before and after every run (the machine may be shared).
 
     nice .venv/bin/python benchmarks/time_to_target.py [--tasks R2 C2-fixed C2] [--repeats 2]
-        [--target 0.9] [--cap 180] [--matched] [--json benchmarks/results/time_to_target.json]
+        [--target 0.9] [--cap 180] [--matched] [--sides ours "sb3 defaults" "sb3 matched"]
+        [--json benchmarks/results/time_to_target.json]
 
 sb3-contrib is benchmark-only (the ``[bench]`` extra of ``pyproject.toml``).
 """
@@ -56,6 +57,8 @@ from trainers.api import resolve_config, train
 
 #: task -> the Gymnasium id of its solo single-agent view (the env x "iatrpo" config gives the rest).
 SOLO_IDS = {"R2": "robotnav/R2-solo-v0", "C2-fixed": "lanechange/C2-fixed-solo-v0", "C2": "lanechange/C2-solo-v0"}
+
+SIDES = ("ours", "sb3 defaults", "sb3 matched")
 
 
 @dataclass
@@ -176,6 +179,8 @@ def main() -> None:
     parser.add_argument("--sb3-envs", type=int, default=8, help="envs of sb3's DummyVecEnv")
     parser.add_argument("--sb3-agent", type=int, default=0, help="index of the agent sb3 trains")
     parser.add_argument("--matched", action="store_true", help="also run sb3 matched to our hyper-parameters")
+    parser.add_argument("--sides", nargs="+", choices=SIDES, default=list(SIDES[:2]),
+                        help="which trainers run, in this order (default: ours, sb3 defaults)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first repeat (repeat r uses seed + r)")
     parser.add_argument("--json", type=Path, default=None, help="write every outcome (with its blocks) here")
     args = parser.parse_args()
@@ -183,11 +188,12 @@ def main() -> None:
         parser.error(f"--target must be in (0, 1], got {args.target}")
     if args.cap <= 0 or args.repeats < 1 or args.threads < 1 or args.sb3_envs < 1:
         parser.error("--cap, --repeats, --threads and --sb3-envs must be positive")
+    sides = [*args.sides, *(["sb3 matched"] if args.matched and "sb3 matched" not in args.sides else [])]
     outcomes: list[Outcome] = []
     for r in range(args.repeats):
         for task in args.tasks:
             seed = args.seed + r
-            for side in ("ours", "sb3 defaults", "sb3 matched")[: 3 if args.matched else 2]:
+            for side in sides:
                 if side == "ours":
                     outcome = ours(task, seed, args.target, args.cap, args.threads)
                 else:
