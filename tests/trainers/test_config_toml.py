@@ -17,7 +17,8 @@ from trainers.runfolder import read_config, write_config
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.name)
 def test_every_tuned_config_round_trips_through_config_toml(tmp_path: Path, path: Path) -> None:
     env, _, algo = path.stem.rpartition("-")
-    cfg = resolve_config(env, algo, 3)
+    env = env.removesuffix("-traffic")  # <env>-traffic-<algo>.toml: the config for training in traffic
+    cfg = resolve_config(env, algo, 3, None, path)
     write_config(tmp_path, cfg)
     loaded = read_config(tmp_path)
     assert loaded == cfg

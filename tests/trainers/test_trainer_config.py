@@ -51,7 +51,8 @@ def test_resolved_config_round_trips_through_toml(tmp_path: Path) -> None:
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_configs_are_valid(path: Path) -> None:
     env, _, algo = path.stem.rpartition("-")
-    cfg = resolve_config(env, algo, 0)
+    env = env.removesuffix("-traffic")  # <env>-traffic-<algo>.toml: the config for training in traffic
+    cfg = resolve_config(env, algo, 0, None, path)
     assert (cfg.env, cfg.algo) == (env, algo)
 
 
