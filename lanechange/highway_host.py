@@ -98,6 +98,10 @@ def rgb(colour: str) -> tuple[int, int, int]:
     return round(255 * r), round(255 * g), round(255 * b)
 
 
+TRAFFIC_COLOUR = (170, 170, 170)
+"""Other road users in frames of a shown world (light grey, unlike the learned cars' colours)."""
+
+
 class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     """C2 / C2-fixed hosted by highway-env (see the module docstring)."""
 
@@ -265,6 +269,26 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
             self.define_spaces()
         self.trails.points = trails
         self._sync_flags()
+        self.road.vehicles = [*self.controlled_vehicles, *self._road_user_figures(world)]
+
+    def _road_user_figures(self, world: BatchedMultiAgentEnv) -> list[Any]:
+        """Drawing-only highway-env vehicles for the world's other road users (its entity
+        batch: SUMO traffic, batched traffic, scripted users), in the traffic colour.
+
+        A loop over the one env's filled slots (at most the capacity), once per frame: a
+        viewer, never in a step that training uses."""
+        from highway_env.vehicle.kinematics import Vehicle
+
+        entities, s = world.entities, self.frame.metres_per_unit
+        figures = []
+        for j in np.flatnonzero(entities.mask[0]).tolist():
+            x, y, v, _, heading = entities.state[0, j].tolist()
+            figure = Vehicle(self.road, self.frame.position(x, y), -heading, v * s)
+            figure.LENGTH = 2.0 * float(entities.half_length[0, j]) * s
+            figure.WIDTH = 2.0 * float(entities.half_width[0, j]) * s
+            figure.color = TRAFFIC_COLOUR
+            figures.append(figure)
+        return figures
 
     # ------------------------------------------------------------------ gymnasium / highway-env API
     def reset(

@@ -32,8 +32,11 @@ class WorldRenderer:
     def __call__(self, world: BatchedMultiAgentEnv, trails: list[np.ndarray]) -> np.ndarray:
         if self._host is None:
             from lanechange.highway_host import LaneChangeEnv
+            from lanechange.scenario import TRAFFIC_CONFIG_FIELDS
 
             task = dataclasses.asdict(world.scenario.config)  # type: ignore[attr-defined]
+            # the viewer shows the world's road users (its entity batch); it brings none of its own
+            task.update(dict.fromkeys(TRAFFIC_CONFIG_FIELDS))
             self._host = LaneChangeEnv(config={**task, **self.host_config}, render_mode="rgb_array")
         self._host.show_world(world, trails)
         frame: np.ndarray = self._host.render()

@@ -87,8 +87,10 @@ def parallel_env(
     """
     from sumo_scenarios.env import SumoLaneChangeEnv
 
-    if render_mode is not None:
-        raise ValueError("render_mode must be None; to watch, pass backend='traci', gui=True (opens sumo-gui)")
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode must be None or 'rgb_array' (frames drawn by the project's highway-env "
+                         f"viewer from the SUMO states; for SUMO's own GUI pass backend='traci', gui=True), "
+                         f"got {render_mode!r}")
     if traffic_config is not None:
         config = {**config, "traffic": traffic_config}
     if isinstance(scenario, ScenarioFile):
@@ -97,4 +99,4 @@ def parallel_env(
         sf = scenario
     else:
         sf = load_scenario(scenario, config)
-    return SumoLaneChangeEnv(sf, traffic, backend, gui=gui, cache_dir=cache_dir)
+    return SumoLaneChangeEnv(sf, traffic, backend, gui=gui, cache_dir=cache_dir, render_mode=render_mode)

@@ -357,6 +357,7 @@ class SumoLaneChangeEnv(ParallelView):
         cache_dir: str | None = None,
         sumo_options: tuple[str, ...] = (),
         entity_capacity: int = DEFAULT_ENTITY_CAPACITY,
+        render_mode: str | None = None,
     ) -> None:
         if isinstance(entity_capacity, bool) or not isinstance(entity_capacity, int) or entity_capacity < 1:
             raise ValueError(f"entity_capacity must be an integer >= 1, got {entity_capacity!r}")
@@ -379,8 +380,12 @@ class SumoLaneChangeEnv(ParallelView):
             scenario, self.lane, self.traffic_level, sim,
             capacity=entity_capacity, cache_dir=cache_dir, sumo_options=(*gui_options, *sumo_options),
         )  # fmt: skip
-        super().__init__(self.lane, name=f"sumo_{scenario.name}_{self.traffic_level}_v0", entities=self.provider)
-        self.metadata = {**self.metadata, "render_modes": []}
+        from lanechange.render import WorldRenderer
+
+        super().__init__(
+            self.lane, name=f"sumo_{scenario.name}_{self.traffic_level}_v0", entities=self.provider,
+            render_mode=render_mode, render_fn=WorldRenderer() if render_mode is not None else None,
+        )
         self.files = self.provider.files
         self.layout = self.batched.layout
         self.episode_seed: int | None = None
@@ -499,10 +504,6 @@ class SumoLaneChangeEnv(ParallelView):
             h = math.radians(90.0 - api.vehicle.getAngle(VEHICLE_IDS[i]))
             out[i] = (fx / m - hl * math.cos(h), fy / m - hl * math.sin(h))
         return out
-
-    def render(self) -> None:
-        """No frame renderer: open SUMO's GUI with ``backend="traci", gui=True``."""
-        return None
 
     def close(self) -> None:
         """Close SUMO (no process or libsumo state is left); the env may be reset again."""
