@@ -126,7 +126,7 @@ class IATRPO(Algorithm):
         kl1, kl2 = cfg.stage_max_kl
         phases = []
         offset = 0
-        if not cfg.stage1_dir:
+        if not (cfg.stage1_dir or cfg.stage2_init):
             phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
             offset = cfg.stage1_iterations
         phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True))
@@ -147,9 +147,9 @@ class IATRPO(Algorithm):
         return ModelSpec(actor_cols=own + others, critic_cols=own + others, residual=True, base=base, **common)
 
     def pretrained(self, cfg: TrainConfig) -> Pretrained | None:
-        if not cfg.stage1_dir:
+        if not (cfg.stage1_dir or cfg.stage2_init):
             return None
-        root = Path(cfg.stage1_dir)
+        root = Path(cfg.stage1_dir or cfg.stage2_init)
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:

@@ -12,7 +12,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     seed = 0
     [env]                 # name (the field env), config (the field env_config: the env's own overrides)
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
-                          #   stage1_iterations, stage2_iterations, stage1_dir
+                          #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -75,6 +75,9 @@ class TrainConfig:
     stage2_iterations: int = _in("schedule", bounded(60, 0, None, doc="iatrpo: stage-2 (MA) iterations"))
     stage1_dir: str = _in(
         "schedule", field(default="", metadata={"doc": "iatrpo: load stage 1 from this folder (skip it)"}))
+    stage2_init: str = _in("schedule", field(default="", metadata={
+        "doc": "iatrpo: start stage 2 from this finished IATRPO run's final model (and take its stage 1), "
+               "e.g. to continue an empty-road stage 2 in traffic; the observation layout must match"}))
     max_kl: float = _in("trpo", bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update"))
     stage2_max_kl: float = _in("trpo", bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)"))
     stage2_min_log_std: float = _in("model", bounded(
@@ -116,6 +119,12 @@ class TrainConfig:
             raise ConfigError(f"config field 'TrainConfig.env_config' must be a table, got {self.env_config!r}")
         if not isinstance(self.stage1_dir, str):
             raise ConfigError(f"config field 'TrainConfig.stage1_dir' must be a string, got {self.stage1_dir!r}")
+        if not isinstance(self.stage2_init, str):
+            raise ConfigError(f"config field 'TrainConfig.stage2_init' must be a string, got {self.stage2_init!r}")
+        if self.stage2_init and (self.algo != "iatrpo" or self.stage1_dir):
+            raise ConfigError("config field 'TrainConfig.stage2_init' needs algo = 'iatrpo' and no stage1_dir "
+                              f"(it brings its own stage 1); got algo = {self.algo!r}, "
+                              f"stage1_dir = {self.stage1_dir!r}")
         try:  # the env's own checks, now: a bad env config must fail before a run folder is made
             make_scenario(self.env, **self.env_config)
         except ConfigError as error:

@@ -149,6 +149,8 @@ def train_phase(
             raise RunError(f"phase {phase.stage} of {cfg.algo} builds on the previous phase's model, which is missing")
         spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings, previous.spec)
         model = stage2_from_stage1(previous, spec, cfg.stage2_min_log_std)
+        if cfg.stage2_init:  # continue a finished run's stage 2 (e.g. an empty-road one, now in traffic)
+            model = _continued(Path(cfg.stage2_init), spec)
     else:
         spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings)
         model = ActorCritic(spec)
@@ -301,6 +303,21 @@ def run_training(
         if not is_done(run_dir):  # out of budget, stopped or failed: the picture shows every row written
             curves.write()
     return True
+
+
+def _continued(run_dir: Path, spec: Any) -> ActorCritic:
+    """The final model of the finished IATRPO run ``run_dir``, to continue its stage 2; a
+    :class:`RunError` if it is missing or its model differs from the one this run trains."""
+    path = final_model_path(run_dir)
+    if not path.is_file():
+        raise RunError(f"stage2_init: {str(path)!r} does not exist (give a finished IATRPO run folder)")
+    model, _ = load_model_file(path)
+    if model.spec != spec:
+        mine, theirs = spec.to_dict(), model.spec.to_dict()
+        differ = sorted(k for k in mine if mine[k] != theirs.get(k))
+        raise RunError(f"stage2_init: the model in {str(path)!r} differs from this run's in {differ} "
+                       "(same env, observation layout and network needed)")
+    return model
 
 
 def _completed_iterations(phases: list[Phase]) -> int:

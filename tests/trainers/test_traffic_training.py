@@ -57,3 +57,30 @@ def test_the_traffic_flag_picks_the_traffic_config_and_level(tmp_path: Path, mon
     assert main(argv) == 0
     cfg = read_config(tmp_path / "runs" / "C2-fixed-traffic-matrpo-s0")
     assert cfg.env_config["traffic"] == "light" and cfg.env_config["num_observed_others"] == 4
+
+
+def test_stage2_can_continue_a_finished_run_in_traffic(tmp_path: Path) -> None:
+    import torch
+
+    from trainers.checkpoints import load_model_file
+    from trainers.runfolder import RunError
+
+    config = traffic_config_file("C2-fixed", "iatrpo")
+    empty = train("C2-fixed", "iatrpo", 0, tmp_path / "none", {**TINY, "env_config": {"traffic": "none"}},
+                  progress=False, config_file=config)
+    same = train("C2-fixed", "iatrpo", 1, tmp_path / "same", {**TINY, "stage2_iterations": 0,
+                 "stage2_init": str(empty)}, progress=False, config_file=config)
+    first, _ = load_model_file(final_model_path(empty))
+    second, _ = load_model_file(final_model_path(same))  # no iteration: exactly the model it continued
+    assert all(torch.equal(a, b) for a, b in zip(first.state_dict().values(), second.state_dict().values(),
+                                                   strict=True))
+    assert not (tmp_path / "same" / "stage1").exists()  # its stage 1 is the continued run's
+    on = train("C2-fixed", "iatrpo", 1, tmp_path / "on", {**TINY, "stage2_init": str(empty)}, progress=False,
+               config_file=config)
+    assert final_model_path(on).read_bytes() != final_model_path(empty).read_bytes()
+    plain = train("C2-fixed", "iatrpo", 0, tmp_path / "plain", TINY, progress=False)  # K = 1: another layout
+    with pytest.raises(RunError, match=r"stage2_init: the model in .* differs from this run's in \[.*obs_dim"):
+        train("C2-fixed", "iatrpo", 2, tmp_path / "bad", {**TINY, "stage2_init": str(plain)}, progress=False,
+              config_file=config)
+    with pytest.raises(ConfigError, match="stage2_init' needs algo = 'iatrpo'"):
+        resolve_config("C2-fixed", "matrpo", 0, {"stage2_init": str(empty)})
