@@ -115,6 +115,21 @@ class MATRPO(SinglePhase):
                          central_critic=num_agents > 1, central_extra=extra, **settings.spec_fields())
 
 
+def stage1_home(run_dir: Path, depth: int = 0) -> Path:
+    """Where the stage 1 of the finished IATRPO run ``run_dir`` lives: its own folder, or the
+    ``stage1_dir`` / ``stage2_init`` run it took stage 1 from (followed back)."""
+    from trainers.runfolder import is_run_folder, read_config
+
+    if depth > 16 or not is_run_folder(run_dir):
+        return run_dir
+    cfg = read_config(run_dir)
+    if cfg.stage1_dir:
+        return Path(cfg.stage1_dir)
+    if cfg.stage2_init:
+        return stage1_home(Path(cfg.stage2_init), depth + 1)
+    return run_dir
+
+
 class IATRPO(Algorithm):
     """The interaction-aware curriculum: stage 1 trains a single-agent (SA) module alone, stage 2 an MA residual."""
 
@@ -149,7 +164,7 @@ class IATRPO(Algorithm):
     def pretrained(self, cfg: TrainConfig) -> Pretrained | None:
         if not (cfg.stage1_dir or cfg.stage2_init):
             return None
-        root = Path(cfg.stage1_dir or cfg.stage2_init)
+        root = Path(cfg.stage1_dir) if cfg.stage1_dir else stage1_home(Path(cfg.stage2_init))
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:

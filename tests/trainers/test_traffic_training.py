@@ -78,6 +78,12 @@ def test_stage2_can_continue_a_finished_run_in_traffic(tmp_path: Path) -> None:
     on = train("C2-fixed", "iatrpo", 1, tmp_path / "on", {**TINY, "stage2_init": str(empty)}, progress=False,
                config_file=config)
     assert final_model_path(on).read_bytes() != final_model_path(empty).read_bytes()
+    # a run that took its stage 1 elsewhere (stage1_dir, or stage2_init again) lends that stage 1 on
+    borrowed = train("C2-fixed", "iatrpo", 3, tmp_path / "borrowed", {**TINY, "stage1_dir": str(empty)},
+                     progress=False, config_file=config)
+    for init in (borrowed, same):
+        train("C2-fixed", "iatrpo", 4, tmp_path / f"from-{init.name}", {**TINY, "stage2_init": str(init)},
+              progress=False, config_file=config)
     plain = train("C2-fixed", "iatrpo", 0, tmp_path / "plain", TINY, progress=False)  # K = 1: another layout
     with pytest.raises(RunError, match=r"stage2_init: the model in .* differs from this run's in \[.*obs_dim"):
         train("C2-fixed", "iatrpo", 2, tmp_path / "bad", {**TINY, "stage2_init": str(plain)}, progress=False,
