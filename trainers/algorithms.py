@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, ClassVar
 
 from simcore.batched_env import ACTION_DIM
+from simcore.config import ConfigError
 from simcore.observation import ObservationLayout
 from trainers.model_spec import ModelSettings, ModelSpec
 
@@ -96,6 +97,8 @@ class SinglePhase(Algorithm, ABC):
     """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
 
     def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
+        if cfg.stage2_init:
+            raise ConfigError(f"config field 'stage2_init' is for a curriculum's stage 2; {self.name} has one phase")
         return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
 
 

@@ -121,10 +121,9 @@ class TrainConfig:
             raise ConfigError(f"config field 'TrainConfig.stage1_dir' must be a string, got {self.stage1_dir!r}")
         if not isinstance(self.stage2_init, str):
             raise ConfigError(f"config field 'TrainConfig.stage2_init' must be a string, got {self.stage2_init!r}")
-        if self.stage2_init and (self.algo != "iatrpo" or self.stage1_dir):
-            raise ConfigError("config field 'TrainConfig.stage2_init' needs algo = 'iatrpo' and no stage1_dir "
-                              f"(it brings its own stage 1); got algo = {self.algo!r}, "
-                              f"stage1_dir = {self.stage1_dir!r}")
+        if self.stage2_init and self.stage1_dir:
+            raise ConfigError("config fields 'TrainConfig.stage2_init' and 'stage1_dir' exclude each other "
+                              f"(stage2_init brings its own stage 1); got stage1_dir = {self.stage1_dir!r}")
         try:  # the env's own checks, now: a bad env config must fail before a run folder is made
             make_scenario(self.env, **self.env_config)
         except ConfigError as error:

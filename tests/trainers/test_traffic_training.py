@@ -88,5 +88,7 @@ def test_stage2_can_continue_a_finished_run_in_traffic(tmp_path: Path) -> None:
     with pytest.raises(RunError, match=r"stage2_init: the model in .* differs from this run's in \[.*obs_dim"):
         train("C2-fixed", "iatrpo", 2, tmp_path / "bad", {**TINY, "stage2_init": str(plain)}, progress=False,
               config_file=config)
-    with pytest.raises(ConfigError, match="stage2_init' needs algo = 'iatrpo'"):
-        resolve_config("C2-fixed", "matrpo", 0, {"stage2_init": str(empty)})
+    with pytest.raises(ConfigError, match=r"'stage2_init' is for a curriculum's stage 2; matrpo has one phase"):
+        train("C2-fixed", "matrpo", 0, tmp_path / "m", {**TINY, "stage2_init": str(empty)}, progress=False)
+    with pytest.raises(ConfigError, match=r"'schedule\.stage2_init' and 'stage1_dir' exclude each other"):
+        resolve_config("C2-fixed", "iatrpo", 0, {"stage2_init": str(empty), "stage1_dir": str(empty)})
