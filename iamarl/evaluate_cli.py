@@ -22,7 +22,6 @@ from evaluation.compromise import SA_WORLDS
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER
 from iamarl.reproduce import QUICK, Protocol
-from simcore.config import ConfigError
 from trainers.runfolder import CONFIG_FILE, DONE_FILE, is_done, is_run_folder
 
 
@@ -180,30 +179,26 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from iamarl.reproduce import evaluate_dirs
 
     start = time.perf_counter()
-    try:
-        dirs = find_runs(args.runs)
-        unfinished = [str(d) for d in dirs if not is_done(d)]
-        if unfinished:
-            raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
-                                    "`iamarl train --run-dir RUN --resume` or leave them out")
-        if args.traffic is not None:
-            return run_traffic_levels(args, dirs)
-        evaluation = evaluate_dirs(
-            dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
-            frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,
-            sa_world=args.sa_world, progress=not args.no_progress)
-        import torch
+    dirs = find_runs(args.runs)
+    unfinished = [str(d) for d in dirs if not is_done(d)]
+    if unfinished:
+        raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
+                                "`iamarl train --run-dir RUN --resume` or leave them out")
+    if args.traffic is not None:
+        return run_traffic_levels(args, dirs)
+    evaluation = evaluate_dirs(
+        dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
+        frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,
+        sa_world=args.sa_world, progress=not args.no_progress)
+    import torch
 
-        torch.set_num_threads(args.threads)
-        written = write_outputs(evaluation, args.out, figures=not args.no_figures, films=not args.no_figures,
-                                gifs=not args.no_gifs)
-        provenance = {"command": shlex.join(["iamarl", "evaluate", *_argv_after("evaluate")]),
-                      "total wall time": f"{time.perf_counter() - start:.0f} s"}
-        report = write_report(evaluation, args.out / "report.md", figures=written["figures"], tables=written["tables"],
-                              provenance=provenance)
-    except (FileNotFoundError, ValueError, ConfigError, RuntimeError) as error:
-        print(f"iamarl evaluate: error: {error}", file=sys.stderr)
-        return 2
+    torch.set_num_threads(args.threads)
+    written = write_outputs(evaluation, args.out, figures=not args.no_figures, films=not args.no_figures,
+                            gifs=not args.no_gifs)
+    provenance = {"command": shlex.join(["iamarl", "evaluate", *_argv_after("evaluate")]),
+                  "total wall time": f"{time.perf_counter() - start:.0f} s"}
+    report = write_report(evaluation, args.out / "report.md", figures=written["figures"], tables=written["tables"],
+                          provenance=provenance)
     print("\n".join(success_tables(evaluation)))
     print(f"\nreport: {report}", file=sys.stderr)
     return 0
@@ -239,10 +234,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
         report, failures = reproduce(protocol, out, workers=args.jobs, command=command, train=not args.no_train,
                                      title="Paper reproduction (quick)" if args.quick else "Paper reproduction",
                                      progress=not args.no_progress)
-    except (ValueError, ConfigError, RuntimeError) as error:
-        print(f"iamarl reproduce: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # user errors are printed by trainers.cli.run (one line, exit code 2)
         print("\ninterrupted; rerun the same command to continue (finished runs are kept)", file=sys.stderr)
         return 130
     print(report)

@@ -19,7 +19,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from simcore.config import ConfigError
 from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import ALGORITHMS
 
@@ -105,10 +104,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"training {algo} on {env} (seed {seed}) into {run_dir}", file=sys.stderr)
         train(env, algo, seed, run_dir, overrides or None, progress=not args.no_progress, config_file=config_file,
               resume=args.resume)
-    except (ConfigError, RunError, ValueError) as error:
-        print(f"iamarl train: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # user errors are printed by trainers.cli.run (one line, exit code 2)
         where = run_dir if run_dir is not None else "<run folder>"
         print(f"\ninterrupted; continue with: iamarl train --run-dir {where} --resume", file=sys.stderr)
         return 130
