@@ -17,6 +17,7 @@ from trainers.cli import run
 SUBCOMMAND_MODULES: tuple[str, ...] = (
     "trainers.train_cli",  # train
     "iamarl.evaluate_cli",  # evaluate, reproduce
+    "iamarl.sweep_cli",  # sweep (Ray Tune; the ray extra)
     "iamarl.sumo_eval_cli",  # sumo-eval
     "sumo_scenarios.cli",  # sumo-net
 )

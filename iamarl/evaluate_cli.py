@@ -21,6 +21,7 @@ from typing import Any
 from evaluation.compromise import SA_WORLDS
 from evaluation.mixed import DEFAULT_TEAMS
 from evaluation.pipeline import ALGO_ORDER, ENV_ORDER
+from iamarl.distributed.cli_flags import add_backend_flags, backend_kwargs
 from iamarl.reproduce import QUICK, Protocol
 from trainers.runfolder import CONFIG_FILE, DONE_FILE, is_done, is_run_folder
 
@@ -112,6 +113,7 @@ def register(subparsers: Any) -> None:
     r.add_argument("--no-train", action="store_true",
                    help="train nothing: report the protocol's finished runs and list the missing ones")
     _common(r, None)
+    add_backend_flags(r)
     r.set_defaults(func=run_reproduce)
 
 
@@ -233,7 +235,7 @@ def run_reproduce(args: argparse.Namespace) -> int:
         command = shlex.join(["iamarl", "reproduce", *_argv_after("reproduce")])
         report, failures = reproduce(protocol, out, workers=args.jobs, command=command, train=not args.no_train,
                                      title="Paper reproduction (quick)" if args.quick else "Paper reproduction",
-                                     progress=not args.no_progress)
+                                     progress=not args.no_progress, **backend_kwargs(args))
     except KeyboardInterrupt:  # user errors are printed by trainers.cli.run (one line, exit code 2)
         print("\ninterrupted; rerun the same command to continue (finished runs are kept)", file=sys.stderr)
         return 130

@@ -18,6 +18,10 @@ the command then exits non-zero.
 Evaluation uses every finished run, groups them by env and algorithm and, with ``jobs``
 > 1, evaluates the groups in parallel processes too.
 
+``backend="ray"`` runs the same training runs and evaluation groups as Ray tasks instead
+(:class:`iamarl.distributed.pool.RayPool`, on the cluster at ``address`` or a local Ray
+instance; the ``ray`` extra); the results are the same bits.
+
 Budgets: each run uses the trainer's defaults and its tuned ``trainers/configs/<env>-<algo>.toml``,
 then :attr:`Protocol.overrides` (``--set key=value``) on top. :data:`QUICK` is the small
 version (R2 and C2-fixed, 2 seeds, IATRPO, shortened budgets, 200 evaluation
@@ -56,8 +60,11 @@ from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import get_algorithm
 from trainers.config import build_config
 from trainers.runfolder import config_path, is_done, read_config
+from trainers.runlock import LOCK_FILE
 
 Logger = Callable[[str], None]
+BACKENDS = ("local", "ray")
+"""Where ``reproduce`` runs its tasks: this machine's processes, or Ray tasks (:mod:`iamarl.distributed.pool`)."""
 LOGGERS = ("iamarl", "evaluation")
 """The loggers whose INFO messages the ``iamarl`` command shows on stderr (:func:`simcore.progress.log_to_stderr`)."""
 _LOGGER = logging.getLogger(__name__)
@@ -196,12 +203,16 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info
     failures: dict[str, str] = {}
     if not todo:
         return failures
-    log(f"training {len(todo)} runs with {workers} worker process{'es' if workers > 1 else ''}")
+    if hasattr(pool, "ray"):
+        log(f"training {len(todo)} runs as Ray tasks")
+    else:
+        log(f"training {len(todo)} runs with {workers} worker process{'es' if workers > 1 else ''}")
     own = pool is None and workers > 1
     if own:
         pool = make_pool(min(workers, len(todo)))
     results: Any = map(_train_one, todo) if pool is None else pool.imap_unordered(_train_one, todo)
     bar = Progress(len(todo), desc="training", unit="runs", enabled=progress, every=0)
+    returned: set[Path] = set()
     try:
         for k, (job, seconds, error) in enumerate(results, 1):
             status = "failed" if error else "trained"
@@ -209,13 +220,25 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info
             if error:
                 failures[job.label] = error
                 log(error)
-            bar.update(status=f"{status} {job.label}")
+            returned.add(job.run_dir)
+            running = sum(_is_running(j.run_dir) for j in todo if j.run_dir not in returned)
+            bar.update(status=f"{k - len(failures)} done, {running} running, {len(failures)} failed; "
+                              f"{status} {job.label}")
     finally:
         bar.close()
         if own:
             pool.close()
             pool.join()
     return failures
+
+
+def _is_running(run_dir: Path) -> bool:
+    """Whether a writer holds ``run_dir`` now: its ``.lock`` names a holder (:mod:`trainers.runlock`
+    clears the note on release; a killed writer's note stays until the retry takes over)."""
+    try:
+        return bool((run_dir / LOCK_FILE).read_bytes().strip())
+    except OSError:
+        return False
 
 
 def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
@@ -342,18 +365,34 @@ def reproduce(
     log: Logger = _LOGGER.info,
     train: bool = True,
     progress: bool = False,
+    backend: str = "local",
+    address: str | None = None,
 ) -> tuple[Path, dict[str, str]]:
     """Train, evaluate and report ``protocol`` into ``out``; returns (report path, failures).
 
     ``train=False`` trains nothing: the report covers the protocol's runs that have
     finished and lists the others as not trained (an interim report of a long protocol).
-    ``progress``: progress indicators on stderr for the training and the evaluation."""
+    ``progress``: progress indicators on stderr for the training and the evaluation.
+    ``backend``: ``"local"`` (processes on this machine) or ``"ray"`` (Ray tasks on the cluster at
+    ``address``, None: a local Ray instance); ``workers`` then defaults to the cluster's CPUs."""
     start = time.perf_counter()
-    workers = workers or os.cpu_count() or 1
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError("address is for backend='ray' (--backend ray --address HOST:PORT)")
     out = Path(out)
+    pool: Any = None
+    cpus = os.cpu_count() or 1
+    if backend == "ray":  # a bad or unreachable address fails here, before anything is trained
+        from iamarl.distributed.pool import RayPool
+
+        pool = RayPool(address)
+        cpus = pool.total_cpus()
+    workers = workers or cpus
     # a run's critic thread needs a core of its own: only when the workers leave one spare each
-    jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= (os.cpu_count() or 1))
-    pool = make_pool(min(workers, len(jobs))) if workers > 1 else None  # one pool: workers import torch once
+    jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= cpus)
+    if pool is None and workers > 1:
+        pool = make_pool(min(workers, len(jobs)))  # one pool: workers import torch once
     try:
         failures = train_all(jobs, workers, log, pool=pool, progress=progress) if train else {}
         train_seconds = time.perf_counter() - start
@@ -380,7 +419,8 @@ def reproduce(
     total = time.perf_counter() - start
     provenance = {"command": command or "(python API)", "total wall time": f"{total:.0f} s",
                   "training wall time": f"{train_seconds:.0f} s" if train else "none (--no-train)",
-                  "worker processes": workers,
+                  "worker processes": workers if backend == "local" else f"Ray tasks ({address or 'local Ray'}, "
+                                                                         f"{cpus} CPUs)",
                   "git commit": _git_commit()}
     report = write_report(evaluation, out / "report.md", title=title, figures=written["figures"],
                           tables=[train_csv, *written["tables"]], provenance=provenance, notes=notes)
