@@ -1,0 +1,121 @@
+"""A real two-node Ray cluster on loopback: reproduce and a sweep sent with ``--address``, a node killed.
+
+``cluster_scenario.py`` runs inside a network and PID namespace of its own (``unshare``;
+needs root, as CI has) so that all traffic stays on 127.0.0.1 and every process it starts
+ends with it. Skipped when Ray, ``unshare`` or root is missing. About 2 minutes.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("ray")
+pytest.importorskip("ray.tune")
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(shutil.which("unshare") is None or shutil.which("ip") is None,
+                       reason="needs unshare and ip (util-linux, iproute2)"),
+    pytest.mark.skipif(os.geteuid() != 0, reason="needs root for a network namespace of its own"),
+]
+
+SCENARIO = Path(__file__).with_name("cluster_scenario.py")
+ITERATIONS = 40
+TINY = {"num_envs": 16, "rollout_steps": 16, "hidden": [8], "tensorboard": False, "critic_thread": False}
+REPRODUCE_SET = {**TINY, "iterations": 3, "checkpoint_every": 1}
+SWEEP = f"""
+[sweep]
+name = "loopback"
+envs = ["R2"]
+algos = ["matrpo"]
+seeds = 1
+window = 3
+max_failures = 3
+[fixed]
+iterations = {ITERATIONS}
+num_envs = 16
+rollout_steps = 16
+hidden = [8]
+tensorboard = false
+critic_thread = false
+checkpoint_every = 5
+[grid]
+max_kl = [0.005, 0.02]
+"""
+
+
+def _toml_value(value: Any) -> str:
+    return str(value).lower() if isinstance(value, bool) else str(value).replace(" ", "")
+
+
+@pytest.fixture(scope="module")
+def scenario(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
+    work = tmp_path_factory.mktemp("cluster")
+    (work / "sweep.toml").write_text(SWEEP)
+    (work / "sweep.json").write_text(json.dumps({"iterations": ITERATIONS}))
+    (work / "reproduce.set").write_text(" ".join(f"{k}={_toml_value(v)}" for k, v in REPRODUCE_SET.items()))
+    cmd = ["unshare", "--net", "--pid", "--fork", "--kill-child", "--mount-proc",
+           sys.executable, str(SCENARIO), str(work)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, check=False)
+    found = work / "scenario.json"
+    assert found.is_file(), f"the scenario wrote no result (rc {proc.returncode}): {proc.stderr[-3000:]}"
+    return work, json.loads(found.read_text())
+
+
+def _iterations(run_dir: Path) -> list[int]:
+    with (run_dir / "metrics.csv").open() as f:
+        return [int(row["iteration"]) for row in csv.DictReader(f)]
+
+
+def test_the_cluster_stays_on_loopback_and_is_stopped(scenario: tuple[Path, dict[str, Any]]) -> None:
+    _, result = scenario
+    assert len(result["interfaces"]) == 1 and ": lo:" in result["interfaces"][0], result["interfaces"]
+    assert result["ray_stop_rc"] == 0
+    assert result["total_s"] < 200, result["total_s"]
+
+
+def test_reproduce_on_the_cluster_uses_both_nodes_and_matches_one_process(
+        scenario: tuple[Path, dict[str, Any]], tmp_path: Path) -> None:
+    from trainers.api import train
+    from trainers.runfolder import TIMING_COLUMNS
+
+    work, result = scenario
+    assert result["reproduce_rc"] == 0, result["reproduce_err"]
+    nodes = result["nodes"]
+    assert set(result["reproduce_train_nodes"]) == {*nodes["head"], *nodes["workers"]}, result
+    assert result["reproduce_eval_nodes"], "the two evaluation groups ran as Ray tasks"
+    assert (work / "reproduce" / "report.md").is_file()
+    for algo in ("matrpo", "independent"):  # the same runs trained here, in this process
+        cluster_run = work / "reproduce" / "runs" / f"R2-{algo}-s0"
+        here = train("R2", algo, 0, tmp_path / algo, dict(REPRODUCE_SET), progress=False)
+        with (cluster_run / "metrics.csv").open() as a, (here / "metrics.csv").open() as b:
+            rows_a, rows_b = list(csv.DictReader(a)), list(csv.DictReader(b))
+        drop = set(TIMING_COLUMNS)
+        assert [{k: v for k, v in r.items() if k not in drop} for r in rows_a] == \
+               [{k: v for k, v in r.items() if k not in drop} for r in rows_b]
+        assert (cluster_run / "final" / "model.pt").read_bytes() == (here / "final" / "model.pt").read_bytes()
+
+
+def test_a_sweep_survives_a_killed_worker_node_with_every_iteration_once(
+        scenario: tuple[Path, dict[str, Any]]) -> None:
+    work, result = scenario
+    assert result["sweep_rc"] == 0, result["sweep_err"]
+    assert result["killed_trial"] is not None, "no trial ran on the worker node mid-way"
+    assert 6 <= result["rows_at_kill"] < ITERATIONS
+    nodes = result["nodes"]
+    assert set(result["sweep_nodes"]) == {*nodes["head"], *nodes["workers"]}, result
+    runs = sorted((work / "sweep" / "runs").iterdir())
+    assert [r.name for r in runs] == ["t000-R2-matrpo-s0", "t001-R2-matrpo-s0"]
+    for run_dir in runs:
+        assert (run_dir / "DONE").is_file(), run_dir
+        assert _iterations(run_dir) == list(range(1, ITERATIONS + 1)), run_dir
+    report = (work / "sweep" / "sweep.md").read_text()
+    assert "2 finished" in report and (work / "sweep" / "sweep.png").is_file()
