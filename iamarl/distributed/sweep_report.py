@@ -16,8 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from evaluation.files import read_csv_columns, to_floats, write_csv, write_text
 from evaluation.figures import save_figure
+from evaluation.files import read_csv_columns, to_floats, write_csv, write_text
 from evaluation.markdown import markdown_table
 from iamarl.distributed.sweepfile import Range, Sweep, Trial
 from trainers.runfolder import is_done, metrics_path

@@ -230,7 +230,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
     grid = tuner.fit()
     placed: list[tuple[Trial, Path]] = []
     failed: set[str] = set()
-    for result in grid:
+    for result in (grid[k] for k in range(len(grid))):
         trial_id = Path(result.path).name if result.path else ""
         trial = trial_of(result.config or {}, setup, _trial_id(result, trial_id))
         placed.append((trial, runs_dir / trial.name))

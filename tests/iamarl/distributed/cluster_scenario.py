@@ -21,6 +21,7 @@ The test asserts on ``scenario.json`` and the folders. Everything has a deadline
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -93,10 +94,8 @@ def kill_worker_mid_trial(sweep: subprocess.Popen[str], worker: subprocess.Popen
             done = rows(run_dir)
             if pid in node and 6 <= done < iterations and not (run_dir / "DONE").exists():
                 for p in node:
-                    try:
+                    with contextlib.suppress(ProcessLookupError):
                         os.kill(p, signal.SIGKILL)
-                    except ProcessLookupError:
-                        pass
                 worker.wait(timeout=10)
                 return {"killed_trial": run_dir.name, "rows_at_kill": done, "killed_pids": len(node)}
         time.sleep(0.05)
