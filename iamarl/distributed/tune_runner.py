@@ -139,13 +139,31 @@ def cpus_per_trial(sweep: Sweep) -> float:
     return float(cfg.threads * (2 if cfg.critic_thread else 1))
 
 
-class SweepProgress(tune.Callback):  # type: ignore[misc]
-    """One :class:`simcore.progress.Progress` over the sweep's trials: done, running, failed, ETA."""
+_PROGRESS: dict[str, Any] = {"total": 0, "initial": 0, "enabled": False, "folders": []}
+"""What this driver's :class:`SweepProgress` shows (set by :func:`run_sweep` before ``fit``)."""
 
-    def __init__(self, total: int, initial: int, enabled: bool) -> None:
-        self.bar = Progress(total, desc="sweep", unit="trials", initial=initial, enabled=enabled, every=0)
+
+class SweepProgress(tune.Callback):  # type: ignore[misc]
+    """One :class:`simcore.progress.Progress` over the sweep's trials: done, running, failed, ETA.
+
+    ``Tuner.restore`` brings back the callbacks pickled by the first driver, not new ones, so
+    the bar and the counts are not pickled: they start from :data:`_PROGRESS`, which this
+    driver's :func:`run_sweep` sets (the trials already finished count as done)."""
+
+    def __init__(self) -> None:
+        self._fresh()
+
+    def _fresh(self) -> None:
+        self.bar = Progress(_PROGRESS["total"], desc="sweep", unit="trials", initial=_PROGRESS["initial"],
+                            enabled=_PROGRESS["enabled"], every=0)
         self.running: set[str] = set()
-        self.done, self.failed, self.retries = initial, 0, 0
+        self.done, self.failed, self.retries = int(_PROGRESS["initial"]), 0, 0
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._fresh()
 
     @staticmethod
     def _name(trial: Any) -> str:
@@ -164,8 +182,10 @@ class SweepProgress(tune.Callback):  # type: ignore[misc]
 
     def on_trial_complete(self, iteration: int, trials: list[Any], trial: Any, **info: Any) -> None:
         self.running.discard(trial.trial_id)
-        self.done += 1
-        self.bar.update(status=self._status(f"{self._name(trial)} done"))
+        folders: list[Path] = _PROGRESS["folders"]  # grid and random: the finished run folders are the count
+        done = sum(is_done(f) for f in folders) if folders else self.done + 1
+        step, self.done = max(0, done - self.done), max(done, self.done)
+        self.bar.update(step, status=self._status(f"{self._name(trial)} done"))
 
     def on_trial_error(self, iteration: int, trials: list[Any], trial: Any, **info: Any) -> None:
         self.running.discard(trial.trial_id)
@@ -213,7 +233,9 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
     scheduler = (ASHAScheduler(time_attr="iteration", max_t=_max_iterations(sweep), grace_period=sweep.grace_period,
                                reduction_factor=sweep.reduction_factor) if sweep.scheduler == "asha" else None)
     initial = sum(is_done(runs_dir / t.name) for t in trials)
-    bar = SweepProgress(sweep.trial_count(), initial, progress)
+    _PROGRESS.update(total=sweep.trial_count(), initial=initial, enabled=progress,
+                     folders=[runs_dir / t.name for t in trials])
+    bar = SweepProgress()
     run_config = tune.RunConfig(name=sweep.name, storage_path=str(out / "tune"), verbose=0, callbacks=[bar],
                                 failure_config=tune.FailureConfig(max_failures=sweep.max_failures))
     experiment = out / "tune" / sweep.name

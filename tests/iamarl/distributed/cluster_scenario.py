@@ -12,7 +12,9 @@ left in it). It:
 2. runs ``iamarl reproduce --backend ray --address`` on a tiny protocol (two runs, two
    evaluation groups);
 3. runs ``iamarl sweep --address`` on a tiny sweep and, once a trial on the worker node has
-   passed a checkpoint, SIGKILLs every process of the worker node (a node death);
+   passed a checkpoint, SIGKILLs every process of the worker node (a node death); then,
+   once a trial has finished and another is mid-way, SIGKILLs the sweep's driver and runs
+   the same command again (the resume);
 4. reads the task records (``ray.util.state.list_tasks``) and the nodes, writes
    ``WORKDIR/scenario.json`` and stops the cluster (``ray stop``).
 
@@ -84,6 +86,14 @@ def holder_pid(run_dir: Path) -> int | None:
     return int(note[1]) if len(note) > 1 and note[0] == "pid" and note[1].isdigit() else None
 
 
+def alive(pid: int | None) -> bool:
+    """Whether ``pid`` runs (a killed process whose parent is gone stays a zombie of this PID 1: not alive)."""
+    try:
+        return pid is not None and Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def kill_worker_mid_trial(sweep: subprocess.Popen[str], worker: subprocess.Popen[str], runs: Path,
                           iterations: int, deadline: float) -> dict[str, Any]:
     """SIGKILL the worker node once a trial it runs has passed its first checkpoint but not finished."""
@@ -100,6 +110,28 @@ def kill_worker_mid_trial(sweep: subprocess.Popen[str], worker: subprocess.Popen
                 return {"killed_trial": run_dir.name, "rows_at_kill": done, "killed_pids": len(node)}
         time.sleep(0.05)
     return {"killed_trial": None}
+
+
+def kill_driver_mid_sweep(sweep: subprocess.Popen[str], runs: Path, iterations: int,
+                          deadline: float) -> dict[str, Any]:
+    """SIGKILL the sweep's driver once a trial is DONE and another is past its first checkpoint; then wait
+    until no process holds a run folder (the killed driver's trials end with their job)."""
+    while time.monotonic() < deadline and sweep.poll() is None:
+        folders = sorted(runs.glob("t*"))
+        done = [r.name for r in folders if (r / "DONE").exists()]
+        busy = [r.name for r in folders
+                if not (r / "DONE").exists() and 6 <= rows(r) < iterations and alive(holder_pid(r))]
+        if done and busy:
+            sweep.kill()
+            sweep.communicate(timeout=30)
+            while time.monotonic() < deadline:
+                if not any(alive(holder_pid(r)) for r in folders):
+                    break
+                time.sleep(0.2)
+            return {"driver_killed_with_done": done, "driver_killed_mid": busy,
+                    "driver_killed_rows": {r.name: rows(r) for r in folders}}
+        time.sleep(0.05)
+    return {"driver_killed_with_done": None}
 
 
 def task_nodes(names: tuple[str, ...]) -> list[str]:
@@ -142,11 +174,13 @@ def main(work: Path) -> None:
                    "--seeds", "1", "--episodes", "4", "--mixed-teams", "1", "--no-gifs", "--no-progress",
                    *(f"--set={kv}" for kv in work.joinpath("reproduce.set").read_text().split()),
                    timeout=STEP_TIMEOUT, check=False)
+        save(work, result)
         result.update(reproduce_rc=repro.returncode, reproduce_err=repro.stderr[-3000:],
                       reproduce_s=time.monotonic() - tic,
                       reproduce_train_nodes=task_nodes(("_train_one",)),
                       reproduce_eval_nodes=task_nodes(("_evaluate_group",)))
 
+        save(work, result)
         tic = time.monotonic()
         iterations = int(json.loads(work.joinpath("sweep.json").read_text())["iterations"])
         sweep = subprocess.Popen([sys.executable, "-m", "iamarl", "sweep", str(work / "sweep.toml"), "--address",
@@ -154,6 +188,11 @@ def main(work: Path) -> None:
                                  stderr=subprocess.PIPE, text=True)
         result.update(kill_worker_mid_trial(sweep, worker, work / "sweep" / "runs", iterations,
                                             time.monotonic() + STEP_TIMEOUT))
+        result.update(kill_driver_mid_sweep(sweep, work / "sweep" / "runs", iterations,
+                                            time.monotonic() + STEP_TIMEOUT))
+        result["first_driver_rc"] = sweep.returncode
+        save(work, result)
+        sweep = subprocess.Popen(sweep.args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
             out, err = sweep.communicate(timeout=STEP_TIMEOUT)
         except subprocess.TimeoutExpired:
@@ -168,7 +207,14 @@ def main(work: Path) -> None:
         stop = sh("ray", "stop", "--force", check=False, timeout=60)
         result["ray_stop_rc"] = stop.returncode
         result["total_s"] = time.monotonic() - start
-        (work / "scenario.json").write_text(json.dumps(result, indent=1))
+        save(work, result)
+
+
+def save(work: Path, result: dict[str, Any]) -> None:
+    """``scenario.json`` as far as the scenario got (the test reads it; a timeout still leaves the steps done)."""
+    tmp = work / "scenario.json.tmp"
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(work / "scenario.json")
 
 
 if __name__ == "__main__":

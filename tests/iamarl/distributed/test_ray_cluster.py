@@ -48,7 +48,7 @@ tensorboard = false
 critic_thread = false
 checkpoint_every = 5
 [grid]
-max_kl = [0.005, 0.02]
+max_kl = [0.005, 0.01, 0.02]
 """
 
 
@@ -64,10 +64,16 @@ def scenario(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     (work / "reproduce.set").write_text(" ".join(f"{k}={_toml_value(v)}" for k, v in REPRODUCE_SET.items()))
     cmd = ["unshare", "--net", "--pid", "--fork", "--kill-child", "--mount-proc",
            sys.executable, str(SCENARIO), str(work)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, check=False)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+        said = f"rc {proc.returncode}: {proc.stderr[-3000:]}"
+    except subprocess.TimeoutExpired:  # --kill-child: the namespace and all of its processes end with unshare
+        said = "timed out after 300 s"
     found = work / "scenario.json"
-    assert found.is_file(), f"the scenario wrote no result (rc {proc.returncode}): {proc.stderr[-3000:]}"
-    return work, json.loads(found.read_text())
+    assert found.is_file(), f"the scenario wrote no result ({said})"
+    result = json.loads(found.read_text())
+    assert "total_s" in result, f"the scenario stopped early ({said}); it got as far as {sorted(result)}"
+    return work, result
 
 
 def _iterations(run_dir: Path) -> list[int]:
@@ -113,9 +119,18 @@ def test_a_sweep_survives_a_killed_worker_node_with_every_iteration_once(
     nodes = result["nodes"]
     assert set(result["sweep_nodes"]) == {*nodes["head"], *nodes["workers"]}, result
     runs = sorted((work / "sweep" / "runs").iterdir())
-    assert [r.name for r in runs] == ["t000-R2-matrpo-s0", "t001-R2-matrpo-s0"]
+    assert [r.name for r in runs] == ["t000-R2-matrpo-s0", "t001-R2-matrpo-s0", "t002-R2-matrpo-s0"]
     for run_dir in runs:
         assert (run_dir / "DONE").is_file(), run_dir
         assert _iterations(run_dir) == list(range(1, ITERATIONS + 1)), run_dir
     report = (work / "sweep" / "sweep.md").read_text()
-    assert "2 finished" in report and (work / "sweep" / "sweep.png").is_file()
+    assert "3 finished" in report and (work / "sweep" / "sweep.png").is_file()
+
+
+def test_a_sweep_whose_driver_was_killed_resumes_with_the_same_command(scenario: tuple[Path, dict[str, Any]]) -> None:
+    work, result = scenario
+    assert result["driver_killed_with_done"], "the driver was not killed mid-sweep"
+    assert result["first_driver_rc"] == -9
+    assert result["sweep_rc"] == 0 and "resuming the sweep" in result["sweep_err"], result["sweep_err"]
+    for name in result["driver_killed_mid"]:  # the interrupted trial finished with each iteration once
+        assert _iterations(work / "sweep" / "runs" / name) == list(range(1, ITERATIONS + 1))
