@@ -21,7 +21,7 @@ SUBCOMMANDS = sorted(_subparsers())
 
 
 def test_every_subcommand_is_listed() -> None:
-    assert SUBCOMMANDS == ["evaluate", "reproduce", "sumo-eval", "sumo-net", "train"]
+    assert SUBCOMMANDS == ["evaluate", "reproduce", "sumo-eval", "sumo-net", "sweep", "train"]
 
 
 @pytest.mark.parametrize("name", SUBCOMMANDS)
