@@ -118,11 +118,14 @@ class Trial:
     values: dict[str, Any]
     overrides: dict[str, Any]
     """``[fixed]`` with ``values`` on top: the run's config overrides."""
+    tag: str = ""
+    """An Optuna trial's Tune trial id (its trials are not numbered in advance); empty for grid and random."""
 
     @property
     def name(self) -> str:
-        """The trial's run folder name: ``t007-R2-iatrpo-s1``."""
-        return f"t{self.index:03d}-{self.env}-{self.algo}-s{self.seed}"
+        """The trial's run folder name: ``t007-R2-iatrpo-s1`` (Optuna: ``o<trial id>-R2-iatrpo-s0``)."""
+        head = f"o{self.tag}" if self.tag else f"t{self.index:03d}"
+        return f"{head}-{self.env}-{self.algo}-s{self.seed}"
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -75,8 +75,7 @@ def trial_of(config: Mapping[str, Any], setup: Mapping[str, Any], trial_id: str)
     if "trial" in config:
         return Trial.from_dict(config["trial"])
     values = {name: config[name] for name in setup["swept"]}
-    index = int(trial_id.rsplit("_", 1)[-1]) if trial_id.rsplit("_", 1)[-1].isdigit() else 0
-    return Trial(index, setup["env"], setup["algo"], setup["seed"], values, {**setup["fixed"], **values})
+    return Trial(0, setup["env"], setup["algo"], setup["seed"], values, {**setup["fixed"], **values}, tag=trial_id)
 
 
 def run_trial(config: dict[str, Any], setup: dict[str, Any]) -> None:
@@ -230,8 +229,10 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
         search_alg: Any = OptunaSearch(seed=sweep.seed)
     else:
         param_space, search_alg = {"trial": tune.grid_search([t.to_dict() for t in trials])}, None
-    scheduler = (ASHAScheduler(time_attr="iteration", max_t=_max_iterations(sweep), grace_period=sweep.grace_period,
-                               reduction_factor=sweep.reduction_factor) if sweep.scheduler == "asha" else None)
+    # max_t one past the longest trial: ASHA would otherwise stop a trial at its last iteration, before its DONE
+    scheduler = (ASHAScheduler(time_attr="iteration", max_t=_max_iterations(sweep) + 1,
+                               grace_period=sweep.grace_period, reduction_factor=sweep.reduction_factor)
+                 if sweep.scheduler == "asha" else None)
     initial = sum(is_done(runs_dir / t.name) for t in trials)
     _PROGRESS.update(total=sweep.trial_count(), initial=initial, enabled=progress,
                      folders=[runs_dir / t.name for t in trials])
@@ -258,7 +259,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
         placed.append((trial, runs_dir / trial.name))
         if result.error is not None:
             failed.add(trial.name)
-    placed.sort(key=lambda tp: tp[0].index)
+    placed.sort(key=lambda tp: (tp[0].index, tp[0].name))
     results = collect(sweep, placed, failed)
     provenance = {"command": command or "(python API)", "cluster": address or "a local Ray instance",
                   "wall time of this call": f"{time.perf_counter() - start:.0f} s"}
@@ -268,6 +269,10 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
 
 
 def _trial_id(result: Any, fallback: str) -> str:
-    """The Tune trial id of a ``Result`` (its metrics hold it once it reported)."""
+    """The Tune trial id of a ``Result`` (its metrics hold it once it reported; else its folder's name
+    ``run_trial_<id>_...``)."""
     metrics = result.metrics or {}
-    return str(metrics.get("trial_id", fallback))
+    if "trial_id" in metrics:
+        return str(metrics["trial_id"])
+    parts = fallback.split("_")
+    return parts[2] if len(parts) > 2 and parts[:2] == ["run", "trial"] else fallback

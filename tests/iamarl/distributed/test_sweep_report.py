@@ -52,5 +52,6 @@ def test_the_report_ranks_the_trials_and_draws_each_swept_field(tmp_path: Path) 
         rows = list(csv.DictReader(f))
     assert [r["trial"] for r in rows][:2] == [trials[6].name, trials[5].name]  # best first, nan last
     assert rows[-1]["trial"] == trials[7].name and rows[-1]["success_rate"] == ""
-    assert set(rows[0]) >= {"max_kl", "hidden", "status", "iterations"} and rows[0]["hidden"] == "[8]"  # t006: seed 1, (0.02, [8])
+    assert set(rows[0]) >= {"max_kl", "hidden", "status", "iterations"}
+    assert rows[0]["hidden"] == "[8]"  # t006: seed 1, (0.02, [8])
     assert (tmp_path / "sweep.png").stat().st_size > 1000
