@@ -170,7 +170,7 @@ def test_the_iamarl_command_has_every_subcommand_and_the_trainer_its_own() -> No
         action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         return list(action.choices)
 
-    assert commands(build_parser()) == ["train", "evaluate", "reproduce", "sumo-eval", "sumo-net"]
+    assert commands(build_parser()) == ["train", "evaluate", "reproduce", "sweep", "sumo-eval", "sumo-net"]
     assert commands(trainers.cli.build_parser()) == ["train"]
     assert main([]) == 2  # no subcommand: the help, exit code 2
 
