@@ -10,7 +10,8 @@ left in it). It:
 1. starts a Ray head (1 CPU, the dashboard for Ray's task records) and a worker node
    (1 CPU, ``ray start --block`` as its own process) on 127.0.0.1, ``RAY_AUTH_MODE=disabled``;
 2. runs ``iamarl reproduce --backend ray --address`` on a tiny protocol (two runs, two
-   evaluation groups);
+   evaluation groups) and SIGKILLs the worker process of one training run once it has
+   passed a checkpoint (Ray re-runs the task, the run resumes);
 3. runs ``iamarl sweep --address`` on a tiny sweep and, once a trial on the worker node has
    passed a checkpoint, SIGKILLs every process of the worker node (a node death); then,
    once a trial has finished and another is mid-way, SIGKILLs the sweep's driver and runs
@@ -112,6 +113,19 @@ def kill_worker_mid_trial(sweep: subprocess.Popen[str], worker: subprocess.Popen
     return {"killed_trial": None}
 
 
+def kill_task_mid_run(driver: subprocess.Popen[str], runs: Path, iterations: int, deadline: float) -> dict[str, Any]:
+    """SIGKILL the worker process of the first training run that has passed a checkpoint but not finished."""
+    while time.monotonic() < deadline and driver.poll() is None:
+        for run_dir in sorted(runs.glob("R2-*")):
+            pid = holder_pid(run_dir)
+            done = rows(run_dir)
+            if pid is not None and alive(pid) and 6 <= done < iterations and not (run_dir / "DONE").exists():
+                os.kill(pid, signal.SIGKILL)
+                return {"task_killed_run": run_dir.name, "task_killed_rows": done}
+        time.sleep(0.05)
+    return {"task_killed_run": None}
+
+
 def kill_driver_mid_sweep(sweep: subprocess.Popen[str], runs: Path, iterations: int,
                           deadline: float) -> dict[str, Any]:
     """SIGKILL the sweep's driver once a trial is DONE and another is past its first checkpoint; then wait
@@ -169,13 +183,22 @@ def main(work: Path) -> None:
         result["cluster_up_s"] = time.monotonic() - start
 
         tic = time.monotonic()
-        repro = sh(sys.executable, "-m", "iamarl", "reproduce", "--backend", "ray", "--address", ADDRESS,
-                   "--out", str(work / "reproduce"), "--envs", "R2", "--algos", "matrpo", "independent",
-                   "--seeds", "1", "--episodes", "4", "--mixed-teams", "1", "--no-gifs", "--no-progress",
-                   *(f"--set={kv}" for kv in work.joinpath("reproduce.set").read_text().split()),
-                   timeout=STEP_TIMEOUT, check=False)
+        repro_iterations = int(json.loads(work.joinpath("sweep.json").read_text())["reproduce_iterations"])
+        repro = subprocess.Popen([sys.executable, "-m", "iamarl", "reproduce", "--backend", "ray", "--address",
+                                  ADDRESS, "--out", str(work / "reproduce"), "--envs", "R2", "--algos", "matrpo",
+                                  "independent", "--seeds", "1", "--episodes", "4", "--mixed-teams", "1", "--no-gifs",
+                                  "--no-progress",
+                                  *(f"--set={kv}" for kv in work.joinpath("reproduce.set").read_text().split())],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        result.update(kill_task_mid_run(repro, work / "reproduce" / "runs", repro_iterations,
+                                        time.monotonic() + STEP_TIMEOUT))
+        try:
+            _, repro_err = repro.communicate(timeout=STEP_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            repro.kill()
+            _, repro_err = repro.communicate()
         save(work, result)
-        result.update(reproduce_rc=repro.returncode, reproduce_err=repro.stderr[-3000:],
+        result.update(reproduce_rc=repro.returncode, reproduce_err=repro_err[-3000:],
                       reproduce_s=time.monotonic() - tic,
                       reproduce_train_nodes=task_nodes(("_train_one",)),
                       reproduce_eval_nodes=task_nodes(("_evaluate_group",)))

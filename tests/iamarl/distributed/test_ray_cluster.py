@@ -30,7 +30,8 @@ pytestmark = [
 SCENARIO = Path(__file__).with_name("cluster_scenario.py")
 ITERATIONS = 40
 TINY = {"num_envs": 16, "rollout_steps": 16, "hidden": [8], "tensorboard": False, "critic_thread": False}
-REPRODUCE_SET = {**TINY, "iterations": 3, "checkpoint_every": 1}
+REPRODUCE_ITERATIONS = 30
+REPRODUCE_SET = {**TINY, "iterations": REPRODUCE_ITERATIONS, "checkpoint_every": 5}
 SWEEP = f"""
 [sweep]
 name = "loopback"
@@ -60,7 +61,8 @@ def _toml_value(value: Any) -> str:
 def scenario(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Any]]:
     work = tmp_path_factory.mktemp("cluster")
     (work / "sweep.toml").write_text(SWEEP)
-    (work / "sweep.json").write_text(json.dumps({"iterations": ITERATIONS}))
+    (work / "sweep.json").write_text(json.dumps({"iterations": ITERATIONS,
+                                                 "reproduce_iterations": REPRODUCE_ITERATIONS}))
     (work / "reproduce.set").write_text(" ".join(f"{k}={_toml_value(v)}" for k, v in REPRODUCE_SET.items()))
     cmd = ["unshare", "--net", "--pid", "--fork", "--kill-child", "--mount-proc",
            sys.executable, str(SCENARIO), str(work)]
@@ -98,8 +100,11 @@ def test_reproduce_on_the_cluster_uses_both_nodes_and_matches_one_process(
     nodes = result["nodes"]
     assert set(result["reproduce_train_nodes"]) == {*nodes["head"], *nodes["workers"]}, result
     assert result["reproduce_eval_nodes"], "the two evaluation groups ran as Ray tasks"
+    killed = result["task_killed_run"]  # its worker was SIGKILLed mid-run; Ray re-ran the task, which resumed
+    assert killed is not None and 6 <= result["task_killed_rows"] < REPRODUCE_ITERATIONS, result
+    assert _iterations(work / "reproduce" / "runs" / killed) == list(range(1, REPRODUCE_ITERATIONS + 1))
     assert (work / "reproduce" / "report.md").is_file()
-    for algo in ("matrpo", "independent"):  # the same runs trained here, in this process
+    for algo in ("matrpo", "independent"):  # the same runs trained here, in this process, uninterrupted
         cluster_run = work / "reproduce" / "runs" / f"R2-{algo}-s0"
         here = train("R2", algo, 0, tmp_path / algo, dict(REPRODUCE_SET), progress=False)
         with (cluster_run / "metrics.csv").open() as a, (here / "metrics.csv").open() as b:
