@@ -132,8 +132,14 @@ class BatchedMultiAgentEnv:
         if entities is not None and not isinstance(entities, EntityProvider):
             raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
         own = scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
-        # a solo world has no road users, but keeps the layout of the world it trains for (K slots)
-        layout_slots = own.capacity if solo and own is not None and own.observed else 0
+        # a solo world has no road users, but keeps the layout of the world it trains for (K
+        # slots): it holds just enough always-empty entity slots to fill the K - (N - 1) slots
+        # that the other agents cannot (the same observations as with the traffic's capacity,
+        # since nothing is visible in a solo world, at a fraction of the cost)
+        layout_slots = 0
+        if solo and own is not None and own.observed:
+            wanted = n - 1 if scenario.num_observed_others is None else scenario.num_observed_others
+            layout_slots = min(own.capacity, max(0, wanted - (n - 1)))
         own = None if solo else own
         if own is not None and entities is not None:
             raise ValueError(

@@ -216,7 +216,9 @@ class NoEntities(EntityProvider):
 
     ``capacity`` > 0 keeps that many slots, always empty and observed, so a world without
     road users has the observation layout (K up to N - 1 + capacity) of one with them: the
-    solo stage of a scenario with traffic trains the policy that will see the traffic.
+    solo stage of a scenario with traffic trains the policy that will see the traffic
+    (:class:`~simcore.batched_env.BatchedMultiAgentEnv` gives it only the K - (N - 1) slots that the
+    layout needs beyond the other agents).
     """
 
     def __init__(self, capacity: int = 0) -> None:

@@ -276,6 +276,9 @@ def assemble_observations(
         present = visible.reshape(*batch, n * n)[..., flat]
         seen_index: np.ndarray | None = None
     else:
+        if not visible.any():  # nobody sees anybody (a solo world): every slot is empty, +0.0
+            out[..., OWN_DIM + GOAL_DIM :] = 0.0
+            return
         nearest, present = select_others(state, visible, k, pool, radius)
         seen_index = nearest.reshape(*batch, m)
         present = present.reshape(*batch, m)

@@ -110,3 +110,21 @@ def test_a_host_with_its_own_road_users_refuses_the_scenarios_traffic() -> None:
 
     with pytest.raises(ValueError, match=r"brings its own road users \(BatchedTraffic.*entities=RoadVehicles"):
         gymnasium.make("lanechange/C2-v0", config={"traffic": "medium"}).reset(seed=0)
+
+
+def test_a_solo_world_keeps_the_traffic_layout_with_just_the_slots_it_needs() -> None:
+    """Stage 1 of a traffic config: no road users, the K-slot layout, every slot empty, and
+    only the K - (N - 1) always-empty entity slots the layout needs (not the traffic's capacity)."""
+    config = {"traffic": "medium", "observe_traffic": True, "num_observed_others": 4, "observation_radius": 4.0}
+    solo = lanechange.batched_env("C2-fixed", 8, solo=True, seed=3, **config)
+    assert isinstance(solo.provider, NoEntities) and solo.provider.capacity == 3
+    assert solo.layout.num_others == 4
+    obs, _ = solo.reset()
+    actions = np.random.default_rng(2).uniform(-1, 1, (40, 8, 2, 2))
+    for step in actions:
+        obs = solo.step(step)[0]
+        assert obs.shape == (8, 2, 10 + 4 * 7)
+        assert not obs[..., 10:].any()  # nothing to see: zeros, present = 0
+    # K = N - 1 needs no entity slots at all
+    one = lanechange.batched_env("C2-fixed", 2, solo=True, **{**config, "num_observed_others": 1})
+    assert one.provider.capacity == 0
