@@ -10,7 +10,11 @@ or vehicles:
   ``acc = a [1 - (v / v0)^delta - (s* / s)^2]``, ``s* = s0 + max(0, v T + v dv / (2 sqrt(a b)))``,
   floored at ``-emergency_decel`` (as SUMO caps braking). The *leader* is the nearest road
   user ahead in the same lane among the traffic **and the moving learned cars**; a learned
-  car counts in the lane its centre is in, with its speed along x. The speed and position
+  car counts, with its speed along x, only in the lane its centre is in (``learned_car_lanes =
+  "centre"``, the default, as SUMO's lane-based model places a vehicle moved with
+  ``moveToXY``) or in every lane its footprint overlaps (``"footprint"``: a car half-way
+  across leads in both lanes, so the follower it is leaving does not drive into its rear
+  corner; docs/traffic.md compares the two with SUMO). The speed and position
   update is SUMO's default (Euler): ``v' = max(0, v + acc dt)``, ``x' = x + v' dt``.
   Leaders are found by sorting each env's road users by ``(lane, x)`` (one ``argsort`` along
   the env axis): the leader of a vehicle is the next one in its lane's run.
@@ -148,6 +152,10 @@ class TrafficConfig:
     lane_change_interval: float = bounded(1.0, 0.0, None, lo_open=True, doc="time between a vehicle's MOBIL checks")
     capacity: int | None = None
     observed: bool = True
+    learned_car_lanes: str = choice(
+        "centre", ("centre", "footprint"),
+        doc="lanes where a learned car leads: every lane its footprint overlaps, or its centre's lane only",
+    )
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -305,10 +313,12 @@ class BatchedTraffic(EntityProvider):
         self.pending_type = np.zeros((e, lanes), dtype=np.int64)
         self.pending_factor = np.ones((e, lanes))
         self.steps = 0
-        p = m + n
-        # the pool of road users that can lead (traffic slots, then the learned cars), flat
-        # over envs, with one phantom leader at the end (far ahead, standing): the leader of
-        # whoever has none, so every gap is a gather (no masks)
+        # the pool of road users that can lead (traffic slots, then the learned cars in the
+        # lane of their centre, then, with footprint lanes, the learned cars again in the other
+        # lane their footprint overlaps, if any), flat over envs, with one phantom leader at the
+        # end (far ahead, standing): the leader of whoever has none, so every gap is a gather
+        self._footprint = self.config.learned_car_lanes == "footprint"
+        p = m + (2 * n if self._footprint else n)
         self._px_flat = np.zeros(e * p + 1)
         self._pv_flat = np.zeros(e * p + 1)
         self._phl_flat = np.zeros(e * p + 1)
@@ -532,12 +542,16 @@ class BatchedTraffic(EntityProvider):
         self.steps += 1
         # ---- the pool: traffic slots (its own arrays) then the moving learned cars, sorted by (env, lane, x)
         px, pv, plane, key = self._px, self._pv, self._plane, self._key
-        px[:, m:] = state[..., X]
-        np.multiply(state[..., V], np.cos(state[..., HEADING]), out=pv[:, m:])
+        n = state.shape[1]
+        cars = slice(m, m + n)
+        px[:, cars] = state[..., X]
+        np.multiply(state[..., V], np.cos(state[..., HEADING]), out=pv[:, cars])
         car_lane = np.floor_divide(state[..., Y], c.lane_width)
         np.clip(car_lane, 0, lanes - 1, out=car_lane)
         np.copyto(car_lane, lanes, where=~moving)
-        plane[:, m:] = car_lane
+        plane[:, cars] = car_lane
+        if self._footprint:
+            self._footprint_lanes(state, car_lane, m, n)
         np.add(plane, self._group_base, out=key)
         key *= self._width
         key += px
@@ -587,6 +601,26 @@ class BatchedTraffic(EntityProvider):
             mask &= ~gone
             self.lane[gone] = lanes
         self._arrivals(state, moving, out)
+
+    def _footprint_lanes(self, state: np.ndarray, car_lane: np.ndarray, m: int, n: int) -> None:
+        """The learned cars' second pool entries: each car again, in the lane beside its
+        centre's that its footprint (a box of the world's car shape, at its heading) reaches
+        into, or absent (lane ``lanes``) when it lies in one lane."""
+        c = self.config
+        heading = state[..., HEADING]
+        reach = self.agent_half_length * np.abs(np.sin(heading))
+        reach += self.agent_half_width * np.abs(np.cos(heading))
+        y = state[..., Y]
+        low = np.floor_divide(y - reach, c.lane_width)
+        high = np.floor_divide(y + reach, c.lane_width)
+        np.clip(low, 0, c.lanes - 1, out=low)
+        np.clip(high, 0, c.lanes - 1, out=high)
+        other = np.where(low != car_lane, low, high)
+        np.copyto(other, c.lanes, where=(other == car_lane) | (car_lane == c.lanes))
+        second = slice(m + n, m + 2 * n)
+        self._plane[:, second] = other
+        self._px[:, second] = self._px[:, m : m + n]
+        self._pv[:, second] = self._pv[:, m : m + n]
 
     def _lane_changes(
         self, order: np.ndarray, sg: np.ndarray, gap: np.ndarray, li: np.ndarray, acc: np.ndarray,

@@ -133,6 +133,11 @@ class TrafficOptions:
         default=False,
         metadata={"doc": "others part: false -> the other learned car only; true -> nearest K of all vehicles"},
     )
+    learned_car_lanes: str = choice(
+        "centre", ("centre", "footprint"),
+        doc="lanes where traffic sees a learned car: all its footprint overlaps (SUMO's sublane model, "
+        "sumo.lateral_resolution > 0) or its centre's (SUMO's lane-based model)",
+    )
 
 
 class TableCollector:
@@ -327,6 +332,7 @@ class TrafficSpec:
             populate=chosen.populate, max_depart_delay=max_depart_delay / s,
             start_clearance=self.options.start_clearance, start_clearance_behind=self.options.start_clearance_behind,
             capacity=capacity, observed=self.options.observe if observed is None else observed,
+            learned_car_lanes=self.options.learned_car_lanes,
         )  # fmt: skip
 
 

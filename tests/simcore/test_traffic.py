@@ -85,6 +85,32 @@ def test_a_learned_car_is_a_leader_in_the_lane_of_its_centre() -> None:
     assert out.state[0, 1, X] > 100.0  # the lane-1 vehicle drove past the finished car
 
 
+@pytest.mark.parametrize("rule", ["footprint", "centre"])
+def test_a_car_half_way_across_leads_in_both_lanes_with_footprint_lanes(rule: str) -> None:
+    """A stopped car whose centre is in lane 1 but whose footprint reaches 0.1 into lane 0:
+    with footprint lanes the lane-0 follower stops behind it; with centre lanes it drives on
+    (into it: the traffic does not test collisions, the world does)."""
+    provider, out = standalone(one_lane(lanes=2, lane_change=False, learned_car_lanes=rule))
+    provider.place(out, 0, [5.0], [0], speed=[1.0])
+    state, moving = cars_away()
+    state[0, 0, [X, Y]] = (40.0, 1.05)  # half-width 0.15 at heading 0: reaches down to y = 0.9
+    moving[0, 0] = True
+    for _ in range(1500):
+        provider.step(state, moving, out)
+    follower = out.state[0, 0]
+    if rule == "footprint":
+        assert follower[V] < 1e-3 and follower[X] < 40.0 - 0.3
+    else:
+        assert follower[X] > 100.0
+    # turned across the lane line, the same car reaches lane 0 from higher up (|sin h| of its length)
+    provider, out = standalone(one_lane(lanes=2, lane_change=False, learned_car_lanes=rule))
+    provider.place(out, 0, [5.0], [0], speed=[1.0])
+    state[0, 0, [X, Y, 4]] = (40.0, 1.2, -0.9)  # reach 0.3 sin 0.9 + 0.15 cos 0.9 = 0.33
+    for _ in range(1500):
+        provider.step(state, moving, out)
+    assert (out.state[0, 0, X] < 40.0) == (rule == "footprint")
+
+
 def test_mobil_changes_lane_past_a_slow_leader_but_not_into_an_occupied_gap() -> None:
     config = one_lane(lanes=2, capacity=6, lane_change_interval=0.1)
     provider, out = standalone(config)

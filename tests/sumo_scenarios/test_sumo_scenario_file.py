@@ -227,3 +227,11 @@ def test_a_file_with_only_a_road_table_loads_with_its_name_and_an_empty_road(tmp
     assert scenario.name == "my_road"  # left out: the file's own name
     assert scenario.level_names == ("none",) and scenario.traffic.default == "none"
     assert scenario.lane_change.road_length == 14.0
+
+
+def test_the_learned_car_lanes_key_reaches_the_batched_traffic() -> None:
+    assert lanechange.batched_env("C2", 1, traffic="light").provider.config.learned_car_lanes == "centre"
+    sf = load_scenario("C2", {"traffic": {"learned_car_lanes": "footprint"}})
+    assert sf.batched_env(1, seed=0, traffic="light").provider.config.learned_car_lanes == "footprint"
+    with pytest.raises(ScenarioFileError, match=r"traffic.learned_car_lanes: .*'centre', 'footprint'"):
+        load_scenario("C2", {"traffic": {"learned_car_lanes": "sublane"}})
