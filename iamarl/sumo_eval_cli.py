@@ -92,7 +92,7 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
 
 
 MATCHED_FIELDS = ("variant", "lanes", "lane_width", "road_length", "goal_inset", "fixed_goal_lanes", "kinematics",
-                  "shape", "num_observed_others", "observation_radius")
+                  "shape", "num_observed_others", "observation_radius", "agent_slots")
 """Lane-change fields a SUMO scenario must share with the run's training env (road, goals, cars, observation)."""
 
 

@@ -97,6 +97,11 @@ class LaneChangeConfig:
         default=None, metadata={"doc": "cars see the traffic among their K nearest (None: the file's traffic.observe)"}
     )
     traffic_capacity: int | None = field(default=None, metadata={"doc": "traffic slots per env (None: from the level)"})
+    agent_slots: str = choice(
+        "shared", ("shared", "fixed"),
+        doc="seeing traffic: the K nearest of the other car and the traffic alike (shared), or the other car "
+        "in its own first slot, unlimited by the radius, and the K - 1 nearest vehicles after it (fixed)",
+    )
 
     def __post_init__(self) -> None:
         radius = self.observation_radius
@@ -156,6 +161,7 @@ class LaneChangeScenario(Scenario):
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,
+            agent_slots=config.agent_slots,
             traffic_config=level_traffic_config(config),
             **shared_fields(config),
         )

@@ -75,6 +75,7 @@ from simcore.entities import EntityBatch, EntityProvider, NoEntities
 from simcore.geometry import ShapeConfig, boxes_overlap, circles_overlap, entity_hits, outside_bounds
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
 from simcore.observation import (
+    AGENT_SLOTS,
     ObservationLayout,
     ObservationScratch,
     assemble_observations,
@@ -129,6 +130,8 @@ class BatchedMultiAgentEnv:
         self.agent_indices = indices
         self.agent_names = tuple(scenario.agent_names[i] for i in indices)
         self.num_agents = n = len(indices)
+        if scenario.agent_slots not in AGENT_SLOTS:
+            raise ValueError(f"agent_slots must be one of {list(AGENT_SLOTS)}, got {scenario.agent_slots!r}")
         if entities is not None and not isinstance(entities, EntityProvider):
             raise TypeError(f"entities must be an EntityProvider, got {type(entities).__name__}")
         own = scenario.make_entities()  # the scenario's own road users (e.g. traffic), if any
@@ -156,6 +159,9 @@ class BatchedMultiAgentEnv:
         if not 0 <= k <= max_k:
             seen = f"{n} agents and {m} observed entity slots" if self.observe_entities else f"{n} agents"
             raise ValueError(f"num_observed_others must be in [0, {max_k}] for {seen}, got {k}")
+        if scenario.agent_slots == "fixed" and k < n - 1:
+            raise ValueError(f"num_observed_others must be at least {n - 1} (N - 1) with agent_slots='fixed', got {k}")
+        self.agent_slots = scenario.agent_slots
         self.layout = ObservationLayout(k)
         self._fixed_slots = k == n - 1 and not self.observe_entities  # each other agent has its slot
         self.rng = np.random.default_rng(seed)
@@ -226,7 +232,7 @@ class BatchedMultiAgentEnv:
         write_observations(
             self.obs, self.state, self.goals, visible, self.layout,
             noise.own_observation, noise.others_observation, self.rng, scratch=self._work.scratch, pool=pool,
-            radius=self.radius,
+            radius=self.radius, agent_slots=self.agent_slots,
         )  # fmt: skip
 
     def _pool(self, agent_visible: np.ndarray, restarted: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -278,7 +284,7 @@ class BatchedMultiAgentEnv:
         draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[e:], others[e:])
         assemble_observations(
             work.obs_ext[: e + r], work.state_ext[: e + r], work.goals_ext[: e + r], visible, self.layout,
-            own, others, scratch=work.scratch, pool=pool, radius=self.radius,
+            own, others, scratch=work.scratch, pool=pool, radius=self.radius, agent_slots=self.agent_slots,
         )  # fmt: skip
         if self.obs.base is not work.obs_ext:
             self.obs[...] = work.obs_ext[:e]

@@ -20,7 +20,10 @@ nearest visible road users among them, listed in pool order (agents first). When
 entity is visible this is exactly the agents-only observation (same slots, same values,
 same draws). With a visibility radius, others farther than it count as not visible
 (their slots are empty, as an absent agent's). Entities have no goal; their ``w`` column
-is whatever their provider sets.
+is whatever their provider sets. With ``agent_slots="fixed"`` the other agents keep the
+fixed slots of the agents-only layout (not limited by the radius) and the entities fill
+the remaining K - (N - 1) slots, nearest first: the layout of a world with traffic then
+starts with exactly the empty-road observation.
 Noise is uniform: own x, y, v, w, heading each ``U(-own, own)``; each observer draws its
 own ``U(-others, others)`` for every observed other's x, y, v, w, heading.
 """
@@ -80,12 +83,17 @@ def fixed_slots(n: int) -> np.ndarray:
     return base[None, :] + (base[None, :] >= np.arange(n)[:, None])
 
 
+AGENT_SLOTS = ("shared", "fixed")
+"""How the other agents share the others part with the entities (:func:`select_others`)."""
+
+
 def select_others(
     state: np.ndarray,
     visible: np.ndarray,
     num_others: int,
     pool: np.ndarray | None = None,
     radius: float | None = None,
+    agent_slots: str = "shared",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``[E, N, K]`` of each agent's K nearest visible others, in index order.
 
@@ -93,8 +101,15 @@ def select_others(
     (``[E, P, 5]``; default: the agents themselves, P = N); with ``radius``, only those
     within it (centre distance). Returns the indices into the pool and a ``present`` mask
     (False where fewer than K others are visible).
+
+    ``agent_slots="fixed"`` (a pool of the N agents followed by entities, K >= N - 1): the
+    other agents keep the fixed slots of the agents-only layout (seen whenever
+    ``visible`` says so, whatever the radius), and the other K - (N - 1) slots hold the
+    nearest visible entities within the radius, nearest first.
     """
     n = state.shape[-2]
+    if agent_slots == "fixed" and pool is not None:
+        return _agents_then_nearest_entities(state, visible, num_others, pool, radius)
     if pool is None and num_others == n - 1:
         slots = fixed_slots(n)
         present = visible[..., np.arange(n)[:, None], slots]
@@ -114,6 +129,32 @@ def select_others(
     nearest.sort(axis=-1)
     present = np.take_along_axis(visible, nearest, axis=-1)
     return nearest, present
+
+
+def _agents_then_nearest_entities(
+    state: np.ndarray, visible: np.ndarray, num_others: int, pool: np.ndarray, radius: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`select_others` with ``agent_slots="fixed"``."""
+    n = state.shape[-2]
+    slots = fixed_slots(n)
+    lead = state.shape[:-2]
+    agent_index = np.broadcast_to(slots, (*lead, n, n - 1))
+    agent_present = visible[..., np.arange(n)[:, None], slots]
+    k = num_others - (n - 1)
+    if k == 0:
+        return agent_index, agent_present
+    entities = pool[..., n:, :]
+    dx = entities[..., None, :, X] - state[..., :, None, X]
+    dy = entities[..., None, :, Y] - state[..., :, None, Y]
+    squared = dx * dx + dy * dy
+    seen = visible[..., n:]
+    if radius is not None:
+        seen = seen & (squared <= radius * radius)
+    dist = np.where(seen, squared, np.inf)
+    nearest = np.argsort(dist, axis=-1, kind="stable")[..., :k]  # nearest first
+    present = np.take_along_axis(seen, nearest, axis=-1)
+    nearest += n
+    return np.concatenate((agent_index, nearest), axis=-1), np.concatenate((agent_present, present), axis=-1)
 
 
 @lru_cache(maxsize=64)
@@ -200,6 +241,7 @@ def write_observations(
     scratch: ObservationScratch | None = None,
     pool: np.ndarray | None = None,
     radius: float | None = None,
+    agent_slots: str = "shared",
 ) -> None:
     """Fill ``out[E, N, layout.size]`` from the true ``state[E, N, 5]`` and ``goals[E, N, 2]``
     (and, with ``pool [E, P, 5]``, the other road users; see :func:`assemble_observations`).
@@ -214,7 +256,10 @@ def write_observations(
     own = scratch.get("own_noise", own_shape)
     others = scratch.get("others_noise", others_shape)
     draw_observation_noise(rng, own_noise, others_noise, own, others)
-    assemble_observations(out, state, goals, visible, layout, own, others, scratch=scratch, pool=pool, radius=radius)
+    assemble_observations(
+        out, state, goals, visible, layout, own, others, scratch=scratch, pool=pool, radius=radius,
+        agent_slots=agent_slots,
+    )  # fmt: skip
 
 
 def assemble_observations(
@@ -229,13 +274,15 @@ def assemble_observations(
     scratch: ObservationScratch | None = None,
     pool: np.ndarray | None = None,
     radius: float | None = None,
+    agent_slots: str = "shared",
 ) -> None:
     """:func:`write_observations` with the noise already drawn (no random draws);
     ``own_noise`` is overwritten (it becomes the noisy own state).
 
     ``pool`` (``[E, P, 5]``, optional) is the set of observable road users, the agents
     followed by the entities; ``visible`` is then ``[E, N, P]``. ``radius`` (optional)
-    hides the others farther than it (see :func:`select_others`).
+    hides the others farther than it, and ``agent_slots`` says whether the other agents
+    keep fixed slots (see :func:`select_others`).
 
     Implementation note: for many (env, agent) rows numpy is slow on operations whose
     innermost axis is short (the 5 state columns, the K slots), so everything is computed
@@ -279,7 +326,7 @@ def assemble_observations(
         if not visible.any():  # nobody sees anybody (a solo world): every slot is empty, +0.0
             out[..., OWN_DIM + GOAL_DIM :] = 0.0
             return
-        nearest, present = select_others(state, visible, k, pool, radius)
+        nearest, present = select_others(state, visible, k, pool, radius, agent_slots)
         seen_index = nearest.reshape(*batch, m)
         present = present.reshape(*batch, m)
     observer = _observer_index(n, k)

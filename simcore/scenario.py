@@ -47,6 +47,9 @@ class Scenario(ABC):
             ``"goal_set"`` draws each agent's goal uniformly from ``goal_set``.
         observation_radius: others (agents or entities) farther than this from an agent
             are absent from its others part (None: no limit).
+        agent_slots: with entities, ``"shared"``: the K nearest of agents and entities
+            alike; ``"fixed"``: the other agents keep their own slots (not limited by the
+            radius), the entities fill the rest, nearest first (:mod:`simcore.observation`).
     """
 
     name: str
@@ -61,6 +64,7 @@ class Scenario(ABC):
     num_observed_others: int | None = None
     solo_goals: str = "goal_set"
     observation_radius: float | None = None
+    agent_slots: str = "shared"
 
     @property
     def num_agents(self) -> int:

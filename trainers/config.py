@@ -16,7 +16,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
-                          #   squash_mean, obs_clip
+                          #   squash_mean, obs_clip, normalize_present_only
     [runtime]             # what may change when a run resumes: threads, critic_thread,
                           #   checkpoint_every, tensorboard
 
@@ -104,6 +104,9 @@ class TrainConfig:
     squash_mean: bool = _in(
         "model", field(default=True, metadata={"doc": "tanh on the action mean (keeps it in the box)"}))
     obs_clip: float = _in("model", bounded(10.0, 0.0, None, lo_open=True, doc="clip of normalised inputs"))
+    normalize_present_only: bool = _in("model", field(default=False, metadata={
+        "doc": "normalise each others slot's columns over the rows where the slot holds a road user "
+               "(not over empty, all-zero slots)"}))
     threads: int = _in("runtime", bounded(1, 1, 64, doc="torch intra-op threads"))
     critic_thread: bool = _in("runtime", field(
         default=True,

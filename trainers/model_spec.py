@@ -33,6 +33,7 @@ class ModelSpec:
     normalize: bool = True
     residual: bool = False  # heads start at zero (the IATRPO MA module)
     squash_mean: bool = True  # tanh on the (non-residual) action mean, keeping it inside the action box
+    present_only: bool = False  # others slots' statistics over the rows where the slot is present
     base: ModelSpec | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -61,8 +62,9 @@ class ModelSettings:
     obs_clip: float
     normalize: bool
     squash_mean: bool = True
+    present_only: bool = False
 
     def spec_fields(self) -> dict[str, Any]:
         """These settings as :class:`ModelSpec` keyword arguments."""
         return {"hidden": self.hidden, "init_log_std": self.init_log_std, "obs_clip": self.obs_clip,
-                "normalize": self.normalize, "squash_mean": self.squash_mean}
+                "normalize": self.normalize, "squash_mean": self.squash_mean, "present_only": self.present_only}

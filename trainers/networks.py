@@ -135,21 +135,24 @@ class RunningNorm(nn.Module):
     var: Tensor
     count: Tensor
 
-    def __init__(self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8) -> None:
+    def __init__(
+        self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8, *, per_column: bool = False
+    ) -> None:
         super().__init__()
         self.clip = clip
         self.eps = eps
         self.register_buffer("mean", torch.zeros(num_agents, 1, dim))
         self.register_buffer("var", torch.ones(num_agents, 1, dim))
-        self.register_buffer("count", torch.full((num_agents, 1, 1), 1e-4))
+        self.register_buffer("count", torch.full((num_agents, 1, dim if per_column else 1), 1e-4))
         self.frozen = False
 
     def update(self, x: Tensor, mask: Tensor | None = None) -> None:
-        """Fold the rows of ``x [N, B, dim]`` where ``mask [N, B]`` is True into the statistics."""
+        """Fold the rows of ``x [N, B, dim]`` where ``mask [N, B]`` is True into the statistics;
+        with ``per_column``, ``mask [N, B, dim]`` may choose the rows of each column apart."""
         if self.frozen:
             return
         w = torch.ones(x.shape[:2], dtype=x.dtype) if mask is None else mask.to(x.dtype)
-        w = w.unsqueeze(-1)
+        w = w if w.dim() == 3 else w.unsqueeze(-1)
         n = w.sum(dim=1, keepdim=True)  # [N, 1, 1]
         safe = n.clamp(min=1.0)
         batch_mean = (x * w).sum(dim=1, keepdim=True) / safe

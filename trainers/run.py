@@ -143,7 +143,8 @@ def train_phase(
     torch.manual_seed(init_seed)
     algorithm = get_algorithm(cfg.algo)
     model_settings = ModelSettings(hidden=cfg.hidden, init_log_std=cfg.init_log_std, obs_clip=cfg.obs_clip,
-                                   normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean)
+                                   normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean,
+                                   present_only=cfg.normalize_present_only)
     if phase.on_previous:
         if previous is None:
             raise RunError(f"phase {phase.stage} of {cfg.algo} builds on the previous phase's model, which is missing")

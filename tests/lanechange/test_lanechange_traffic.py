@@ -128,3 +128,22 @@ def test_a_solo_world_keeps_the_traffic_layout_with_just_the_slots_it_needs() ->
     # K = N - 1 needs no entity slots at all
     one = lanechange.batched_env("C2-fixed", 2, solo=True, **{**config, "num_observed_others": 1})
     assert one.provider.capacity == 0
+
+
+def test_fixed_agent_slots_show_the_other_car_first_whatever_the_radius() -> None:
+    config = {"traffic": "medium", "observe_traffic": True, "num_observed_others": 4, "observation_radius": 1.0}
+    fixed = lanechange.batched_env("C2-fixed", 16, seed=4, agent_slots="fixed", **config)
+    shared = lanechange.batched_env("C2-fixed", 16, seed=4, **config)
+    for env in (fixed, shared):
+        env.reset()
+    actions = np.random.default_rng(3).uniform(-1, 1, (30, 16, 2, 2))
+    for step in actions:
+        fixed.step(step)
+        shared.step(step)
+        both = fixed.active.all(axis=1)
+        slot0 = fixed.obs[..., 10:17]
+        assert np.all(slot0[both][..., 6] == 1.0)  # the other car, seen while both drive
+        true_dx = fixed.state[:, ::-1, 0] - fixed.state[:, :, 0]
+        assert np.allclose(slot0[both][..., 0], true_dx[both], atol=0.25)  # within the others noise
+    far = np.hypot(*(fixed.state[:, 1, :2] - fixed.state[:, 0, :2]).T) > 1.0
+    assert far.any()  # some cars are beyond the radius: shared slots would not show them

@@ -225,6 +225,39 @@ def test_the_k_nearest_see_a_vehicle_within_the_radius_but_not_beyond(radius: fl
         assert np.all(others[others[:, 6] == 0.0] == 0.0)
 
 
+def test_fixed_agent_slots_keep_the_other_agent_first_and_list_vehicles_nearest_first() -> None:
+    """agent_slots="fixed": slot 0 is the other agent even beyond the radius; then the
+    vehicles within the radius, nearest first; a vehicle beyond it is absent."""
+    config = TrafficConfig(lanes=2, road_start=-5.0, road_end=9.0, vehicle_types=(PARKED,), capacity=4,
+                           start_clearance=0.0, start_clearance_behind=0.0)  # fmt: skip
+    scenario = toy_like(num_observed_others=3, observation_radius=1.5, agent_slots="fixed")
+    world = BatchedMultiAgentEnv(scenario, 1, seed=0, entities=BatchedTraffic(config, 0.3, 0.15))
+    world.reset()
+    me = world.state[0, 0]  # agent 0 drives along y = 2, agent 1 along y = 0: 2 away, beyond the radius
+    x0 = float(me[X])
+    world.provider.place(world.entities, 0, [x0 + 6.0, x0 + 1.0, x0 + 0.5], [1, 1, 1], speed=[0.0, 0.0, 0.0])
+    world.step(np.zeros((1, 2, 2)))
+    me, cars = world.state[0, 0], world.entities.state[0]
+    others = world.obs[0, 0, ObservationLayout(3).others].reshape(3, OTHER_DIM)
+    assert others[:, 6].tolist() == [1.0, 1.0, 1.0]
+    assert others[0, 0] == pytest.approx(world.state[0, 1, X] - me[X])  # the other agent, 2 away
+    assert others[1, 0] == pytest.approx(cars[2, X] - me[X])  # the nearest vehicle first
+    assert others[2, 0] == pytest.approx(cars[1, X] - me[X])
+    # shared slots: the other agent is beyond the radius, so it is not seen at all
+    shared = BatchedMultiAgentEnv(dataclasses.replace(scenario, agent_slots="shared"), 1, seed=0,
+                                  entities=BatchedTraffic(config, 0.3, 0.15))  # fmt: skip
+    shared.reset()
+    shared.provider.place(shared.entities, 0, [x0 + 6.0, x0 + 1.0, x0 + 0.5], [1, 1, 1], speed=[0.0, 0.0, 0.0])
+    shared.step(np.zeros((1, 2, 2)))
+    seen = shared.obs[0, 0, ObservationLayout(3).others].reshape(3, OTHER_DIM)
+    assert seen[:, 6].sum() == 2.0 and not np.any(np.isclose(seen[:, 0], others[0, 0]))
+    with pytest.raises(ValueError, match=r"num_observed_others must be at least 1 .*agent_slots='fixed', got 0"):
+        BatchedMultiAgentEnv(dataclasses.replace(scenario, num_observed_others=0), 1,
+                             entities=BatchedTraffic(config, 0.3, 0.15))  # fmt: skip
+    with pytest.raises(ValueError, match=r"agent_slots must be one of \['shared', 'fixed'\], got 'both'"):
+        BatchedMultiAgentEnv(dataclasses.replace(scenario, agent_slots="both"), 1)
+
+
 def test_the_world_state_restores_the_traffic_exactly() -> None:
     config = TrafficConfig(vehicle_types=(CAR,), density=(0.12,), inflow=(0.3,))
     world = BatchedMultiAgentEnv(toy_like(), 4, seed=1, entities=BatchedTraffic(config, 0.3, 0.15))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from simcore.observation import ObservationLayout
@@ -131,3 +132,38 @@ def test_running_norm_ignores_masked_rows() -> None:
     norm.update(x, mask)
     torch.testing.assert_close(norm.mean[:, 0, 0], torch.tensor([2.0, 5.0]), atol=1e-3, rtol=0)
     torch.testing.assert_close(norm.var[0, 0, 0], torch.tensor(1.0), atol=1e-3, rtol=0)
+
+
+def test_present_only_statistics_skip_the_empty_others_slots() -> None:
+    """With ``present_only`` an others slot's columns are normalised over the rows where the
+    slot holds a road user: a slot filled in 10 % of the rows gets that road user's mean and
+    spread, not the zeros of the empty rows; the own columns and the flag itself use every
+    active row, as before."""
+    layout = ObservationLayout(2)
+    gen = torch.Generator().manual_seed(0)
+    obs = torch.zeros(1, 5000, layout.size)
+    obs[..., :10] = torch.randn(1, 5000, 10, generator=gen)
+    present = torch.rand(1, 5000, generator=gen) < 0.1
+    slot = slice(10 + 7, 10 + 14)  # the second others slot
+    values = 5.0 + torch.randn(1, 5000, 7, generator=gen)
+    values[..., 6] = 1.0
+    obs[..., slot] = torch.where(present.unsqueeze(-1), values, torch.zeros(()))
+    active = torch.ones(1, 5000, dtype=torch.bool)
+    active[:, :100] = False
+    means = {}
+    for present_only in (False, True):
+        spec = build_spec("independent", 0, layout, 1, hidden=(8,), init_log_std=0.0, obs_clip=10.0, normalize=True,
+                          present_only=present_only)
+        model = ActorCritic(spec)
+        model.update_normalizers(obs, None, active)
+        norm = model.actor_norm
+        assert isinstance(norm, RunningNorm)
+        means[present_only] = norm.mean[0, 0]
+        if present_only:
+            seen = present[0] & active[0]
+            assert torch.allclose(norm.mean[0, 0, slot][:6], values[0, seen, :6].mean(0), atol=1e-4)
+            assert torch.allclose(norm.var[0, 0, slot][:6], values[0, seen, :6].var(0, unbiased=False), rtol=1e-3)
+            assert norm.count[0, 0, slot.start].item() == pytest.approx(int(seen.sum()), abs=1e-3)
+    flag, own = slot.stop - 1, slice(0, 10)
+    assert 4.5 < means[True][slot.start].item() < 5.5 and means[False][slot.start].item() < 1.0
+    assert torch.allclose(means[True][own], means[False][own]) and means[True][flag] == means[False][flag]
