@@ -235,3 +235,25 @@ def test_the_learned_car_lanes_key_reaches_the_batched_traffic() -> None:
     assert sf.batched_env(1, seed=0, traffic="light").provider.config.learned_car_lanes == "footprint"
     with pytest.raises(ScenarioFileError, match=r"traffic.learned_car_lanes: .*'centre', 'footprint'"):
         load_scenario("C2", {"traffic": {"learned_car_lanes": "sublane"}})
+
+
+def test_sumo_keeps_the_other_car_in_its_own_slot_with_fixed_agent_slots(cache_dir: Path) -> None:
+    import sumo_scenarios
+
+    config = {"num_observed_others": 3, "observation_radius": 1.0, "agent_slots": "fixed"}
+    env = sumo_scenarios.parallel_env(
+        "C2-fixed", "medium", cache_dir=str(cache_dir), traffic_config={"observe": True}, **config
+    )
+    try:
+        assert env.batched.agent_slots == "fixed"
+        obs, _ = env.reset(seed=1)
+        for _ in range(10):
+            world = env.batched
+            if len(obs) == 2:  # both cars drive: each sees the other in slot 0, however far
+                for i, agent in enumerate(env.possible_agents):
+                    slot0 = obs[agent][world.layout.others][:7]
+                    true_dx = world.state[0, 1 - i, 0] - world.state[0, i, 0]
+                    assert slot0[6] == 1.0 and abs(slot0[0] - true_dx) <= 0.25
+            obs, *_ = env.step({a: np.array([0.5, 0.0]) for a in env.agents})
+    finally:
+        env.close()
