@@ -57,8 +57,6 @@ class ActorCritic(nn.Module):
     actor_cols: Tensor
     critic_cols: Tensor
     others_idx: Tensor
-    actor_presence: Tensor
-    critic_presence: Tensor
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
@@ -73,16 +71,14 @@ class ActorCritic(nn.Module):
         critic_in += spec.central_extra
         head_gain = 0.0 if spec.residual else 0.01
         value_gain = 0.0 if spec.residual else 1.0
-        per_column = spec.present_only
+        actor_presence = _presence_columns(spec.actor_cols) if spec.present_only else None
+        critic_presence = _presence_columns(spec.critic_cols, spec.central_extra) if spec.present_only else None
         self.actor_norm: RunningNorm | _Identity = (
-            RunningNorm(n, actor_in, spec.obs_clip, per_column=per_column) if spec.normalize else _Identity()
+            RunningNorm(n, actor_in, spec.obs_clip, presence=actor_presence) if spec.normalize else _Identity()
         )
         self.critic_norm: RunningNorm | _Identity = (
-            RunningNorm(n, critic_in, spec.obs_clip, per_column=per_column) if spec.normalize else _Identity()
+            RunningNorm(n, critic_in, spec.obs_clip, presence=critic_presence) if spec.normalize else _Identity()
         )
-        extra = [-1] * spec.central_extra
-        self.register_buffer("actor_presence", _presence_columns(spec.actor_cols), persistent=False)
-        self.register_buffer("critic_presence", _presence_columns(spec.critic_cols, extra), persistent=False)
         self.actor = StackedMLP(n, actor_in, ACTION_DIM, spec.hidden, out_gain=head_gain)
         self.critic = StackedMLP(n, critic_in, 1, spec.hidden, out_gain=value_gain)
         self.log_std = nn.Parameter(torch.full((n, 1, ACTION_DIM), float(spec.init_log_std)))
@@ -126,13 +122,8 @@ class ActorCritic(nn.Module):
     def update_normalizers(self, obs: Tensor, actions: Tensor | None, active: Tensor) -> None:
         """Fold a batch (agent-major, rows where ``active``) into the running statistics
         (with ``spec.present_only``, an others slot's columns only where the slot is present)."""
-        actor_rows: Tensor = active
-        critic_rows: Tensor = active
-        if self.spec.present_only:
-            actor_rows = _present_rows(obs, active, self.actor_presence)
-            critic_rows = _present_rows(obs, active, self.critic_presence)
-        self.actor_norm.update(obs[..., self.actor_cols], actor_rows)
-        self.critic_norm.update(self.critic_features(obs, actions, active), critic_rows)
+        self.actor_norm.update(obs[..., self.actor_cols], active)
+        self.critic_norm.update(self.critic_features(obs, actions, active), active)
 
     # ------------------------------------------------------------------ heads
     def actor_inputs(self, obs: Tensor) -> Tensor:
@@ -188,25 +179,18 @@ def build_spec(
     return get_algorithm(algo).model_spec(stage, layout, num_agents, settings, base)
 
 
-def _presence_columns(cols: tuple[int, ...], extra: list[int] | None = None) -> Tensor:
-    """For each input column (observation column ``cols[i]``, then ``extra``), the
-    observation column of the present flag of the others slot it belongs to (-1: not an
-    others slot column, or the flag itself)."""
+def _presence_columns(cols: tuple[int, ...], extra: int = 0) -> list[int]:
+    """For each input column (observation column ``cols[i]``, then ``extra`` more), the
+    input column of the present flag of the others slot it belongs to (-1: not an others
+    slot's column, the flag itself, or a slot whose flag the input does not hold)."""
     first = OWN_DIM + GOAL_DIM
+    where = {c: i for i, c in enumerate(cols)}
     out = []
     for c in cols:
         offset = c - first
         flag = first + (offset // OTHER_DIM) * OTHER_DIM + OTHER_DIM - 1
-        out.append(flag if offset >= 0 and flag != c else -1)
-    return torch.tensor(out + (extra or []), dtype=torch.long)
-
-
-def _present_rows(obs: Tensor, active: Tensor, presence: Tensor) -> Tensor:
-    """``[N, B, C]`` which rows each input column's statistics take: the active rows, and
-    for an others slot's column only those where the slot's present flag is set."""
-    flags = obs[..., presence.clamp(min=0)] > 0.5
-    flags |= (presence < 0).view(1, 1, -1)
-    return flags & active.unsqueeze(-1)
+        out.append(where.get(flag, -1) if offset >= 0 and flag != c else -1)
+    return out + [-1] * extra
 
 
 def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float | None = None) -> ActorCritic:

@@ -129,30 +129,55 @@ class Linearization:
 
 
 class RunningNorm(nn.Module):
-    """Per-agent running mean and variance of ``dim`` inputs; ``forward`` normalises and clips."""
+    """Per-agent running mean and variance of ``dim`` inputs; ``forward`` normalises and clips.
+
+    With ``presence`` (one entry per input column: the input column of the present flag of
+    the others slot the column belongs to, -1 for a column of no slot) the slots are
+    normalised over the rows where they hold a road user: a slot column's statistics take
+    only those rows (``count`` is kept per column), its normalised value is 0 where the slot
+    is empty (as the raw observation's), and the flags themselves pass unchanged (0 or 1).
+    Without it, every column uses every (masked) row.
+    """
 
     mean: Tensor
     var: Tensor
     count: Tensor
+    slot_flag: Tensor
+    is_flag: Tensor
 
     def __init__(
-        self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8, *, per_column: bool = False
+        self, num_agents: int, dim: int, clip: float = 10.0, eps: float = 1e-8, *, presence: list[int] | None = None
     ) -> None:
         super().__init__()
         self.clip = clip
         self.eps = eps
         self.register_buffer("mean", torch.zeros(num_agents, 1, dim))
         self.register_buffer("var", torch.ones(num_agents, 1, dim))
-        self.register_buffer("count", torch.full((num_agents, 1, dim if per_column else 1), 1e-4))
+        self.register_buffer("count", torch.full((num_agents, 1, dim if presence is not None else 1), 1e-4))
+        self.by_presence = presence is not None
+        if presence is not None and len(presence) != dim:
+            raise ValueError(f"presence must have one entry per input column ({dim}), got {len(presence)}")
+        flags = torch.tensor(presence if presence is not None else [-1] * dim, dtype=torch.long)
+        self.register_buffer("slot_flag", flags, persistent=False)
+        is_flag = torch.zeros(dim, dtype=torch.bool)
+        is_flag[flags[flags >= 0]] = True
+        self.register_buffer("is_flag", is_flag, persistent=False)
         self.frozen = False
 
+    def _present(self, x: Tensor) -> Tensor:
+        """``[N, B, dim]`` True where a slot column's slot is present (and for other columns)."""
+        present = x[..., self.slot_flag.clamp(min=0)] > 0.5
+        return present | (self.slot_flag < 0)
+
     def update(self, x: Tensor, mask: Tensor | None = None) -> None:
-        """Fold the rows of ``x [N, B, dim]`` where ``mask [N, B]`` is True into the statistics;
-        with ``per_column``, ``mask [N, B, dim]`` may choose the rows of each column apart."""
+        """Fold the rows of ``x [N, B, dim]`` where ``mask [N, B]`` is True into the statistics
+        (with ``presence``, a slot's columns only where the slot is present)."""
         if self.frozen:
             return
         w = torch.ones(x.shape[:2], dtype=x.dtype) if mask is None else mask.to(x.dtype)
-        w = w if w.dim() == 3 else w.unsqueeze(-1)
+        w = w.unsqueeze(-1)
+        if self.by_presence:
+            w = w * self._present(x).to(x.dtype)
         n = w.sum(dim=1, keepdim=True)  # [N, 1, 1]
         safe = n.clamp(min=1.0)
         batch_mean = (x * w).sum(dim=1, keepdim=True) / safe
@@ -168,7 +193,11 @@ class RunningNorm(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         z = (x - self.mean) / torch.sqrt(self.var + self.eps)
-        return z.clamp(-self.clip, self.clip)
+        z = z.clamp(-self.clip, self.clip)
+        if self.by_presence:
+            z = torch.where(self._present(x), z, torch.zeros((), dtype=z.dtype))
+            z = torch.where(self.is_flag, x, z)
+        return z
 
 
 def slice_agents(state: dict[str, Tensor], index: int) -> dict[str, Tensor]:

@@ -166,4 +166,9 @@ def test_present_only_statistics_skip_the_empty_others_slots() -> None:
             assert norm.count[0, 0, slot.start].item() == pytest.approx(int(seen.sum()), abs=1e-3)
     flag, own = slot.stop - 1, slice(0, 10)
     assert 4.5 < means[True][slot.start].item() < 5.5 and means[False][slot.start].item() < 1.0
-    assert torch.allclose(means[True][own], means[False][own]) and means[True][flag] == means[False][flag]
+    assert torch.allclose(means[True][own], means[False][own])
+    # normalised: an empty slot is all zero, a present one z-scored, the flags pass as 0 / 1
+    z = model.actor_inputs(obs)
+    assert torch.all(z[0, ~present[0]][:, 10:] == 0.0)
+    assert torch.all(z[0, present[0]][:, flag] == 1.0) and torch.all(z[0, :, 16] == 0.0)
+    assert abs(z[0, present[0]][:, slot.start].mean().item()) < 0.1
