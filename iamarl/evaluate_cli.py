@@ -61,6 +61,11 @@ examples:
 
 With --traffic LEVELS (comma-separated, or 'all': C2 and C2-fixed) it plays every run at each
 level of the batched background traffic instead, and writes traffic_levels.md, .csv and .png.
+
+With --cross-play it plays every ordered pair of the runs instead (run i in slot 0, run j in the
+other slots; the diagonal is self-play) and writes cross_play.csv, cross_play.md and
+figures/cross_play_heatmap.png (docs/cross-play.md):
+  iamarl evaluate runs/C2-fixed-iatrpo-s* --cross-play --episodes 1000 --out eval/C2-fixed-xplay
 """
 
 REPRODUCE_DESCRIPTION = """\
@@ -94,6 +99,10 @@ def register(subparsers: Any) -> None:
     e.add_argument("--traffic", metavar="LEVELS", default=None,
                    help="instead: success per level of the batched traffic (comma-separated levels, or 'all'; "
                         "lane-change runs)")
+    e.add_argument("--cross-play", action="store_true",
+                   help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
+                        "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "
+                        "episodes per cell)")
     e.set_defaults(func=run_evaluate)
 
     r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
@@ -173,6 +182,32 @@ def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
     return 0
 
 
+def run_cross_play(args: argparse.Namespace, dirs: list[Path]) -> int:
+    """``iamarl evaluate --cross-play``: the cross-play matrix of the runs (:mod:`evaluation.cross_play`)."""
+    import torch
+
+    from evaluation.cross_play import cross_play, paper_mixed, summary_lines, write_cross_play
+    from evaluation.report import PAPER_TABLE_II
+    from simcore.progress import Progress
+    from trainers.policy import load_run
+
+    torch.set_num_threads(args.threads)
+    runs = [load_run(d) for d in dirs]
+    bar = Progress(len(runs) ** 2, unit="cell", enabled=not args.no_progress)
+    try:
+        matrix, _ = cross_play(runs, args.episodes, seed=args.seed, progress=lambda s: bar.update(status=s))
+    finally:
+        bar.close()
+    mixed = paper_mixed(matrix, runs, count=args.mixed_teams or DEFAULT_TEAMS)
+    paper = PAPER_TABLE_II.get(matrix.env_name, {}).get(matrix.algos[0]) if matrix.one_algorithm else None
+    command = shlex.join(["iamarl", "evaluate", *_argv_after("evaluate")])
+    paths = write_cross_play(matrix, args.out, mixed, paper, figure=not args.no_figures, command=command)
+    print("\n".join(summary_lines(matrix, mixed, paper)))
+    for kind, path in paths.items():
+        print(f"{kind:>10}: {path}", file=sys.stderr)
+    return 0
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     from evaluation.pipeline import write_outputs
     from evaluation.report import success_tables, write_report
@@ -186,6 +221,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
                                 "`iamarl train --run-dir RUN --resume` or leave them out")
     if args.traffic is not None:
         return run_traffic_levels(args, dirs)
+    if args.cross_play:
+        return run_cross_play(args, dirs)
     evaluation = evaluate_dirs(
         dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
         frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,

@@ -1,0 +1,242 @@
+"""Cross-play: every run's agent in slot 0 against every run's agents in the other slots.
+
+For ``K`` runs of one env (any algorithms; rows and columns are labelled by run name),
+cell ``(i, j)`` is the team whose slot 0 plays run ``i``'s slot-0 policy and whose other
+slots (1 .. N-1) play run ``j``'s policies of those slots. The diagonal is self-play (each
+run's own team); the off-diagonal cells are teams that never trained together. For the
+two-agent envs this is every ordered pair of runs, both slots: cell ``(i, j)`` has ``i``
+bottom/first and ``j`` top/second, cell ``(j, i)`` the other way round. For an N-agent env
+(R3) the matrix is slot 0 against the rest filled from one run, so ``K x K`` cells instead
+of ``K^N`` teams; the paper's mixed triples (one seed per slot) are
+:func:`evaluation.mixed.evaluate_mixed`'s, reported beside the matrix.
+
+Every cell plays the same seeded episodes (:func:`evaluation.rollout.run_episodes`, the
+rollout the mixed teams use, all episodes of a cell in one batch): common random numbers,
+so cells differ only by who plays. When the runs are one algorithm's seeds,
+:func:`paper_mixed` gives the paper's 20-team protocol on them: for two agents its teams
+*are* off-diagonal cells (read from the matrix, not played again), for more agents they
+are played with :func:`evaluation.mixed.evaluate_mixed`.
+
+Runs must share the env and its config; ``solo_goals`` (which only shapes the solo
+stage 1, never a team's episodes) may differ, so IATRPO runs (``solo_goals = "own"`` on
+the lane change) and MATRPO runs can meet.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from evaluation.cross_play_figure import plot_cross_play
+from evaluation.files import write_csv, write_text
+from evaluation.markdown import markdown_table
+from evaluation.metrics import EpisodeOutcomes, mean_std, run_metrics
+from evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed, mixed_teams
+from evaluation.protocols import Run, scenario_of
+from evaluation.rollout import DEFAULT_BATCH_SIZE, run_episodes
+from simcore.scenario import Scenario
+
+SOLO_ONLY_FIELDS = ("solo_goals",)
+"""Env-config fields that only change the solo stage, so runs that differ in them may cross-play."""
+CELL_METRICS = ("success", "collision_agent_any", "collision_course_any", "timeout_any", "episode_length")
+"""The per-cell numbers of ``cross_play.csv`` (keys of :func:`evaluation.metrics.run_metrics`)."""
+
+
+@dataclass(frozen=True)
+class CrossPlay:
+    """A cross-play matrix: ``cells[i][j]`` the metrics of run ``i`` in slot 0 with run ``j`` in the other slots."""
+
+    labels: tuple[str, ...]
+    runs: tuple[str, ...]  # run folders, as given
+    algos: tuple[str, ...]
+    seeds: tuple[int, ...]
+    env_name: str
+    agent_names: tuple[str, ...]
+    episodes: int
+    seed: int
+    cells: tuple[tuple[dict[str, float], ...], ...]
+    wall_time: float = 0.0
+
+    @property
+    def success(self) -> np.ndarray:
+        """``[K, K]`` success rates (fractions)."""
+        return np.array([[cell["success"] for cell in row] for row in self.cells])
+
+    def diagonal(self) -> tuple[float, float]:
+        """Mean and std (ddof 0) of the self-play success."""
+        return mean_std(np.diag(self.success))
+
+    def off_diagonal(self) -> tuple[float, float]:
+        """Mean and std (ddof 0) of the success of the cells whose runs differ."""
+        s = self.success
+        return mean_std(s[~np.eye(len(s), dtype=bool)])
+
+    @property
+    def one_algorithm(self) -> bool:
+        """The runs are seeds of one algorithm (the paper's mixed teams apply)."""
+        return len(set(self.algos)) == 1 and len(set(self.seeds)) == len(self.seeds)
+
+
+def run_label(run: Run) -> str:
+    """A run's row / column label: its folder name."""
+    return Path(run.run_dir).name
+
+
+def check_runs(runs: Sequence[Run]) -> Scenario:
+    """The one scenario ``runs`` share; a ``ValueError`` naming the runs when they cannot cross-play."""
+    if len(runs) < 2:
+        raise ValueError(f"cross-play needs at least 2 runs, got {len(runs)}: {[str(r.run_dir) for r in runs]}")
+    dirs = [str(r.run_dir) for r in runs]
+    if len(set(dirs)) != len(dirs):
+        raise ValueError(f"cross-play: a run is given twice: {dirs}")
+    envs = {r.env_name for r in runs}
+    if len(envs) != 1:
+        by_env = {env: [str(r.run_dir) for r in runs if r.env_name == env] for env in sorted(envs)}
+        raise ValueError(f"cross-play needs runs of one env; got {len(envs)}: {by_env}")
+
+    def task(run: Run) -> str:
+        return json.dumps({k: v for k, v in run.env_config.items() if k not in SOLO_ONLY_FIELDS},
+                          sort_keys=True, default=str)
+
+    configs = {task(r) for r in runs}
+    if len(configs) != 1:
+        by_config = {c: [str(r.run_dir) for r in runs if task(r) == c] for c in sorted(configs)}
+        raise ValueError(f"cross-play needs runs of one env config (fields other than {list(SOLO_ONLY_FIELDS)}); "
+                         f"got {by_config}")
+    scenario = scenario_of(runs[0])
+    for run in runs:
+        if len(run.policies) != scenario.num_agents:
+            raise ValueError(f"run {run.run_dir} has {len(run.policies)} policies for {scenario.num_agents} agents")
+    return scenario
+
+
+def team(row: Run, col: Run) -> list[Any]:
+    """The policies of cell ``(row, col)``: ``row``'s slot 0, ``col``'s other slots."""
+    return [row.policies[0], *col.policies[1:]]
+
+
+def cross_play(
+    runs: Sequence[Run],
+    episodes: int,
+    *,
+    seed: int = 0,
+    batch_size: int = DEFAULT_BATCH_SIZE,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[CrossPlay, list[list[EpisodeOutcomes]]]:
+    """Play every cell (see the module docstring); returns the matrix and each cell's outcomes."""
+    scenario = check_runs(runs)
+    labels = [run_label(r) for r in runs]
+    if len(set(labels)) != len(labels):  # two folders of one name in different places
+        labels = [str(r.run_dir) for r in runs]
+    start = time.perf_counter()
+    outcomes: list[list[EpisodeOutcomes]] = []
+    for i, row in enumerate(runs):
+        outcomes.append([])
+        for j, col in enumerate(runs):
+            outcomes[i].append(run_episodes(scenario, team(row, col), episodes, seed=seed,
+                                            batch_size=batch_size).outcomes)
+            if progress is not None:
+                progress(f"{labels[i]} x {labels[j]}")
+    cells = tuple(tuple(run_metrics(o) for o in row_outcomes) for row_outcomes in outcomes)
+    matrix = CrossPlay(
+        labels=tuple(labels), runs=tuple(str(r.run_dir) for r in runs), algos=tuple(r.algo for r in runs),
+        seeds=tuple(r.seed for r in runs), env_name=runs[0].env_name, agent_names=tuple(scenario.agent_names),
+        episodes=episodes, seed=seed, cells=cells, wall_time=time.perf_counter() - start,
+    )
+    return matrix, outcomes
+
+
+def paper_mixed(
+    matrix: CrossPlay, runs: Sequence[Run], *, count: int = DEFAULT_TEAMS, batch_size: int = DEFAULT_BATCH_SIZE
+) -> list[tuple[tuple[int, ...], float]] | None:
+    """The paper's mixed teams of ``runs`` (one algorithm's seeds) as ``(team seeds, success)``; None when
+    the runs are not one algorithm's seeds or are fewer than the agents.
+
+    Two agents: every team is the off-diagonal cell (seed of slot 0, seed of slot 1) of
+    ``matrix`` (same episodes, so the same number ``evaluate_mixed`` gives). More agents:
+    the teams are played with :func:`evaluation.mixed.evaluate_mixed`.
+    """
+    agents = len(matrix.agent_names)
+    if not matrix.one_algorithm or len(runs) < agents:
+        return None
+    if agents == 2:
+        index = {s: k for k, s in enumerate(matrix.seeds)}
+        success = matrix.success
+        return [(t, float(success[index[t[0]], index[t[1]]])) for t in mixed_teams(matrix.seeds, 2, count)]
+    scenario = scenario_of(runs[0])
+    results = evaluate_mixed(scenario, runs, matrix.episodes, seed=matrix.seed, count=count, batch_size=batch_size)
+    return [(r.team, float(np.mean(r.outcomes.success))) for r in results]
+
+
+# ---------------------------------------------------------------------- outputs
+def long_rows(matrix: CrossPlay) -> tuple[list[str], list[list[Any]]]:
+    """``cross_play.csv``: one row per cell (header, rows)."""
+    header = ["row_run", "col_run", "row_algo", "col_algo", "row_seed", "col_seed", "self_play", "episodes",
+              *CELL_METRICS]
+    rows = []
+    k = len(matrix.labels)
+    for i in range(k):
+        for j in range(k):
+            cell = matrix.cells[i][j]
+            rows.append([matrix.labels[i], matrix.labels[j], matrix.algos[i], matrix.algos[j], matrix.seeds[i],
+                         matrix.seeds[j], i == j, matrix.episodes, *(cell[m] for m in CELL_METRICS)])
+    return header, rows
+
+
+def _pct(value: tuple[float, float]) -> str:
+    return f"{100 * value[0]:.2f} ± {100 * value[1]:.2f}"
+
+
+def summary_lines(matrix: CrossPlay, mixed: list[tuple[tuple[int, ...], float]] | None,
+                  paper: tuple[float, float] | None = None) -> list[str]:
+    """The small table (success %, rows: slot 0; columns: the other slots) and the means under it."""
+    header = [f"slot 0 \\ {'slots 1+' if len(matrix.agent_names) > 2 else 'slot 1'}", *matrix.labels]
+    success = matrix.success
+    rows = [[label, *(f"{100 * v:.1f}" for v in success[i])] for i, label in enumerate(matrix.labels)]
+    lines = markdown_table(header, rows)
+    lines += ["", f"- self-play (diagonal): {_pct(matrix.diagonal())} % over {len(success)} runs",
+              f"- cross-play (off-diagonal): {_pct(matrix.off_diagonal())} % over {len(success) ** 2 - len(success)} "
+              "cells"]
+    if mixed:
+        lines.append(f"- the paper's mixed teams on these seeds: {_pct(mean_std(s for _, s in mixed))} % over "
+                     f"{len(mixed)} teams" + (" (= off-diagonal cells)" if len(matrix.agent_names) == 2 else
+                                                " (one seed per slot)"))
+    if paper is not None:
+        lines.append(f"- the paper's Table II ({matrix.env_name}, {matrix.algos[0]}): {paper[0]:.2f} ± {paper[1]:.2f} %")
+    lines.append(f"- {matrix.episodes} episodes per cell, evaluation seed {matrix.seed}; agents {list(matrix.agent_names)}")
+    return lines
+
+
+def write_cross_play(
+    matrix: CrossPlay,
+    out: Path,
+    mixed: list[tuple[tuple[int, ...], float]] | None = None,
+    paper: tuple[float, float] | None = None,
+    *,
+    figure: bool = True,
+    command: str = "",
+) -> dict[str, Path]:
+    """Write ``cross_play.csv``, ``cross_play.md`` (table and means), ``cross_play_mixed.csv`` (the mixed
+    teams, if any) and the heatmap (``figures/cross_play_heatmap.png`` and ``.csv``) under ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    header, rows = long_rows(matrix)
+    written = {"csv": write_csv(out / "cross_play.csv", header, rows)}
+    if mixed:
+        written["mixed"] = write_csv(out / "cross_play_mixed.csv", ["team_seeds", "success"],
+                                     [["-".join(map(str, t)), s] for t, s in mixed])
+    text = [f"# Cross-play: {matrix.env_name}", "", *summary_lines(matrix, mixed, paper), "",
+            f"Wall time of the cells: {matrix.wall_time:.0f} s."]
+    if command:
+        text += ["", "Command:", "", f"    {command}"]
+    written["report"] = write_text(out / "cross_play.md", "\n".join(text) + "\n")
+    if figure:
+        png, csv = plot_cross_play(matrix.success, matrix.labels, matrix.agent_names, matrix.env_name,
+                                   out / "figures" / "cross_play_heatmap.png")
+        written["figure"], written["figure_csv"] = png, csv
+    return written
