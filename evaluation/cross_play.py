@@ -208,8 +208,10 @@ def summary_lines(matrix: CrossPlay, mixed: list[tuple[tuple[int, ...], float]] 
                      f"{len(mixed)} teams" + (" (= off-diagonal cells)" if len(matrix.agent_names) == 2 else
                                                 " (one seed per slot)"))
     if paper is not None:
-        lines.append(f"- the paper's Table II ({matrix.env_name}, {matrix.algos[0]}): {paper[0]:.2f} ± {paper[1]:.2f} %")
-    lines.append(f"- {matrix.episodes} episodes per cell, evaluation seed {matrix.seed}; agents {list(matrix.agent_names)}")
+        lines.append(f"- the paper's Table II ({matrix.env_name}, {matrix.algos[0]}): "
+                     f"{paper[0]:.2f} ± {paper[1]:.2f} %")
+    lines.append(f"- {matrix.episodes} episodes per cell, evaluation seed {matrix.seed}; "
+                 f"agents {list(matrix.agent_names)}")
     return lines
 
 

@@ -7,8 +7,8 @@ per slot-0 run, one column per other-slots run), as every figure of the evaluati
 
 from __future__ import annotations
 
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
