@@ -6,6 +6,8 @@ algorithm       phases (``stage``: folder)                 model of each phase
 ``matrpo``      0: the run folder                          full-obs actor, centralised critic
 ``iatrpo``      1: ``stage1/`` (solo), 2: the run folder   1: SA (own + goal); 2: MA residual
                 (stage 1 skipped with ``stage1_dir``)      on the frozen stage-1 SA module
+                (stage 2 partner-robust with
+                ``stage2_partners``)
 ``independent`` 0: the run folder                          full-obs actor and critic
 ==============  =========================================  ==============================
 
@@ -22,6 +24,15 @@ previous phase's model as its frozen ``base`` when the phase builds on it
 The trainer, the config and the command line look algorithms up with
 :func:`get_algorithm`; nothing outside this module compares algorithm names. A new
 algorithm subclasses :class:`Algorithm` and calls :func:`register`.
+
+**Partner-robust IATRPO** (beyond the paper; ``docs/cross-play.md``) is IATRPO with the
+config field ``stage2_partners`` (finished runs of the same env, population A) and
+``stage2_partner_share``: in that share of the stage-2 envs the learner plays one slot and a
+frozen partner, drawn per episode from the population, plays the others
+(:mod:`trainers.partners`); its stage-2 phase has ``partners = True``. It keeps the name
+``iatrpo`` (its runs are IATRPO runs with one more config field; :data:`ALGORITHMS`, which
+``iamarl reproduce`` trains by default, stays the paper's three), and only IATRPO accepts
+the field.
 """
 
 from __future__ import annotations
@@ -52,6 +63,7 @@ class Phase:
     max_kl: float
     offset: int  # global iteration number before this phase
     on_previous: bool = False  # the model wraps the previous phase's final model, frozen, as its base
+    partners: bool = False  # frozen partners play the other slot(s) of some envs (cfg.stage2_partners)
 
 
 @dataclass(frozen=True)
@@ -97,8 +109,10 @@ class SinglePhase(Algorithm, ABC):
     """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
 
     def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        if cfg.stage2_init:
-            raise ConfigError(f"config field 'stage2_init' is for a curriculum's stage 2; {self.name} has one phase")
+        for name in ("stage2_init", "stage2_partners"):
+            if getattr(cfg, name):
+                raise ConfigError(f"config field {name!r} is for a curriculum's stage 2; {self.name} has one phase "
+                                  "(iatrpo has a stage 2)")
         return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
 
 
@@ -147,7 +161,8 @@ class IATRPO(Algorithm):
         if not (cfg.stage1_dir or cfg.stage2_init):
             phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
             offset = cfg.stage1_iterations
-        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True))
+        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True,
+                            partners=bool(cfg.stage2_partners)))
         return phases
 
     def model_spec(

@@ -12,7 +12,8 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     seed = 0
     [env]                 # name (the field env), config (the field env_config: the env's own overrides)
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
-                          #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init
+                          #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
+                          #   stage2_partners, stage2_partner_share
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -78,6 +79,13 @@ class TrainConfig:
     stage2_init: str = _in("schedule", field(default="", metadata={
         "doc": "iatrpo: start stage 2 from this finished IATRPO run's final model (and take its stage 1), "
                "e.g. to continue an empty-road stage 2 in traffic; the observation layout must match"}))
+    stage2_partners: tuple[str, ...] = _in("schedule", field(default=(), metadata={
+        "doc": "iatrpo: finished run folders of the same env (population A) whose frozen final policies play "
+               "the other slot(s) of a share of the stage-2 envs, one partner drawn per episode "
+               "(trainers/partners.py, docs/cross-play.md); empty: self-play only, the paper's stage 2"}))
+    stage2_partner_share: float = _in("schedule", bounded(
+        0.5, 0.0, 1.0, doc="iatrpo with stage2_partners: fraction of the stage-2 envs (rounded to whole envs) "
+                           "whose other slot(s) a partner plays; the rest is self-play"))
     max_kl: float = _in("trpo", bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update"))
     stage2_max_kl: float = _in("trpo", bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)"))
     stage2_min_log_std: float = _in("model", bounded(
@@ -121,6 +129,12 @@ class TrainConfig:
             raise ConfigError(f"config field 'TrainConfig.stage1_dir' must be a string, got {self.stage1_dir!r}")
         if not isinstance(self.stage2_init, str):
             raise ConfigError(f"config field 'TrainConfig.stage2_init' must be a string, got {self.stage2_init!r}")
+        if not all(isinstance(p, str) and p for p in self.stage2_partners):
+            raise ConfigError("config field 'TrainConfig.stage2_partners' must be a list of run folders (non-empty "
+                              f"strings), got {list(self.stage2_partners)!r}")
+        if len(set(self.stage2_partners)) != len(self.stage2_partners):
+            raise ConfigError(f"config field 'TrainConfig.stage2_partners' names a run twice: "
+                              f"{list(self.stage2_partners)!r}")
         if self.stage2_init and self.stage1_dir:
             raise ConfigError("config fields 'TrainConfig.stage2_init' and 'stage1_dir' exclude each other "
                               f"(stage2_init brings its own stage 1); got stage1_dir = {self.stage1_dir!r}")

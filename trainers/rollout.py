@@ -15,6 +15,12 @@ one is collected (the trainer collects iteration ``k + 1`` while the critic of i
 The collector's own state (current observation, per-agent step counters) and the env's
 arrays and generator are what a checkpoint stores (:meth:`Collector.state_dict`), so a
 resumed run draws exactly the same future.
+
+With ``partners`` (a :class:`trainers.partners.PartnerPool`, IATRPO's partner-robust stage
+2) frozen partners act in their slots of the partner envs, a partner is drawn for every
+partner env whose episode starts, and the buffer's ``active`` mask leaves out the slots the
+partners play, so only the learner's own samples reach the update. Without it (the
+default) nothing of this runs and the rollout is what it always was.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from torch import Tensor
 
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
 from trainers.models import ActorCritic
+from trainers.partners import PartnerPool
 
 
 @dataclass
@@ -97,8 +104,10 @@ def _to_numpy(value: Any) -> Any:
 class Collector:
     """Steps ``env`` with ``model``'s stochastic policy (see the module docstring)."""
 
-    def __init__(self, env: BatchedMultiAgentEnv, steps: int, generator: torch.Generator) -> None:
+    def __init__(self, env: BatchedMultiAgentEnv, steps: int, generator: torch.Generator,
+                 partners: PartnerPool | None = None) -> None:
         self.env = env
+        self.partners = partners
         self.steps = steps
         self.generator = generator
         e, n = env.num_envs, env.num_agents
@@ -122,10 +131,12 @@ class Collector:
         with torch.no_grad():
             for t in range(self.steps):
                 buf.obs[t] = self.obs
-                buf.active[t] = self.active
+                buf.active[t] = self._learning(self.active)
                 mean, log_std = model.mean_log_std(self.obs.transpose(0, 1))
                 noise = torch.randn(mean.shape, generator=self.generator)
                 action = (mean + torch.exp(log_std) * noise).transpose(0, 1)
+                if self.partners is not None:
+                    action = self.partners.overlay(self.obs, action)
                 buf.actions[t] = action
                 obs, rewards, terminated, truncated, info = env.step(action.clamp(-1.0, 1.0).numpy())
                 active = info["active"]
@@ -143,10 +154,12 @@ class Collector:
                         ended[key].append(info[key][rows].copy())
                     ended["agent_length"].append(self.agent_steps[rows].copy())
                     self.agent_steps[rows] = 0
+                    if self.partners is not None:  # autoreset started new episodes there: new partners
+                        self.partners.new_episodes(rows)
                 self.obs = torch.from_numpy(obs.astype(np.float32))
                 self.active = torch.from_numpy(env.active.copy())
         buf.obs[self.steps] = self.obs
-        buf.active[self.steps] = self.active
+        buf.active[self.steps] = self._learning(self.active)
         n = env.num_agents
         buf.episodes = {
             k: (np.concatenate(v) if v else np.zeros((0,) if k in ("success", "episode_length") else (0, n)))
@@ -154,14 +167,21 @@ class Collector:
         }
         return buf
 
+    def _learning(self, active: Tensor) -> Tensor:
+        """The rows the learner learns from: ``active`` without the partners' slots."""
+        return active if self.partners is None else self.partners.learner_mask(active)
+
     def state_dict(self) -> dict[str, Any]:
-        return {
+        state = {
             "env": env_state_dict(self.env),
             "obs": self.obs.clone(),
             "active": self.active.clone(),
             "agent_steps": torch.from_numpy(self.agent_steps.copy()),
             "generator": self.generator.get_state(),
         }
+        if self.partners is not None:
+            state["partners"] = self.partners.state_dict()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         load_env_state(self.env, state["env"])
@@ -169,3 +189,7 @@ class Collector:
         self.active = state["active"].clone()
         self.agent_steps[...] = np.asarray(state["agent_steps"])
         self.generator.set_state(state["generator"])
+        if self.partners is not None:
+            if "partners" not in state:
+                raise ValueError("this checkpoint has no partner state, but the run trains with stage2_partners")
+            self.partners.load_state_dict(state["partners"])

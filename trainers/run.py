@@ -12,6 +12,12 @@ tensors and plain Python values, so ``torch.load(weights_only=True)`` reads them
 
 Seeds: phase ``stage`` of seed ``s`` draws its env seed, torch init seed, sampling seed
 and minibatch seed from ``numpy.random.SeedSequence([s, stage])``.
+
+Partners (IATRPO with ``stage2_partners``, :mod:`trainers.partners`): they are loaded and
+checked before anything is written (a named error for a partner of another env or an
+unfinished one), recorded in ``partners.json`` when the run starts and compared with that
+record when it resumes; the stage-2 collector gets a :class:`~trainers.partners.PartnerPool`
+whose state (each partner env's partner, the draws' generator) is part of the checkpoint.
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ from trainers.config import TrainConfig
 from trainers.curves import CurveWriter
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
+from trainers.partners import PartnerPool, check_recorded, load_partners, partner_rng, write_records
 from trainers.rollout import Collector
 from trainers.runfolder import (
     DONE_FILE,
@@ -128,6 +135,7 @@ def train_phase(
     on_iteration: Callable[[dict[str, Any]], None] | None = None,
     carry: dict[str, Any] | None = None,
     critic_worker: CriticWorker | None = None,
+    partners: list[ActorCritic] | None = None,
 ) -> ActorCritic | None:
     """Train (or resume) one phase; returns its final model, or None if the budget ran out.
 
@@ -136,7 +144,8 @@ def train_phase(
     ``carry`` holds the previous phase's step and wall-time counters, so the metrics'
     ``env_steps``, ``agent_steps`` and ``wall_time`` accumulate over the whole run. With
     ``critic_worker`` the critic fits on its thread while the actor steps and the next
-    rollout is collected (same results, see :mod:`trainers.update`)."""
+    rollout is collected (same results, see :mod:`trainers.update`). ``partners``: the frozen
+    partner models of a phase with ``partners`` (:mod:`trainers.partners`)."""
     env_seed, init_seed, sample_seed, rng_seed = _seeds(cfg.seed, phase.stage)
     env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **cfg.env_config)
     agents = env.agent_names
@@ -155,7 +164,13 @@ def train_phase(
         spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings)
         model = ActorCritic(spec)
     optimizer = critic_optimizer(model, cfg.vf_stepsize)
-    collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed))
+    pool = None
+    if phase.partners:
+        if not partners:
+            raise RunError(f"phase {phase.stage} of {cfg.algo} trains with partners, but none were loaded")
+        pool = PartnerPool(partners, cfg.num_envs, env.num_agents, cfg.stage2_partner_share,
+                           partner_rng(cfg.seed, phase.stage))
+    collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
     meta = model_meta(cfg, phase.stage, agents)
@@ -251,15 +266,19 @@ def run_training(
     if is_done(run_dir):
         return True
     torch.set_num_threads(cfg.threads)
+    algorithm = get_algorithm(cfg.algo)
+    phases = algorithm.phases(cfg, run_dir)
+    probe = make_batched(cfg.env, 1, seed=0, **cfg.env_config)
+    partners, records = (load_partners(cfg, run_dir, probe.num_agents, probe.layout.size)
+                         if any(p.partners for p in phases) else (None, []))
     run_dir.mkdir(parents=True, exist_ok=True)
     remove_dead_writers_temp_files(run_dir)
     resumed = (run_dir / "config.toml").is_file()
     stored = read_config(run_dir) if resumed else cfg
     if not resumed:
         write_config(run_dir, cfg)
-    algorithm = get_algorithm(cfg.algo)
-    phases = algorithm.phases(cfg, run_dir)
-    probe = make_batched(cfg.env, 1, seed=0, **cfg.env_config)
+    if records:
+        (check_recorded if resumed else write_records)(run_dir, records)
     metrics = MetricsLog(metrics_path(run_dir), metric_columns(probe.agent_names))
     done_before = _completed_iterations(phases)
     record_runtime_changes(run_dir, stored, cfg, done_before)
@@ -286,7 +305,8 @@ def run_training(
                 previous, _ = load_model_file(final)
                 carry = _counters(phase.directory)
                 continue
-            model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, each_iteration, carry, worker)
+            model = train_phase(cfg, phase, previous, metrics, bar, budget, tb, each_iteration, carry, worker,
+                                partners)
             if model is None:
                 return False
             if phase is phases[-1]:
