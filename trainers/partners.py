@@ -17,10 +17,12 @@ slots a partner plays are masked out of the rollout's ``active`` mask
 (:meth:`PartnerPool.learner_mask`): no sample of a partner's slot reaches the learner's
 update (advantages, actor step, critic fit, normalisers all mask with ``active``).
 
-Batching: the partners' actions are one forward pass per *partner* over the partner envs
-that drew it (rows grouped with one index per partner), never a loop over envs;
-``benchmarks/partner_actions.py`` compares that with evaluating every partner on every
-partner env and selecting with a mask.
+Batching: partners of one model spec (a population of one algorithm's seeds) are stacked
+into one frozen model along the agent axis (:func:`stack_partners`), and one forward pass
+of it gives every partner's action on every partner env, from which each env's drawn
+partner is selected; no loop over envs or partners. ``benchmarks/partner_actions.py``
+measured this against one pass per partner over the envs that drew it (rows grouped by
+partner): see ``docs/cross-play.md``.
 
 The run folder records the partners (``partners.json``: each folder, its env, algorithm,
 seed and the SHA-256 of its ``final/model.pt``); a resumed run re-reads them and refuses
@@ -29,6 +31,7 @@ when a partner is missing or its model changed (:func:`check_recorded`).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 from collections.abc import Sequence
@@ -44,6 +47,7 @@ from simcore.atomic import atomic_write_text
 from simcore.config import ConfigError
 from trainers.checkpoints import load_model_file
 from trainers.config import TrainConfig
+from trainers.model_spec import ModelSpec
 from trainers.models import ActorCritic
 from trainers.runfolder import RunError, complete_run
 
@@ -140,6 +144,12 @@ class PartnerPool:
         plays[np.arange(self.count), learner_slot] = False
         self.partner_slots = torch.from_numpy(plays)  # [E, N] a partner plays this slot
         self.current = np.zeros(self.count, dtype=np.int64)  # the partner of each partner env
+        self._stacks = stack_partners(self.models)
+        self._slot_in_stack: dict[int, np.ndarray] = {}  # first partner of a stack -> index in it per partner
+        for ids, _ in self._stacks:
+            where = np.full(len(self.models), -1, dtype=np.int64)
+            where[ids] = np.arange(len(ids))
+            self._slot_in_stack[ids[0]] = where
         self.new_episodes(np.arange(self.count))
 
     def new_episodes(self, rows: np.ndarray) -> None:
@@ -157,16 +167,19 @@ class PartnerPool:
         """``learner_actions [E, N, 2]`` with the partners' deterministic actions in their slots."""
         if not self.count:
             return learner_actions
-        partner = torch.zeros((self.count, self.num_agents, learner_actions.shape[-1]))
+        c, n = self.count, self.num_agents
+        x = obs[:c].transpose(0, 1)  # [N, C, D] agent-major observations of the partner envs
+        partner = torch.zeros((c, n, learner_actions.shape[-1]))
+        envs = torch.arange(c)
         with torch.no_grad():
-            for p, model in enumerate(self.models):  # one batched pass per partner over the envs that drew it
-                rows = torch.from_numpy(np.flatnonzero(self.current == p))
-                if rows.numel():
-                    mean, _ = model.mean_log_std(obs[rows].transpose(0, 1))
-                    partner[rows] = mean.transpose(0, 1).clamp(-1.0, 1.0)
+            for ids, stacked in self._stacks:  # one forward pass per stack of partners, every partner env
+                mean, _ = stacked.mean_log_std(x.repeat(len(ids), 1, 1))  # [G * N, C, 2], partner-major
+                mean = mean.reshape(len(ids), n, c, -1).permute(2, 0, 1, 3)  # [C, G, N, 2]
+                slot = torch.from_numpy(self._slot_in_stack[ids[0]][self.current])  # [C] (-1: not this stack)
+                drawn = mean[envs, slot.clamp(min=0)].clamp(-1.0, 1.0)  # [C, N, 2]
+                partner = torch.where((slot >= 0)[:, None, None], drawn, partner)
         out = learner_actions.clone()
-        plays = self.partner_slots[: self.count]
-        out[: self.count] = torch.where(plays[..., None], partner, learner_actions[: self.count])
+        out[:c] = torch.where(self.partner_slots[:c, :, None], partner, learner_actions[:c])
         return out
 
     def state_dict(self) -> dict[str, Any]:
@@ -175,6 +188,30 @@ class PartnerPool:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.current[...] = np.asarray(state["current"])
         self.rng.bit_generator.state = state["rng"]
+
+
+def _with_agents(spec: ModelSpec, num_agents: int) -> ModelSpec:
+    base = None if spec.base is None else _with_agents(spec.base, num_agents)
+    return dataclasses.replace(spec, num_agents=num_agents, base=base)
+
+
+def stack_partners(models: Sequence[ActorCritic]) -> list[tuple[list[int], ActorCritic]]:
+    """The partner models as stacks of one spec each: ``(partner indices, one frozen model of
+    G * N agents)``, partner ``ids[g]``'s agents at ``g * N .. g * N + N - 1`` (every parameter and
+    buffer has a leading agent axis, so stacking is concatenating them). One forward pass of a
+    stack acts for all its partners; a population of one algorithm's seeds is one stack."""
+    groups: dict[ModelSpec, list[int]] = {}
+    for k, model in enumerate(models):
+        groups.setdefault(model.spec, []).append(k)
+    stacks = []
+    for spec, ids in groups.items():
+        stacked = ActorCritic(_with_agents(spec, spec.num_agents * len(ids)))
+        states = [models[k].state_dict() for k in ids]
+        stacked.load_state_dict({key: torch.cat([st[key] for st in states]) for key in states[0]})
+        stacked.freeze()
+        stacked.eval()
+        stacks.append((ids, stacked))
+    return stacks
 
 
 def partner_rng(seed: int, stage: int) -> np.random.Generator:
