@@ -202,3 +202,13 @@ def test_a_resume_refuses_partners_that_changed(tmp_path: Path, population: list
     shutil.copy(final_model_path(population[1]), final_model_path(copies[1]))  # put it back: resumes
     train(ENV, "iatrpo", 4, run, _with(copies), progress=False)
     assert load_run(run).algo == "iatrpo"
+
+
+def test_only_iatrpos_stage_2_trains_with_partners() -> None:
+    cfg = build_config({"stage2_partners": ["runs/a", "runs/b"], "stage2_partner_share": 0.25})
+    one, two = get_algorithm("iatrpo").phases(cfg, Path("run"))
+    assert (one.solo, one.partners) == (True, False) and (two.stage, two.partners) == (2, True)
+    (alone,) = get_algorithm("iatrpo").phases(build_config({"stage1_dir": "runs/a"}), Path("run"))
+    assert not alone.partners  # the default: the paper's self-play stage 2
+    with pytest.raises(ConfigError, match="must be a list of run folders"):
+        build_config({"stage2_partners": [""]})
