@@ -128,9 +128,16 @@ def cross_play(
     seed: int = 0,
     batch_size: int = DEFAULT_BATCH_SIZE,
     progress: Callable[[str], None] | None = None,
+    algos: Sequence[str] | None = None,
 ) -> tuple[CrossPlay, list[list[EpisodeOutcomes]]]:
-    """Play every cell (see the module docstring); returns the matrix and each cell's outcomes."""
+    """Play every cell (see the module docstring); returns the matrix and each cell's outcomes.
+
+    ``algos``: how each run was trained (default ``run.algo``); the application passes the
+    trainer's label, e.g. ``iatrpo+partners`` for a partner-robust IATRPO run, so such a run
+    is not counted among plain IATRPO seeds."""
     scenario = check_runs(runs)
+    if algos is not None and len(algos) != len(runs):
+        raise ValueError(f"algos must name one algorithm per run: {len(algos)} for {len(runs)} runs")
     labels = [run_label(r) for r in runs]
     if len(set(labels)) != len(labels):  # two folders of one name in different places
         labels = [str(r.run_dir) for r in runs]
@@ -145,7 +152,8 @@ def cross_play(
                 progress(f"{labels[i]} x {labels[j]}")
     cells = tuple(tuple(run_metrics(o) for o in row_outcomes) for row_outcomes in outcomes)
     matrix = CrossPlay(
-        labels=tuple(labels), runs=tuple(str(r.run_dir) for r in runs), algos=tuple(r.algo for r in runs),
+        labels=tuple(labels), runs=tuple(str(r.run_dir) for r in runs),
+        algos=tuple(algos) if algos is not None else tuple(r.algo for r in runs),
         seeds=tuple(r.seed for r in runs), env_name=runs[0].env_name, agent_names=tuple(scenario.agent_names),
         episodes=episodes, seed=seed, cells=cells, wall_time=time.perf_counter() - start,
     )

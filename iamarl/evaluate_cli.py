@@ -189,13 +189,18 @@ def run_cross_play(args: argparse.Namespace, dirs: list[Path]) -> int:
     from evaluation.cross_play import cross_play, paper_mixed, summary_lines, write_cross_play
     from evaluation.report import PAPER_TABLE_II
     from simcore.progress import Progress
+    from trainers.algorithms import get_algorithm
     from trainers.policy import load_run
+    from trainers.runfolder import read_config
 
     torch.set_num_threads(args.threads)
     runs = [load_run(d) for d in dirs]
+    configs = [read_config(d) for d in dirs]
+    algos = [get_algorithm(c.algo).label(c) for c in configs]  # iatrpo+partners apart from iatrpo
     bar = Progress(len(runs) ** 2, unit="cell", enabled=not args.no_progress)
     try:
-        matrix, _ = cross_play(runs, args.episodes, seed=args.seed, progress=lambda s: bar.update(status=s))
+        matrix, _ = cross_play(runs, args.episodes, seed=args.seed, progress=lambda s: bar.update(status=s),
+                               algos=algos)
     finally:
         bar.close()
     mixed = paper_mixed(matrix, runs, count=args.mixed_teams or DEFAULT_TEAMS)

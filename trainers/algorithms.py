@@ -31,8 +31,9 @@ config field ``stage2_partners`` (finished runs of the same env, population A) a
 frozen partner, drawn per episode from the population, plays the others
 (:mod:`trainers.partners`); its stage-2 phase has ``partners = True``. It keeps the name
 ``iatrpo`` (its runs are IATRPO runs with one more config field; :data:`ALGORITHMS`, which
-``iamarl reproduce`` trains by default, stays the paper's three), and only IATRPO accepts
-the field.
+``iamarl reproduce`` trains by default, stays the paper's three), only IATRPO accepts the
+field, and :meth:`Algorithm.label` names such a run ``iatrpo+partners`` (the cross-play
+matrix labels its runs so).
 """
 
 from __future__ import annotations
@@ -96,6 +97,10 @@ class Algorithm(ABC):
     def pretrained(self, cfg: TrainConfig) -> Pretrained | None:
         """The model the first phase builds on when it comes from elsewhere (None: it is trained)."""
         return None
+
+    def label(self, cfg: TrainConfig) -> str:
+        """How reports name the training of a run of ``cfg`` (the algorithm's name, or a variant of it)."""
+        return self.name
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         """The module whose mean and log-std are the policy evaluation runs (``sa_only``: the SA module)."""
@@ -184,6 +189,9 @@ class IATRPO(Algorithm):
             return None
         root = Path(cfg.stage1_dir) if cfg.stage1_dir else stage1_home(Path(cfg.stage2_init))
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
+
+    def label(self, cfg: TrainConfig) -> str:
+        return f"{self.name}+partners" if cfg.stage2_partners else self.name
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:

@@ -79,6 +79,11 @@ def test_the_papers_two_agent_teams_are_the_off_diagonal_cells(tmp_path: Path) -
     runs[2].algo = "matrpo"
     mixed_algos, _ = cross_play(runs, 4, seed=2)
     assert not mixed_algos.one_algorithm and paper_mixed(mixed_algos, runs) is None
+    runs[2].algo = "iatrpo"  # a partner-trained IATRPO seed is not one of the plain seeds
+    labelled, _ = cross_play(runs, 4, seed=2, algos=["iatrpo", "iatrpo", "iatrpo+partners"])
+    assert labelled.algos[2] == "iatrpo+partners" and paper_mixed(labelled, runs) is None
+    with pytest.raises(ValueError, match="one algorithm per run"):
+        cross_play(runs, 4, algos=["iatrpo"])
 
 
 def test_the_files_hold_every_cell(tmp_path: Path) -> None:

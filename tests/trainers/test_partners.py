@@ -210,5 +210,8 @@ def test_only_iatrpos_stage_2_trains_with_partners() -> None:
     assert (one.solo, one.partners) == (True, False) and (two.stage, two.partners) == (2, True)
     (alone,) = get_algorithm("iatrpo").phases(build_config({"stage1_dir": "runs/a"}), Path("run"))
     assert not alone.partners  # the default: the paper's self-play stage 2
+    assert get_algorithm("iatrpo").label(cfg) == "iatrpo+partners"  # how reports name it
+    assert get_algorithm("iatrpo").label(build_config({})) == "iatrpo"
+    assert get_algorithm("matrpo").label(build_config({"algo": "matrpo"})) == "matrpo"
     with pytest.raises(ConfigError, match="must be a list of run folders"):
         build_config({"stage2_partners": [""]})
