@@ -6,6 +6,8 @@ algorithm       phases (``stage``: folder)                 model of each phase
 ``matrpo``      0: the run folder                          full-obs actor, centralised critic
 ``iatrpo``      1: ``stage1/`` (solo), 2: the run folder   1: SA (own + goal); 2: MA residual
                 (stage 1 skipped with ``stage1_dir``)      on the frozen stage-1 SA module
+                (stage 2 partner-robust with
+                ``stage2_partners``)
 ``independent`` 0: the run folder                          full-obs actor and critic
 ==============  =========================================  ==============================
 
@@ -22,6 +24,16 @@ previous phase's model as its frozen ``base`` when the phase builds on it
 The trainer, the config and the command line look algorithms up with
 :func:`get_algorithm`; nothing outside this module compares algorithm names. A new
 algorithm subclasses :class:`Algorithm` and calls :func:`register`.
+
+**Partner-robust IATRPO** (beyond the paper; ``docs/cross-play.md``) is IATRPO with the
+config field ``stage2_partners`` (finished runs of the same env, population A) and
+``stage2_partner_share``: in that share of the stage-2 envs the learner plays one slot and a
+frozen partner, drawn per episode from the population, plays the others
+(:mod:`trainers.partners`); its stage-2 phase has ``partners = True``. It keeps the name
+``iatrpo`` (its runs are IATRPO runs with one more config field; :data:`ALGORITHMS`, which
+``iamarl reproduce`` trains by default, stays the paper's three), only IATRPO accepts the
+field, and :meth:`Algorithm.label` names such a run ``iatrpo+partners`` (the cross-play
+matrix labels its runs so).
 """
 
 from __future__ import annotations
@@ -52,6 +64,7 @@ class Phase:
     max_kl: float
     offset: int  # global iteration number before this phase
     on_previous: bool = False  # the model wraps the previous phase's final model, frozen, as its base
+    partners: bool = False  # frozen partners play the other slot(s) of some envs (cfg.stage2_partners)
 
 
 @dataclass(frozen=True)
@@ -85,6 +98,10 @@ class Algorithm(ABC):
         """The model the first phase builds on when it comes from elsewhere (None: it is trained)."""
         return None
 
+    def label(self, cfg: TrainConfig) -> str:
+        """How reports name the training of a run of ``cfg`` (the algorithm's name, or a variant of it)."""
+        return self.name
+
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         """The module whose mean and log-std are the policy evaluation runs (``sa_only``: the SA module)."""
         if sa_only:
@@ -97,8 +114,10 @@ class SinglePhase(Algorithm, ABC):
     """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
 
     def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        if cfg.stage2_init:
-            raise ConfigError(f"config field 'stage2_init' is for a curriculum's stage 2; {self.name} has one phase")
+        for name in ("stage2_init", "stage2_partners"):
+            if getattr(cfg, name):
+                raise ConfigError(f"config field {name!r} is for a curriculum's stage 2; {self.name} has one phase "
+                                  "(iatrpo has a stage 2)")
         return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
 
 
@@ -147,7 +166,8 @@ class IATRPO(Algorithm):
         if not (cfg.stage1_dir or cfg.stage2_init):
             phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
             offset = cfg.stage1_iterations
-        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True))
+        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True,
+                            partners=bool(cfg.stage2_partners)))
         return phases
 
     def model_spec(
@@ -169,6 +189,9 @@ class IATRPO(Algorithm):
             return None
         root = Path(cfg.stage1_dir) if cfg.stage1_dir else stage1_home(Path(cfg.stage2_init))
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
+
+    def label(self, cfg: TrainConfig) -> str:
+        return f"{self.name}+partners" if cfg.stage2_partners else self.name
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:
