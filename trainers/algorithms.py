@@ -38,10 +38,11 @@ matrix labels its runs so).
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from simcore.batched_env import ACTION_DIM
 from simcore.config import ConfigError
@@ -65,6 +66,36 @@ class Phase:
     offset: int  # global iteration number before this phase
     on_previous: bool = False  # the model wraps the previous phase's final model, frozen, as its base
     partners: bool = False  # frozen partners play the other slot(s) of some envs (cfg.stage2_partners)
+    continues: bool = False  # trains the previous phase's final model itself further (a curriculum step)
+    env_config: tuple[tuple[str, Any], ...] = ()  # this phase's env overrides (a curriculum level)
+    seed_stream: int | None = None  # the phase's seeds' stream (None: its stage)
+
+    @property
+    def stream(self) -> int:
+        return self.stage if self.seed_stream is None else self.seed_stream
+
+
+CURRICULUM_SEED_STREAM = 100
+"""Seed stream of the k-th curriculum phase: this + k (the last phase keeps its stage's)."""
+
+
+def with_curriculum(cfg: TrainConfig, run_dir: Path, last: Phase) -> list[Phase]:
+    """The curriculum phases of ``cfg`` (:attr:`~trainers.config.TrainConfig.curriculum`) before
+    ``last``, the phase at the run's own level: the first builds its model as ``last`` would
+    (fresh, or on the previous phase), each later one and ``last`` continue the one before."""
+    steps = cfg.curriculum
+    if not steps:
+        return [last]
+    phases = []
+    offset = last.offset
+    for k, (level, iterations) in enumerate(steps):
+        phases.append(Phase(last.stage, run_dir / "curriculum" / f"{k + 1}-{level}", iterations, last.solo,
+                            last.max_kl, offset, on_previous=last.on_previous and k == 0, partners=last.partners,
+                            continues=k > 0, env_config=(("traffic", level),),
+                            seed_stream=CURRICULUM_SEED_STREAM + k))  # fmt: skip
+        offset += iterations
+    phases.append(dataclasses.replace(last, offset=offset, on_previous=False, continues=True))
+    return phases
 
 
 @dataclass(frozen=True)
@@ -118,7 +149,7 @@ class SinglePhase(Algorithm, ABC):
             if getattr(cfg, name):
                 raise ConfigError(f"config field {name!r} is for a curriculum's stage 2; {self.name} has one phase "
                                   "(iatrpo has a stage 2)")
-        return [Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0)]
+        return with_curriculum(cfg, run_dir, Phase(0, run_dir, cfg.iterations, False, cfg.max_kl, 0))
 
 
 class MATRPO(SinglePhase):
@@ -166,9 +197,9 @@ class IATRPO(Algorithm):
         if not (cfg.stage1_dir or cfg.stage2_init):
             phases.append(Phase(1, run_dir / "stage1", cfg.stage1_iterations, True, kl1, 0))
             offset = cfg.stage1_iterations
-        phases.append(Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True,
-                            partners=bool(cfg.stage2_partners)))
-        return phases
+        stage2 = Phase(2, run_dir, cfg.stage2_iterations, False, kl2, offset, on_previous=True,
+                       partners=bool(cfg.stage2_partners))
+        return phases + with_curriculum(cfg, run_dir, stage2)
 
     def model_spec(
         self, stage: int, layout: ObservationLayout, num_agents: int, settings: ModelSettings,

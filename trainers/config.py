@@ -86,6 +86,12 @@ class TrainConfig:
     stage2_partner_share: float = _in("schedule", bounded(
         0.5, 0.0, 1.0, doc="iatrpo with stage2_partners: fraction of the stage-2 envs (rounded to whole envs) "
                            "whose other slot(s) a partner plays; the rest is self-play"))
+    traffic_curriculum: tuple[str, ...] = _in("schedule", field(default=(), metadata={
+        "doc": "traffic levels to train through, in order, before the run's own env.config.traffic level "
+               "(those from that level on are skipped): each a phase that continues the model of the one "
+               "before (for iatrpo, of stage 2), in run_dir/curriculum/<k>-<level>/; empty: none"}))
+    curriculum_iterations: tuple[int, ...] = _in("schedule", bounded(
+        (), 1, None, doc="iterations of each traffic_curriculum level (one per level)"))
     max_kl: float = _in("trpo", bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update"))
     stage2_max_kl: float = _in("trpo", bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)"))
     stage2_min_log_std: float = _in("model", bounded(
@@ -145,6 +151,32 @@ class TrainConfig:
             make_scenario(self.env, **self.env_config)
         except ConfigError as error:
             raise ConfigError(f"env.config (the {self.env} env's config): {error}") from None
+        self._check_curriculum()
+
+    def _check_curriculum(self) -> None:
+        levels, counts = self.traffic_curriculum, self.curriculum_iterations
+        if not all(isinstance(level, str) and level for level in levels):
+            raise ConfigError(f"config field 'TrainConfig.traffic_curriculum' must be a list of traffic levels, "
+                              f"got {list(levels)!r}")
+        if len(counts) != len(levels):
+            raise ConfigError(f"config field 'TrainConfig.curriculum_iterations' = {list(counts)} must give one "
+                              f"iteration count per traffic_curriculum level ({len(levels)}: {list(levels)})")
+        for level in levels:
+            try:
+                make_scenario(self.env, **{**self.env_config, "traffic": level})
+            except ConfigError as error:
+                raise ConfigError(f"config field 'TrainConfig.traffic_curriculum' level {level!r}: {error}") from None
+
+    @property
+    def curriculum(self) -> tuple[tuple[str, int], ...]:
+        """The (level, iterations) trained before the run's own level: ``traffic_curriculum``
+        up to the first occurrence of ``env_config["traffic"]``."""
+        pairs = tuple(zip(self.traffic_curriculum, self.curriculum_iterations, strict=True))
+        target = self.env_config.get("traffic")
+        for k, (level, _) in enumerate(pairs):
+            if level == target:
+                return pairs[:k]
+        return pairs
 
     @property
     def stage_max_kl(self) -> tuple[float, float]:

@@ -146,15 +146,24 @@ def train_phase(
     ``critic_worker`` the critic fits on its thread while the actor steps and the next
     rollout is collected (same results, see :mod:`trainers.update`). ``partners``: the frozen
     partner models of a phase with ``partners`` (:mod:`trainers.partners`)."""
-    env_seed, init_seed, sample_seed, rng_seed = _seeds(cfg.seed, phase.stage)
-    env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **cfg.env_config)
+    env_seed, init_seed, sample_seed, rng_seed = _seeds(cfg.seed, phase.stream)
+    env_config = {**cfg.env_config, **dict(phase.env_config)}  # a curriculum phase's level on top
+    env = make_batched(cfg.env, cfg.num_envs, solo=phase.solo, seed=env_seed, **env_config)
     agents = env.agent_names
     torch.manual_seed(init_seed)
     algorithm = get_algorithm(cfg.algo)
     model_settings = ModelSettings(hidden=cfg.hidden, init_log_std=cfg.init_log_std, obs_clip=cfg.obs_clip,
                                    normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean,
                                    present_only=cfg.normalize_present_only)
-    if phase.on_previous:
+    if phase.continues:
+        if previous is None:
+            raise RunError(f"a curriculum phase of {cfg.algo} continues the previous phase's model, which is missing")
+        spec = previous.spec
+        if spec.obs_dim != env.layout.size:
+            raise RunError(f"a curriculum phase at {dict(phase.env_config)} observes {env.layout.size} values, "
+                           f"the model of the phase before {spec.obs_dim}; the levels must share one layout")
+        model = previous
+    elif phase.on_previous:
         if previous is None:
             raise RunError(f"phase {phase.stage} of {cfg.algo} builds on the previous phase's model, which is missing")
         spec = algorithm.model_spec(phase.stage, env.layout, env.num_agents, model_settings, previous.spec)
@@ -170,7 +179,7 @@ def train_phase(
         if not partners:
             raise RunError(f"phase {phase.stage} of {cfg.algo} trains with partners, but none were loaded")
         pool = PartnerPool(partners, cfg.num_envs, env.num_agents, cfg.stage2_partner_share,
-                           partner_rng(cfg.seed, phase.stage))
+                           partner_rng(cfg.seed, phase.stream))
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
