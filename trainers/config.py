@@ -12,11 +12,12 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     seed = 0
     [env]                 # name (the field env), config (the field env_config: the env's own overrides)
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
-                          #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init
+                          #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
+                          #   stage2_partners, stage2_partner_share
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
-                          #   squash_mean, obs_clip
+                          #   squash_mean, obs_clip, normalize_present_only
     [runtime]             # what may change when a run resumes: threads, critic_thread,
                           #   checkpoint_every, tensorboard
 
@@ -78,6 +79,19 @@ class TrainConfig:
     stage2_init: str = _in("schedule", field(default="", metadata={
         "doc": "iatrpo: start stage 2 from this finished IATRPO run's final model (and take its stage 1), "
                "e.g. to continue an empty-road stage 2 in traffic; the observation layout must match"}))
+    stage2_partners: tuple[str, ...] = _in("schedule", field(default=(), metadata={
+        "doc": "iatrpo: finished run folders of the same env (population A) whose frozen final policies play "
+               "the other slot(s) of a share of the stage-2 envs, one partner drawn per episode "
+               "(trainers/partners.py, docs/cross-play.md); empty: self-play only, the paper's stage 2"}))
+    stage2_partner_share: float = _in("schedule", bounded(
+        0.5, 0.0, 1.0, doc="iatrpo with stage2_partners: fraction of the stage-2 envs (rounded to whole envs) "
+                           "whose other slot(s) a partner plays; the rest is self-play"))
+    traffic_curriculum: tuple[str, ...] = _in("schedule", field(default=(), metadata={
+        "doc": "traffic levels to train through, in order, before the run's own env.config.traffic level "
+               "(those from that level on are skipped): each a phase that continues the model of the one "
+               "before (for iatrpo, of stage 2), in run_dir/curriculum/<k>-<level>/; empty: none"}))
+    curriculum_iterations: tuple[int, ...] = _in("schedule", bounded(
+        (), 1, None, doc="iterations of each traffic_curriculum level (one per level)"))
     max_kl: float = _in("trpo", bounded(0.01, 0.0, None, lo_open=True, doc="trust region: mean KL per update"))
     stage2_max_kl: float = _in("trpo", bounded(0.0, 0.0, None, doc="iatrpo stage 2 max_kl (0: same as max_kl)"))
     stage2_min_log_std: float = _in("model", bounded(
@@ -104,6 +118,9 @@ class TrainConfig:
     squash_mean: bool = _in(
         "model", field(default=True, metadata={"doc": "tanh on the action mean (keeps it in the box)"}))
     obs_clip: float = _in("model", bounded(10.0, 0.0, None, lo_open=True, doc="clip of normalised inputs"))
+    normalize_present_only: bool = _in("model", field(default=False, metadata={
+        "doc": "normalise each others slot's columns over the rows where the slot holds a road user "
+               "(not over empty, all-zero slots)"}))
     threads: int = _in("runtime", bounded(1, 1, 64, doc="torch intra-op threads"))
     critic_thread: bool = _in("runtime", field(
         default=True,
@@ -121,6 +138,12 @@ class TrainConfig:
             raise ConfigError(f"config field 'TrainConfig.stage1_dir' must be a string, got {self.stage1_dir!r}")
         if not isinstance(self.stage2_init, str):
             raise ConfigError(f"config field 'TrainConfig.stage2_init' must be a string, got {self.stage2_init!r}")
+        if not all(isinstance(p, str) and p for p in self.stage2_partners):
+            raise ConfigError("config field 'TrainConfig.stage2_partners' must be a list of run folders (non-empty "
+                              f"strings), got {list(self.stage2_partners)!r}")
+        if len(set(self.stage2_partners)) != len(self.stage2_partners):
+            raise ConfigError(f"config field 'TrainConfig.stage2_partners' names a run twice: "
+                              f"{list(self.stage2_partners)!r}")
         if self.stage2_init and self.stage1_dir:
             raise ConfigError("config fields 'TrainConfig.stage2_init' and 'stage1_dir' exclude each other "
                               f"(stage2_init brings its own stage 1); got stage1_dir = {self.stage1_dir!r}")
@@ -128,6 +151,32 @@ class TrainConfig:
             make_scenario(self.env, **self.env_config)
         except ConfigError as error:
             raise ConfigError(f"env.config (the {self.env} env's config): {error}") from None
+        self._check_curriculum()
+
+    def _check_curriculum(self) -> None:
+        levels, counts = self.traffic_curriculum, self.curriculum_iterations
+        if not all(isinstance(level, str) and level for level in levels):
+            raise ConfigError(f"config field 'TrainConfig.traffic_curriculum' must be a list of traffic levels, "
+                              f"got {list(levels)!r}")
+        if len(counts) != len(levels):
+            raise ConfigError(f"config field 'TrainConfig.curriculum_iterations' = {list(counts)} must give one "
+                              f"iteration count per traffic_curriculum level ({len(levels)}: {list(levels)})")
+        for level in levels:
+            try:
+                make_scenario(self.env, **{**self.env_config, "traffic": level})
+            except ConfigError as error:
+                raise ConfigError(f"config field 'TrainConfig.traffic_curriculum' level {level!r}: {error}") from None
+
+    @property
+    def curriculum(self) -> tuple[tuple[str, int], ...]:
+        """The (level, iterations) trained before the run's own level: ``traffic_curriculum``
+        up to the first occurrence of ``env_config["traffic"]``."""
+        pairs = tuple(zip(self.traffic_curriculum, self.curriculum_iterations, strict=True))
+        target = self.env_config.get("traffic")
+        for k, (level, _) in enumerate(pairs):
+            if level == target:
+                return pairs[:k]
+        return pairs
 
     @property
     def stage_max_kl(self) -> tuple[float, float]:

@@ -35,7 +35,7 @@ import torch
 from torch import Tensor, nn
 
 from simcore.batched_env import ACTION_DIM
-from simcore.observation import ObservationLayout
+from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, ObservationLayout
 from trainers.algorithms import get_algorithm
 from trainers.model_spec import ModelSettings, ModelSpec
 from trainers.networks import RunningNorm, StackedMLP
@@ -71,11 +71,13 @@ class ActorCritic(nn.Module):
         critic_in += spec.central_extra
         head_gain = 0.0 if spec.residual else 0.01
         value_gain = 0.0 if spec.residual else 1.0
+        actor_presence = _presence_columns(spec.actor_cols) if spec.present_only else None
+        critic_presence = _presence_columns(spec.critic_cols, spec.central_extra) if spec.present_only else None
         self.actor_norm: RunningNorm | _Identity = (
-            RunningNorm(n, actor_in, spec.obs_clip) if spec.normalize else _Identity()
+            RunningNorm(n, actor_in, spec.obs_clip, presence=actor_presence) if spec.normalize else _Identity()
         )
         self.critic_norm: RunningNorm | _Identity = (
-            RunningNorm(n, critic_in, spec.obs_clip) if spec.normalize else _Identity()
+            RunningNorm(n, critic_in, spec.obs_clip, presence=critic_presence) if spec.normalize else _Identity()
         )
         self.actor = StackedMLP(n, actor_in, ACTION_DIM, spec.hidden, out_gain=head_gain)
         self.critic = StackedMLP(n, critic_in, 1, spec.hidden, out_gain=value_gain)
@@ -118,7 +120,8 @@ class ActorCritic(nn.Module):
         return torch.cat([own, other_obs, other_act], dim=-1)
 
     def update_normalizers(self, obs: Tensor, actions: Tensor | None, active: Tensor) -> None:
-        """Fold a batch (agent-major, rows where ``active``) into the running statistics."""
+        """Fold a batch (agent-major, rows where ``active``) into the running statistics
+        (with ``spec.present_only``, an others slot's columns only where the slot is present)."""
         self.actor_norm.update(obs[..., self.actor_cols], active)
         self.critic_norm.update(self.critic_features(obs, actions, active), active)
 
@@ -168,11 +171,26 @@ def build_spec(
     normalize: bool,
     base: ModelSpec | None = None,
     squash_mean: bool = True,
+    present_only: bool = False,
 ) -> ModelSpec:
     """The model of ``algo`` (and its phase ``stage``) on ``layout`` observations (see :mod:`trainers.algorithms`)."""
     settings = ModelSettings(hidden=hidden, init_log_std=init_log_std, obs_clip=obs_clip, normalize=normalize,
-                             squash_mean=squash_mean)
+                             squash_mean=squash_mean, present_only=present_only)
     return get_algorithm(algo).model_spec(stage, layout, num_agents, settings, base)
+
+
+def _presence_columns(cols: tuple[int, ...], extra: int = 0) -> list[int]:
+    """For each input column (observation column ``cols[i]``, then ``extra`` more), the
+    input column of the present flag of the others slot it belongs to (-1: not an others
+    slot's column, the flag itself, or a slot whose flag the input does not hold)."""
+    first = OWN_DIM + GOAL_DIM
+    where = {c: i for i, c in enumerate(cols)}
+    out = []
+    for c in cols:
+        offset = c - first
+        flag = first + (offset // OTHER_DIM) * OTHER_DIM + OTHER_DIM - 1
+        out.append(where.get(flag, -1) if offset >= 0 and flag != c else -1)
+    return out + [-1] * extra
 
 
 def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float | None = None) -> ActorCritic:
