@@ -39,13 +39,18 @@ def register(subparsers: Any) -> None:
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
-    from iamarl.distributed.address import check_reachable, import_ray
+    from iamarl.distributed.address import RayMissingError, check_reachable, import_ray
     from iamarl.distributed.sweepfile import parse_sweep
 
     sweep = parse_sweep(args.sweep_file)
     if args.address is not None:
         check_reachable(args.address)
     import_ray()
+    if sweep.search == "optuna":
+        try:
+            import optuna  # noqa: F401  (Tune's OptunaSearch needs it)
+        except ImportError:
+            raise RayMissingError('search = "optuna" needs Optuna: pip install -e ".[ray]"') from None
     from iamarl.distributed.tune_runner import run_sweep
 
     out = args.out or Path("sweeps") / sweep.name
