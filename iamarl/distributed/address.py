@@ -60,10 +60,13 @@ def import_ray() -> Any:
 def connect(address: str | None, **init_kwargs: Any) -> Any:
     """Connect to the cluster at ``address`` (checked first), or start a local Ray instance when it is None.
 
-    A connection that already exists is reused. Returns the ``ray`` module."""
+    A connection that already exists is reused. A local instance starts without Ray's dashboard
+    (nothing here reads it; a cluster's head decides for itself). Returns the ``ray`` module."""
     if address is not None:  # a bad address is named before Ray is even imported
         check_reachable(address)
     ray = import_ray()
+    if address is None:
+        init_kwargs.setdefault("include_dashboard", False)
     if not ray.is_initialized():
         ray.init(address=address, log_to_driver=True, configure_logging=False, **init_kwargs)
     return ray

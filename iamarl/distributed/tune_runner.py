@@ -212,8 +212,7 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, progress: 
     """Run (or resume) ``sweep`` into ``out`` on the cluster at ``address`` (None: local Ray); returns ``sweep.md``."""
     start = time.perf_counter()
     out = Path(out).resolve()
-    init: dict[str, Any] = {} if address is not None else {"include_dashboard": False}
-    connect(address, **init)  # an unreachable address fails here, before any folder is made
+    connect(address)  # an unreachable address fails here, before any folder is made
     out.mkdir(parents=True, exist_ok=True)
     _keep_sweep_file(sweep, out)
     runs_dir = out / "runs"
