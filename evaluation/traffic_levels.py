@@ -8,6 +8,14 @@ episodes for every run of a level. Results: one row per (run, level) with the su
 the collisions by kind (road, traffic, the other learned car: an episode counts under every
 kind that happened in it, and once in ``collision_any``), as CSV and a markdown table, and a
 figure of success against the level's density.
+
+With SUMO results beside them (:func:`sumo_level_rows`, ``iamarl evaluate --traffic all
+--sumo``) the same runs at the same levels in SUMO are rows of ``world = "sumo"``: the table
+gives both worlds and the sim-to-sim gap (batched minus SUMO success, in points) per level,
+the figure draws SUMO dashed. A SUMO row's ``timeout`` is the share of episodes with neither
+a success nor a collision. Runs are grouped by env, algorithm and the traffic they were
+trained in (``trained``: a level, or ``empty road``), so empty-road and traffic-trained
+policies of one algorithm stand apart.
 """
 
 from __future__ import annotations
@@ -24,8 +32,14 @@ from evaluation.metrics import mean_std, run_metrics
 from evaluation.protocols import Run, scenario_of
 from evaluation.rollout import run_episodes
 
-COLUMNS = ("run", "env", "algo", "seed", "level", "episodes", "success", "collision_any", "collision_road",
-           "collision_traffic", "collision_car", "timeout")
+COLUMNS = ("run", "env", "algo", "seed", "trained", "world", "level", "episodes", "success", "collision_any",
+           "collision_road", "collision_traffic", "collision_car", "timeout")
+
+
+def trained_in(run: Run) -> str:
+    """The traffic level ``run`` was trained in, or ``"empty road"``."""
+    level = run.env_config.get("traffic")
+    return str(level) if level else "empty road"
 
 
 def traffic_level_rows(
@@ -41,28 +55,62 @@ def traffic_level_rows(
             if outcomes.broken_traffic is not None:
                 broke = broke | np.asarray(outcomes.broken_traffic)
             rows.append({
-                "run": str(run.run_dir), "env": run.env_name, "algo": run.algo, "seed": run.seed, "level": level,
-                "episodes": episodes, "success": m["success"], "collision_any": float(broke.any(axis=1).mean()),
+                "run": str(run.run_dir), "env": run.env_name, "algo": run.algo, "seed": run.seed,
+                "trained": trained_in(run), "world": "batched", "level": level, "episodes": episodes,
+                "success": m["success"], "collision_any": float(broke.any(axis=1).mean()),
                 "collision_road": m["collision_course_any"], "collision_traffic": m.get("collision_traffic_any", 0.0),
                 "collision_car": m["collision_agent_any"], "timeout": m["timeout_any"],
             })
     return rows
 
 
-def summary_table(rows: Sequence[dict[str, Any]], levels: Sequence[str]) -> list[str]:
-    """Markdown: success (mean ± std over seeds, %) per (env, algo) and level."""
-    groups: dict[tuple[str, str], dict[str, list[float]]] = {}
+def sumo_level_rows(run: Run, results: Sequence[Any]) -> list[dict[str, Any]]:
+    """Rows of ``world = "sumo"`` from one run's :class:`evaluation.sumo.levels.LevelResult` list."""
+    rows = []
+    for r in results:
+        rows.append({
+            "run": str(run.run_dir), "env": run.env_name, "algo": run.algo, "seed": run.seed,
+            "trained": trained_in(run), "world": "sumo", "level": r.level, "episodes": r.episodes,
+            "success": r.success, "collision_any": r.collision_any, "collision_road": r.collision_course,
+            "collision_traffic": r.collision_traffic, "collision_car": r.collision_agent,
+            "timeout": max(0.0, 1.0 - r.success - r.collision_any),
+        })
+    return rows
+
+
+def _groups(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str, str, str], dict[str, list[float]]]:
+    """(env, algo, trained, world) -> level -> success values (%), in the rows' order."""
+    groups: dict[tuple[str, str, str, str], dict[str, list[float]]] = {}
     for row in rows:
-        groups.setdefault((row["env"], row["algo"]), {}).setdefault(row["level"], []).append(100 * row["success"])
+        key = (row["env"], row["algo"], row["trained"], row.get("world", "batched"))
+        groups.setdefault(key, {}).setdefault(row["level"], []).append(100 * row["success"])
+    return groups
+
+
+def summary_table(rows: Sequence[dict[str, Any]], levels: Sequence[str]) -> list[str]:
+    """Markdown: success (mean ± std over seeds, %) per (env, algo, trained, world) and level,
+    and the batched-minus-SUMO gap of the means where a group has both worlds."""
+    groups = _groups(rows)
+    teams = list(dict.fromkeys(key[:3] for key in groups))  # each (env, algo, trained): batched, SUMO, gap
+    ordered = [(key, groups[key]) for team in teams for world in ("batched", "sumo")
+               if (key := (*team, world)) in groups]  # fmt: skip
     body = []
-    for (env, algo), by_level in groups.items():
+    for (env, algo, trained, world), by_level in ordered:
         cells = []
         for level in levels:
             values = by_level.get(level, [])
             mean, std = mean_std(values) if values else (float("nan"), float("nan"))
             cells.append(f"{mean:.1f} ± {std:.1f} ({len(values)})" if values else "–")
-        body.append([env, algo, *cells])
-    return markdown_table(["env", "algo", *[f"{level} success (%)" for level in levels]], body)
+        body.append([env, algo, trained, world, *cells])
+        other = groups.get((env, algo, trained, "batched"))
+        if world == "sumo" and other is not None:
+            gaps = []
+            for level in levels:
+                a, b = other.get(level, []), by_level.get(level, [])
+                gaps.append(f"{np.mean(a) - np.mean(b):+.1f}" if a and b else "–")
+            body.append([env, algo, trained, "gap (batched - SUMO, points)", *gaps])
+    headers = ["env", "algo", "trained in", "evaluated in", *[f"{level} success (%)" for level in levels]]
+    return markdown_table(headers, body)
 
 
 def write_traffic_levels(rows: Sequence[dict[str, Any]], levels: Sequence[str], densities: dict[str, float],
@@ -72,7 +120,8 @@ def write_traffic_levels(rows: Sequence[dict[str, Any]], levels: Sequence[str], 
 
     out.mkdir(parents=True, exist_ok=True)
     csv_path = write_csv(out / "traffic_levels.csv", list(COLUMNS), [[row[c] for c in COLUMNS] for row in rows])
-    lines = ["# Success per traffic level (batched traffic)", "",
+    worlds = "batched traffic and SUMO" if any(r.get("world") == "sumo" for r in rows) else "batched traffic"
+    lines = [f"# Success per traffic level ({worlds})", "",
              "Mean ± std over the runs (their count in brackets) of the success rate; per-run rows with the "
              "collisions by kind: `traffic_levels.csv`. Definitions: `evaluation/traffic_levels.py`.", "",
              *summary_table(rows, levels), ""]
@@ -86,32 +135,36 @@ def _figure(rows: Sequence[dict[str, Any]], levels: Sequence[str], densities: di
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.colors import to_hex
 
     from simcore.atomic import atomic_write
 
     fig, ax = plt.subplots(figsize=(6.0, 4.0), dpi=120)
     x = [densities.get(level, float(i)) for i, level in enumerate(levels)]
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault((row["env"], row["algo"]), []).append(row)
-    for (env, algo), group in groups.items():
+    colours: dict[tuple[str, str, str], str] = {}
+    for (env, algo, trained, world), by_level in _groups(rows).items():
         means, stds = [], []
         for level in levels:
-            values = [100 * r["success"] for r in group if r["level"] == level]
+            values = by_level.get(level, [])
             mean, std = mean_std(values) if values else (float("nan"), 0.0)
             means.append(mean)
             stds.append(std)
         lo = np.clip(np.array(means) - np.array(stds), 0, 100)
         hi = np.clip(np.array(means) + np.array(stds), 0, 100)
-        ax.plot(x, means, marker="o", label=f"{env} {algo}")
-        ax.fill_between(x, lo, hi, alpha=0.15)
+        key = (env, algo, trained)
+        line = ax.plot(x, means, marker="o" if world == "batched" else "s", color=colours.get(key),
+                       linestyle="-" if world == "batched" else "--",
+                       label=f"{env} {algo}, trained: {trained}, in {world}")[0]  # fmt: skip
+        colours.setdefault(key, to_hex(line.get_color()))
+        ax.fill_between(x, lo, hi, alpha=0.15, color=colours[key])
     ax.set_xticks(x, [f"{level}\n{d:g}" for level, d in zip(levels, x, strict=True)])
     ax.set_xlabel("traffic level and density (vehicles per km and lane)")
     ax.set_ylabel("success (% of episodes)")
     ax.set_ylim(-2, 102)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    ax.set_title("Success in batched traffic (band: ± std over seeds, cut to 0-100 %)", fontsize=9)
+    worlds = " and SUMO (dashed)" if any(r.get("world") == "sumo" for r in rows) else ""
+    ax.set_title(f"Success in batched traffic{worlds} (band: ± std over seeds, cut to 0-100 %)", fontsize=9)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp))
     plt.close(fig)

@@ -99,6 +99,11 @@ def register(subparsers: Any) -> None:
     e.add_argument("--traffic", metavar="LEVELS", default=None,
                    help="instead: success per level of the batched traffic (comma-separated levels, or 'all'; "
                         "lane-change runs)")
+    e.add_argument("--sumo", action="store_true",
+                   help="with --traffic: the same runs and levels in SUMO too (each run's trained observation; "
+                        "--sumo-episodes per level), the table with the sim-to-sim gap, SUMO dashed in the figure")
+    e.add_argument("--sumo-episodes", type=_positive, default=None,
+                   help="SUMO episodes per run and level (default: --episodes, or 200)")
     e.add_argument("--cross-play", action="store_true",
                    help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
                         "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "
@@ -161,6 +166,27 @@ def traffic_levels_of(env_name: str, spec: str) -> tuple[list[str], dict[str, fl
     return levels, densities
 
 
+def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: int, seed: int, *,
+              progress: bool) -> list[dict[str, Any]]:
+    """Each run's SUMO results at ``levels`` (as ``iamarl sumo-eval`` with its defaults) as traffic-level rows."""
+    from evaluation.sumo.levels import evaluate_policies
+    from evaluation.traffic_levels import sumo_level_rows
+    from iamarl.sumo_eval_cli import run_scenario
+    from simcore.progress import Progress
+
+    rows: list[dict[str, Any]] = []
+    bar = Progress(len(runs) * len(levels) * episodes, desc="sumo", unit="episodes", enabled=progress)
+    try:
+        for run, run_dir in zip(runs, dirs, strict=True):
+            scenario = run_scenario(run, run_dir)
+            results = evaluate_policies(scenario, run.policies, levels, episodes, seed=seed,
+                                        progress=lambda level, done: bar.update(status=f"{level} {done}/{episodes}"))
+            rows += sumo_level_rows(run, results)
+    finally:
+        bar.close()
+    return rows
+
+
 def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
     """``iamarl evaluate --traffic``: success per traffic level of the batched traffic."""
     import torch
@@ -175,6 +201,9 @@ def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
         raise ValueError(f"--traffic evaluates runs of one env at a time; got {envs}")
     levels, densities = traffic_levels_of(envs[0], args.traffic)
     rows = traffic_level_rows(runs, levels, args.episodes or 200, seed=args.seed)
+    if args.sumo:
+        rows += sumo_rows(runs, dirs, levels, args.sumo_episodes or args.episodes or 200, args.seed,
+                          progress=not args.no_progress)
     paths = write_traffic_levels(rows, levels, densities, args.out)
     print("\n".join(summary_table(rows, levels)))
     for kind, path in paths.items():
@@ -219,6 +248,8 @@ def run_evaluate(args: argparse.Namespace) -> int:
     from iamarl.reproduce import evaluate_dirs
 
     start = time.perf_counter()
+    if (args.sumo or args.sumo_episodes) and args.traffic is None:
+        raise ValueError("--sumo and --sumo-episodes evaluate traffic levels: give --traffic LEVELS too")
     dirs = find_runs(args.runs)
     unfinished = [str(d) for d in dirs if not is_done(d)]
     if unfinished:

@@ -103,11 +103,31 @@ def scenario_mismatches(trained: Any, scenario: Any) -> list[str]:
             for name in MATCHED_FIELDS if getattr(trained, name) != getattr(scenario, name)]
 
 
+def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None, *,
+                 allow_mismatch: bool = False) -> Any:
+    """The SUMO scenario file (``scenario_name``, default the run's env) with the observation
+    the run was trained with (:func:`sumo_overrides`); a ``ValueError`` naming every
+    :data:`MATCHED_FIELDS` difference (with ``allow_mismatch`` a warning on stderr instead)."""
+    from lanechange import make_scenario as make_lane_change
+    from sumo_scenarios.scenario_file import load_scenario
+
+    scenario = load_scenario(scenario_name or run.env_name, sumo_overrides(run.env_config))
+    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
+    differences = scenario_mismatches(trained, scenario.lane_change)
+    if differences:
+        said = (f"scenario {scenario.name!r} differs from the road and cars run {str(run_dir)!r} was trained on: "
+                + "; ".join(differences))
+        if not allow_mismatch:
+            raise ValueError(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
+        print(f"warning: {said}", file=sys.stderr)
+    return scenario
+
+
 def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
     from sumo_scenarios.backend import SumoError
-    from sumo_scenarios.scenario_file import ScenarioFileError, load_scenario, shipped_scenarios
+    from sumo_scenarios.scenario_file import ScenarioFileError, shipped_scenarios
 
     if args.episodes < 1:
         return fail(f"--episodes must be >= 1, got {args.episodes}")
@@ -121,20 +141,10 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
         return fail(f"sumo-eval evaluates lane-change runs of an env with a shipped SUMO scenario "
                     f"({', '.join(shipped_scenarios())}); this run is {run.env_name!r} (or pass --scenario FILE)")
     try:
-        scenario = load_scenario(args.scenario or run.env_name, sumo_overrides(run.env_config))
+        scenario = run_scenario(run, args.run, args.scenario, allow_mismatch=args.allow_scenario_mismatch)
         levels = _levels(args.traffic, scenario.level_names)
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
-    from lanechange import make_scenario as make_lane_change
-
-    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
-    differences = scenario_mismatches(trained, scenario.lane_change)
-    if differences:
-        said = (f"scenario {scenario.name!r} differs from the road and cars run {str(args.run)!r} was trained on: "
-                + "; ".join(differences))
-        if not args.allow_scenario_mismatch:
-            return fail(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
-        print(f"warning: {said}", file=sys.stderr)
     out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
     bar = Progress(len(levels) * args.episodes, desc="sumo-eval", unit="episodes", enabled=not args.no_progress)
     try:

@@ -10,7 +10,9 @@ from evaluation.traffic_levels import traffic_level_rows, write_traffic_levels
 from iamarl.evaluate_cli import traffic_levels_of
 from iamarl.sumo_eval_cli import sumo_overrides
 
-TINY = {"iterations": 1, "num_envs": 2, "rollout_steps": 8, "hidden": [8], "tensorboard": False,
+# the traffic configs' curriculum is left out: these tests train the run's own level only
+TINY = {"traffic_curriculum": [], "curriculum_iterations": [],
+        "iterations": 1, "num_envs": 2, "rollout_steps": 8, "hidden": [8], "tensorboard": False,
         "critic_thread": False}
 
 
@@ -67,3 +69,38 @@ def test_a_scenario_whose_road_differs_from_the_runs_is_named() -> None:
     wider = lanechange.make_scenario("C2-fixed", lanes=5, observation_radius=3.0).config
     assert scenario_mismatches(trained, wider) == ["lanes: trained 4, scenario 5",
                                                    "observation_radius: trained None, scenario 3.0"]
+
+
+def test_sumo_rows_sit_beside_the_batched_ones_with_the_gap(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from evaluation.traffic_levels import summary_table, sumo_level_rows
+
+    def run(traffic: str | None, seed: int) -> SimpleNamespace:
+        config = {"traffic": traffic} if traffic else {}
+        return SimpleNamespace(run_dir=Path(f"r{seed}"), env_name="C2-fixed", algo="iatrpo", seed=seed,
+                               env_config=config)
+
+    def result(level: str, success: float) -> SimpleNamespace:
+        return SimpleNamespace(level=level, episodes=10, success=success, collision_any=0.5 * (1 - success),
+                               collision_course=0.0, collision_traffic=0.5 * (1 - success), collision_agent=0.0)
+
+    batched = [{"run": "r0", "env": "C2-fixed", "algo": "iatrpo", "seed": 0, "trained": "medium", "world": "batched",
+                "level": "light", "episodes": 10, "success": 0.9, "collision_any": 0.1, "collision_road": 0.0,
+                "collision_traffic": 0.1, "collision_car": 0.0, "timeout": 0.0}]
+    sumo = sumo_level_rows(run("medium", 0), [result("light", 0.6)])
+    sumo += sumo_level_rows(run(None, 1), [result("light", 0.2)])
+    assert [r["trained"] for r in sumo] == ["medium", "empty road"] and sumo[0]["world"] == "sumo"
+    assert sumo[0]["timeout"] == pytest.approx(0.2)  # neither success nor collision
+    table = "\n".join(summary_table(batched + sumo, ["light"]))
+    assert "| C2-fixed | iatrpo | medium | gap (batched - SUMO, points) | +30.0 |" in table
+    assert "| C2-fixed | iatrpo | empty road | sumo | 20.0 ± 0.0 (1) |" in table
+    assert table.count("gap") == 1  # the empty-road policy has no batched rows here
+    paths = write_traffic_levels(batched + sumo, ["light"], {"light": 12.0}, tmp_path)
+    assert paths["figure"].stat().st_size > 0 and "sumo" in paths["csv"].read_text()
+
+
+def test_sumo_without_traffic_levels_is_a_named_error(tmp_path: Path) -> None:
+    from iamarl.cli import main
+
+    assert main(["evaluate", str(tmp_path), "--sumo"]) == 2

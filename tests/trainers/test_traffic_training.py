@@ -12,7 +12,9 @@ from simcore.registry import make_batched
 from trainers.api import CONFIG_DIR, resolve_config, traffic_config_file, train
 from trainers.runfolder import final_model_path, read_config
 
-TINY = {"stage1_iterations": 2, "stage2_iterations": 3, "checkpoint_every": 1, "num_envs": 4, "rollout_steps": 32,
+# the traffic configs' curriculum is left out: these tests train the run's own level only
+TINY = {"traffic_curriculum": [], "curriculum_iterations": [],
+        "stage1_iterations": 2, "stage2_iterations": 3, "checkpoint_every": 1, "num_envs": 4, "rollout_steps": 32,
         "tensorboard": False, "hidden": [16]}
 
 
