@@ -66,16 +66,42 @@ def save_episode_pictures(
     gif_stride: int = 2,
 ) -> tuple[list[Path], int, bool]:
     """Write ``<stem>-filmstrip.png`` and (``gif``) ``<stem>.gif``; returns (paths, seed, success)."""
+    return film_episode(lambda mode: _view(scenario, mode), policies, stem, scenario.kinematics.dt, seed=seed,
+                        tries=tries, gif=gif, gif_stride=gif_stride)
+
+
+def film_episode(
+    make_view: Any,
+    policies: Sequence[Policy],
+    stem: Path,
+    dt: float,
+    *,
+    seed: int = 0,
+    tries: int = 10,
+    gif: bool = True,
+    gif_stride: int = 2,
+) -> tuple[list[Path], int, bool]:
+    """:func:`save_episode_pictures` in any host: ``make_view(render_mode)`` builds a
+    PettingZoo parallel env (``None``: no frames, to find a successful seed; ``"rgb_array"``:
+    the filmed one) whose agents act with ``policies``; ``dt`` is its time step."""
     if tries < 1 or gif_stride < 1:
         raise ValueError(f"tries and gif_stride must be >= 1, got {tries} and {gif_stride}")
-    probe = _view(scenario, None)
+    probe = make_view(None)
     act = _policy_fn(policies, probe.possible_agents)
     chosen, success = seed + tries - 1, False
     for s in range(seed, seed + tries):
         if _succeeds(probe, act, s):
             chosen, success = s, True
             break
-    frames = record_episode(_view(scenario, "rgb_array"), act, seed=chosen)
+    close = getattr(probe, "close", None)
+    if close is not None:
+        close()
+    filmed = make_view("rgb_array")
+    try:
+        frames = record_episode(filmed, act, seed=chosen)
+    finally:
+        if getattr(filmed, "close", None) is not None:
+            filmed.close()
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"), step_labels=True)]
     if gif:
@@ -83,6 +109,6 @@ def save_episode_pictures(
         keep = list(range(0, len(frames), gif_stride))
         if keep[-1] != len(frames) - 1:
             keep.append(len(frames) - 1)
-        fps = 1.0 / (gif_stride * probe.scenario.kinematics.dt)
+        fps = 1.0 / (gif_stride * dt)
         paths.append(save_gif([frames[i] for i in keep], stem.with_suffix(".gif"), fps=fps))
     return paths, chosen, success

@@ -58,6 +58,9 @@ def register(subparsers: Any) -> None:
                         "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
     p.add_argument("--allow-scenario-mismatch", action="store_true",
                    help="evaluate even if the scenario's road or cars differ from the run's (a warning names them)")
+    p.add_argument("--film", metavar="LEVEL", default=None,
+                   help="also film one episode at this level (the first successful of 10 seeds from --seed): "
+                        "OUT/sumo-LEVEL-filmstrip.png and OUT/sumo-LEVEL.gif, drawn from the SUMO states")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress indicator (on a terminal a bar; in a log file a line per 10 %% of the episodes)")
     p.set_defaults(func=sumo_eval_main)
@@ -123,6 +126,21 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     return scenario
 
 
+def film_sumo_episode(scenario: Any, level: str, policies: Any, out_dir: Path, seed: int, *, backend: str,
+                      cache_dir: str | None) -> tuple[list[Path], int, bool]:
+    """A filmstrip and GIF of one SUMO episode at ``level`` (:func:`evaluation.films.film_episode`)."""
+    from evaluation.films import film_episode
+    from sumo_scenarios.env import SumoLaneChangeEnv
+
+    scenario.level(level)  # an unknown level: the named error before SUMO starts
+
+    def make_view(mode: str | None) -> Any:
+        return SumoLaneChangeEnv(scenario, level, backend, cache_dir=cache_dir, render_mode=mode)
+
+    dt = scenario.lanechange_scenario().kinematics.dt
+    return film_episode(make_view, policies, out_dir / f"sumo-{level}", dt, seed=seed)
+
+
 def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
@@ -143,6 +161,8 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     try:
         scenario = run_scenario(run, args.run, args.scenario, allow_mismatch=args.allow_scenario_mismatch)
         levels = _levels(args.traffic, scenario.level_names)
+        if args.film is not None:
+            _levels(args.film, scenario.level_names)  # an unknown --film level fails before anything runs
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
     out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
@@ -161,6 +181,12 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     meta = {"run": str(args.run), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
             "backend": args.backend, "seed": args.seed, "episodes": args.episodes}  # fmt: skip
     paths = write_sumo_report(results, out_dir, title=title, ttc_threshold_s=args.ttc_threshold, meta=meta)
+    if args.film is not None:
+        film_paths, film_seed, success = film_sumo_episode(scenario, args.film, run.policies, out_dir, args.seed,
+                                                           backend=args.backend, cache_dir=args.cache_dir)
+        outcome = "succeeds" if success else "no success in 10 seeds; the last one drawn"
+        print(f"film: seed {film_seed} ({outcome})", file=sys.stderr)
+        paths.update({f"film {i}": path for i, path in enumerate(film_paths)})
     print(paths["markdown"].read_text(encoding="utf-8"))
     for kind, path in paths.items():
         print(f"{kind:>9}: {path}")
