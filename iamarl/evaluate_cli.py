@@ -166,10 +166,13 @@ def traffic_levels_of(env_name: str, spec: str) -> tuple[list[str], dict[str, fl
     return levels, densities
 
 
-def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: int, seed: int, *,
+def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: int, seed: int, out: Path, *,
               progress: bool) -> list[dict[str, Any]]:
-    """Each run's SUMO results at ``levels`` (as ``iamarl sumo-eval`` with its defaults) as traffic-level rows."""
+    """Each run's SUMO results at ``levels`` (as ``iamarl sumo-eval`` with its defaults) as traffic-level
+    rows; each run's full SUMO report (collisions, gaps, TTC, imposed delay) in ``out/sumo/<k>-<run>/``."""
     from evaluation.sumo.levels import evaluate_policies
+    from evaluation.sumo.report import write_sumo_report
+    from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
     from evaluation.traffic_levels import sumo_level_rows
     from iamarl.sumo_eval_cli import run_scenario
     from simcore.progress import Progress
@@ -177,11 +180,16 @@ def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: in
     rows: list[dict[str, Any]] = []
     bar = Progress(len(runs) * len(levels) * episodes, desc="sumo", unit="episodes", enabled=progress)
     try:
-        for run, run_dir in zip(runs, dirs, strict=True):
+        for k, (run, run_dir) in enumerate(zip(runs, dirs, strict=True)):
             scenario = run_scenario(run, run_dir)
             results = evaluate_policies(scenario, run.policies, levels, episodes, seed=seed,
                                         progress=lambda level, done: bar.update(status=f"{level} {done}/{episodes}"))
             rows += sumo_level_rows(run, results)
+            meta = {"run": str(run_dir), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
+                    "backend": "libsumo", "seed": seed, "episodes": episodes}  # fmt: skip
+            write_sumo_report(results, out / "sumo" / f"{k + 1:02d}-{run_dir.name}",  # runs of one name apart
+                              title=f"SUMO evaluation of {run_dir}",
+                              ttc_threshold_s=DEFAULT_TTC_THRESHOLD, meta=meta)
     finally:
         bar.close()
     return rows
@@ -202,7 +210,7 @@ def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
     levels, densities = traffic_levels_of(envs[0], args.traffic)
     rows = traffic_level_rows(runs, levels, args.episodes or 200, seed=args.seed)
     if args.sumo:
-        rows += sumo_rows(runs, dirs, levels, args.sumo_episodes or args.episodes or 200, args.seed,
+        rows += sumo_rows(runs, dirs, levels, args.sumo_episodes or args.episodes or 200, args.seed, args.out,
                           progress=not args.no_progress)
     paths = write_traffic_levels(rows, levels, densities, args.out)
     print("\n".join(summary_table(rows, levels)))
