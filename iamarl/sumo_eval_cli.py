@@ -58,6 +58,9 @@ def register(subparsers: Any) -> None:
                         "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
     p.add_argument("--allow-scenario-mismatch", action="store_true",
                    help="evaluate even if the scenario's road or cars differ from the run's (a warning names them)")
+    p.add_argument("--film", metavar="LEVEL", default=None,
+                   help="also film one episode at this level (the first successful of 10 seeds from --seed): "
+                        "OUT/sumo-LEVEL-filmstrip.png and OUT/sumo-LEVEL.gif, drawn from the SUMO states")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress indicator (on a terminal a bar; in a log file a line per 10 %% of the episodes)")
     p.set_defaults(func=sumo_eval_main)
@@ -103,11 +106,46 @@ def scenario_mismatches(trained: Any, scenario: Any) -> list[str]:
             for name in MATCHED_FIELDS if getattr(trained, name) != getattr(scenario, name)]
 
 
+def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None, *,
+                 allow_mismatch: bool = False) -> Any:
+    """The SUMO scenario file (``scenario_name``, default the run's env) with the observation
+    the run was trained with (:func:`sumo_overrides`); a ``ValueError`` naming every
+    :data:`MATCHED_FIELDS` difference (with ``allow_mismatch`` a warning on stderr instead)."""
+    from lanechange import make_scenario as make_lane_change
+    from sumo_scenarios.scenario_file import load_scenario
+
+    scenario = load_scenario(scenario_name or run.env_name, sumo_overrides(run.env_config))
+    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
+    differences = scenario_mismatches(trained, scenario.lane_change)
+    if differences:
+        said = (f"scenario {scenario.name!r} differs from the road and cars run {str(run_dir)!r} was trained on: "
+                + "; ".join(differences))
+        if not allow_mismatch:
+            raise ValueError(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
+        print(f"warning: {said}", file=sys.stderr)
+    return scenario
+
+
+def film_sumo_episode(scenario: Any, level: str, policies: Any, out_dir: Path, seed: int, *, backend: str,
+                      cache_dir: str | None) -> tuple[list[Path], int, bool]:
+    """A filmstrip and GIF of one SUMO episode at ``level`` (:func:`evaluation.films.film_episode`)."""
+    from evaluation.films import film_episode
+    from sumo_scenarios.env import SumoLaneChangeEnv
+
+    scenario.level(level)  # an unknown level: the named error before SUMO starts
+
+    def make_view(mode: str | None) -> Any:
+        return SumoLaneChangeEnv(scenario, level, backend, cache_dir=cache_dir, render_mode=mode)
+
+    dt = scenario.lanechange_scenario().kinematics.dt
+    return film_episode(make_view, policies, out_dir / f"sumo-{level}", dt, seed=seed)
+
+
 def sumo_eval_main(args: argparse.Namespace) -> int:
     from evaluation.sumo.levels import evaluate_policies
     from evaluation.sumo.report import write_sumo_report
     from sumo_scenarios.backend import SumoError
-    from sumo_scenarios.scenario_file import ScenarioFileError, load_scenario, shipped_scenarios
+    from sumo_scenarios.scenario_file import ScenarioFileError, shipped_scenarios
 
     if args.episodes < 1:
         return fail(f"--episodes must be >= 1, got {args.episodes}")
@@ -121,20 +159,12 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
         return fail(f"sumo-eval evaluates lane-change runs of an env with a shipped SUMO scenario "
                     f"({', '.join(shipped_scenarios())}); this run is {run.env_name!r} (or pass --scenario FILE)")
     try:
-        scenario = load_scenario(args.scenario or run.env_name, sumo_overrides(run.env_config))
+        scenario = run_scenario(run, args.run, args.scenario, allow_mismatch=args.allow_scenario_mismatch)
         levels = _levels(args.traffic, scenario.level_names)
+        if args.film is not None:
+            _levels(args.film, scenario.level_names)  # an unknown --film level fails before anything runs
     except (ScenarioFileError, ValueError, FileNotFoundError) as error:
         return fail(str(error))
-    from lanechange import make_scenario as make_lane_change
-
-    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
-    differences = scenario_mismatches(trained, scenario.lane_change)
-    if differences:
-        said = (f"scenario {scenario.name!r} differs from the road and cars run {str(args.run)!r} was trained on: "
-                + "; ".join(differences))
-        if not args.allow_scenario_mismatch:
-            return fail(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
-        print(f"warning: {said}", file=sys.stderr)
     out_dir = Path(args.out) if args.out else Path(args.run) / "sumo_eval"
     bar = Progress(len(levels) * args.episodes, desc="sumo-eval", unit="episodes", enabled=not args.no_progress)
     try:
@@ -151,6 +181,12 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     meta = {"run": str(args.run), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
             "backend": args.backend, "seed": args.seed, "episodes": args.episodes}  # fmt: skip
     paths = write_sumo_report(results, out_dir, title=title, ttc_threshold_s=args.ttc_threshold, meta=meta)
+    if args.film is not None:
+        film_paths, film_seed, success = film_sumo_episode(scenario, args.film, run.policies, out_dir, args.seed,
+                                                           backend=args.backend, cache_dir=args.cache_dir)
+        outcome = "succeeds" if success else "no success in 10 seeds; the last one drawn"
+        print(f"film: seed {film_seed} ({outcome})", file=sys.stderr)
+        paths.update({f"film {i}": path for i, path in enumerate(film_paths)})
     print(paths["markdown"].read_text(encoding="utf-8"))
     for kind, path in paths.items():
         print(f"{kind:>9}: {path}")
