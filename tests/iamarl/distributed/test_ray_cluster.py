@@ -86,8 +86,9 @@ def _iterations(run_dir: Path) -> list[int]:
 def test_the_cluster_stays_on_loopback_and_is_stopped(scenario: tuple[Path, dict[str, Any]]) -> None:
     _, result = scenario
     assert len(result["interfaces"]) == 1 and ": lo:" in result["interfaces"][0], result["interfaces"]
-    assert result["ray_stop_rc"] == 0
-    assert result["total_s"] < 200, result["total_s"]
+    assert result["ray_stop_rc"] == 0, result
+    # the scenario ends on its own before the hard timeout (300 s) would end the namespace; ~130 s on an idle machine
+    assert result["total_s"] < 280, {k: v for k, v in result.items() if k.endswith("_s")}
 
 
 def test_reproduce_on_the_cluster_uses_both_nodes_and_matches_one_process(
