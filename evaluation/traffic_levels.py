@@ -164,7 +164,7 @@ def _figure(rows: Sequence[dict[str, Any]], levels: Sequence[str], densities: di
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     worlds = " and SUMO (dashed)" if any(r.get("world") == "sumo" for r in rows) else ""
-    ax.set_title(f"Success in batched traffic{worlds} (band: ± std over seeds, cut to 0-100 %)", fontsize=9)
+    ax.set_title(f"Success in batched traffic{worlds}\n(band: ± std over seeds, cut to 0-100 %)", fontsize=9)
     fig.tight_layout()
     atomic_write(path, lambda tmp: fig.savefig(tmp))
     plt.close(fig)
