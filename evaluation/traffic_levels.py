@@ -139,7 +139,8 @@ def _figure(rows: Sequence[dict[str, Any]], levels: Sequence[str], densities: di
 
     from simcore.atomic import atomic_write
 
-    fig, ax = plt.subplots(figsize=(6.0, 4.0), dpi=120)
+    many = len(_groups(rows)) > 2  # the legend goes below the axes, off the curves
+    fig, ax = plt.subplots(figsize=(6.0, 6.0 if many else 4.0), dpi=120)
     x = [densities.get(level, float(i)) for i, level in enumerate(levels)]
     colours: dict[tuple[str, str, str], str] = {}
     for (env, algo, trained, world), by_level in _groups(rows).items():
@@ -162,7 +163,10 @@ def _figure(rows: Sequence[dict[str, Any]], levels: Sequence[str], densities: di
     ax.set_ylabel("success (% of episodes)")
     ax.set_ylim(-2, 102)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    if many:
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1)
+    else:
+        ax.legend(fontsize=8)
     worlds = " and SUMO (dashed)" if any(r.get("world") == "sumo" for r in rows) else ""
     ax.set_title(f"Success in batched traffic{worlds}\n(band: ± std over seeds, cut to 0-100 %)", fontsize=9)
     fig.tight_layout()
