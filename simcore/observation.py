@@ -118,40 +118,36 @@ def select_others(
             dy = state[..., slots, Y] - state[..., :, None, Y]
             present = present & (dx * dx + dy * dy <= radius * radius)
         return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
-    pool = state if pool is None else pool
+    nearest, visible = _nearest_visible(state, visible, num_others, state if pool is None else pool, radius)
+    nearest.sort(axis=-1)  # listed in pool order
+    return nearest, np.take_along_axis(visible, nearest, axis=-1)
+
+
+def _nearest_visible(
+    state: np.ndarray, visible: np.ndarray, k: int, pool: np.ndarray, radius: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Indices ``[E, N, k]`` into ``pool`` of each agent's k nearest visible road users
+    (within ``radius``), nearest first, and ``visible`` limited to the radius."""
     dx = pool[..., None, :, X] - state[..., :, None, X]
     dy = pool[..., None, :, Y] - state[..., :, None, Y]
     squared = dx * dx + dy * dy
     if radius is not None:
         visible = visible & (squared <= radius * radius)
     dist = np.where(visible, squared, np.inf)
-    nearest = np.argsort(dist, axis=-1, kind="stable")[..., :num_others]
-    nearest.sort(axis=-1)
-    present = np.take_along_axis(visible, nearest, axis=-1)
-    return nearest, present
+    return np.argsort(dist, axis=-1, kind="stable")[..., :k], visible
 
 
 def _agents_then_nearest_entities(
     state: np.ndarray, visible: np.ndarray, num_others: int, pool: np.ndarray, radius: float | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`select_others` with ``agent_slots="fixed"``."""
+    """:func:`select_others` with ``agent_slots="fixed"``: the agents-only fixed slots (no
+    radius), then the nearest entities."""
     n = state.shape[-2]
-    slots = fixed_slots(n)
-    lead = state.shape[:-2]
-    agent_index = np.broadcast_to(slots, (*lead, n, n - 1))
-    agent_present = visible[..., np.arange(n)[:, None], slots]
+    agent_index, agent_present = select_others(state, visible[..., :n], n - 1)
     k = num_others - (n - 1)
     if k == 0:
         return agent_index, agent_present
-    entities = pool[..., n:, :]
-    dx = entities[..., None, :, X] - state[..., :, None, X]
-    dy = entities[..., None, :, Y] - state[..., :, None, Y]
-    squared = dx * dx + dy * dy
-    seen = visible[..., n:]
-    if radius is not None:
-        seen = seen & (squared <= radius * radius)
-    dist = np.where(seen, squared, np.inf)
-    nearest = np.argsort(dist, axis=-1, kind="stable")[..., :k]  # nearest first
+    nearest, seen = _nearest_visible(state, visible[..., n:], k, pool[..., n:, :], radius)
     present = np.take_along_axis(seen, nearest, axis=-1)
     nearest += n
     return np.concatenate((agent_index, nearest), axis=-1), np.concatenate((agent_present, present), axis=-1)
