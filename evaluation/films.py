@@ -46,6 +46,13 @@ def _policy_fn(policies: Sequence[Policy], agents: Sequence[str]) -> Any:
     return act
 
 
+def _close(view: Any) -> None:
+    """Close a view that holds resources (a SUMO simulation); the batched views need none."""
+    close = getattr(view, "close", None)
+    if close is not None:
+        close()
+
+
 def _succeeds(view: Any, act: Any, seed: int) -> bool:
     obs, _ = view.reset(seed=seed)
     success = False
@@ -93,15 +100,12 @@ def film_episode(
         if _succeeds(probe, act, s):
             chosen, success = s, True
             break
-    close = getattr(probe, "close", None)
-    if close is not None:
-        close()
+    _close(probe)
     filmed = make_view("rgb_array")
     try:
         frames = record_episode(filmed, act, seed=chosen)
     finally:
-        if getattr(filmed, "close", None) is not None:
-            filmed.close()
+        _close(filmed)
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [save_filmstrip(frames, stem.with_name(f"{stem.name}-filmstrip.png"), step_labels=True)]
     if gif:

@@ -176,7 +176,7 @@ def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: in
     from evaluation.sumo.report import write_sumo_report
     from evaluation.sumo.safety import DEFAULT_TTC_THRESHOLD
     from evaluation.traffic_levels import sumo_level_rows
-    from iamarl.sumo_eval_cli import run_scenario
+    from iamarl.sumo_eval_cli import report_meta, run_scenario
     from simcore.progress import Progress
 
     rows: list[dict[str, Any]] = []
@@ -187,8 +187,7 @@ def sumo_rows(runs: list[Any], dirs: list[Path], levels: list[str], episodes: in
             results = evaluate_policies(scenario, run.policies, levels, episodes, seed=seed,
                                         progress=lambda level, done: bar.update(status=f"{level} {done}/{episodes}"))
             rows += sumo_level_rows(run, results)
-            meta = {"run": str(run_dir), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
-                    "backend": "libsumo", "seed": seed, "episodes": episodes}  # fmt: skip
+            meta = report_meta(run_dir, scenario, "libsumo", seed, episodes)
             write_sumo_report(results, out / "sumo" / f"{k + 1:02d}-{run_dir.name}",  # runs of one name apart
                               title=f"SUMO evaluation of {run_dir}",
                               ttc_threshold_s=DEFAULT_TTC_THRESHOLD, meta=meta)

@@ -126,13 +126,17 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     return scenario
 
 
+def report_meta(run_dir: str | Path, scenario: Any, backend: str, seed: int, episodes: int) -> dict[str, Any]:
+    """What a SUMO report records of its evaluation: run, scenario and its hash, backend, seed, episodes."""
+    return {"run": str(run_dir), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
+            "backend": backend, "seed": seed, "episodes": episodes}
+
+
 def film_sumo_episode(scenario: Any, level: str, policies: Any, out_dir: Path, seed: int, *, backend: str,
                       cache_dir: str | None) -> tuple[list[Path], int, bool]:
     """A filmstrip and GIF of one SUMO episode at ``level`` (:func:`evaluation.films.film_episode`)."""
     from evaluation.films import film_episode
     from sumo_scenarios.env import SumoLaneChangeEnv
-
-    scenario.level(level)  # an unknown level: the named error before SUMO starts
 
     def make_view(mode: str | None) -> Any:
         return SumoLaneChangeEnv(scenario, level, backend, cache_dir=cache_dir, render_mode=mode)
@@ -178,8 +182,7 @@ def sumo_eval_main(args: argparse.Namespace) -> int:
     finally:
         bar.close()
     title = f"SUMO evaluation of {Path(args.run).name} ({getattr(run, 'algo', '?')}, {scenario.name})"
-    meta = {"run": str(args.run), "scenario": scenario.name, "scenario_hash": scenario.content_hash(),
-            "backend": args.backend, "seed": args.seed, "episodes": args.episodes}  # fmt: skip
+    meta = report_meta(args.run, scenario, args.backend, args.seed, args.episodes)
     paths = write_sumo_report(results, out_dir, title=title, ttc_threshold_s=args.ttc_threshold, meta=meta)
     if args.film is not None:
         film_paths, film_seed, success = film_sumo_episode(scenario, args.film, run.policies, out_dir, args.seed,
