@@ -44,6 +44,8 @@ operations (fewer numpy calls); above it, column-by-column ones (measured faster
 OWN_DIM = 6
 GOAL_DIM = 4
 OTHER_DIM = 7
+PRESENT = OTHER_DIM - 1
+"""Column of the present flag within an others slot."""
 
 
 @dataclass(frozen=True)
@@ -350,7 +352,7 @@ def assemble_observations(
     np.cos(heading, out=block[..., 4])
     np.sin(heading, out=block[..., 5])
     # empty slots are all zero: scale each column by the present flag (cheaper than masking)
-    flag = block[..., 6]
+    flag = block[..., PRESENT]
     flag[...] = present
     if not flag.all():
         scale = flag[..., None] if few else flag

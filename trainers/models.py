@@ -35,7 +35,7 @@ import torch
 from torch import Tensor, nn
 
 from simcore.batched_env import ACTION_DIM
-from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, ObservationLayout
+from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, PRESENT, ObservationLayout
 from trainers.algorithms import get_algorithm
 from trainers.model_spec import ModelSettings, ModelSpec
 from trainers.networks import RunningNorm, StackedMLP
@@ -188,7 +188,7 @@ def _presence_columns(cols: tuple[int, ...], extra: int = 0) -> list[int]:
     out = []
     for c in cols:
         offset = c - first
-        flag = first + (offset // OTHER_DIM) * OTHER_DIM + OTHER_DIM - 1
+        flag = first + (offset // OTHER_DIM) * OTHER_DIM + PRESENT
         out.append(where.get(flag, -1) if offset >= 0 and flag != c else -1)
     return out + [-1] * extra
 
