@@ -31,9 +31,12 @@ Messages (a run trained, a run evaluated, a warning) go to ``log``, by default I
 :mod:`logging` loggers ``iamarl.reproduce`` and ``evaluation.pipeline`` (workers too).
 The ``iamarl`` command shows them as plain lines on stderr
 (:func:`simcore.progress.log_to_stderr` of :data:`LOGGERS`); a Python caller configures
-:mod:`logging` the same way or passes its own ``log``. ``progress=True`` adds a
-:class:`simcore.progress.Progress` for the training (a step per run) and for the
-evaluation (a step per run and per group's mixed teams).
+:mod:`logging` the same way or passes its own ``log``. ``progress=True`` adds one
+:class:`simcore.progress.Progress` for the whole protocol: a step per training run, per
+run evaluated and per group's mixed teams, with the runs done / running / failed. Its
+share and time left follow the work (:func:`protocol_work`: env steps, a run's training
+``iterations x num_envs x rollout_steps``, an evaluation ``episodes x max_steps`` per run
+and per mixed team), so a long C2 run counts for more than a short R2 one.
 """
 
 from __future__ import annotations
@@ -152,6 +155,39 @@ class TrainJob:
     def done(self) -> bool:
         return is_done(self.run_dir)
 
+    def work(self) -> float:
+        """The run's training work in env steps: its phases' iterations x ``num_envs x rollout_steps``."""
+        from trainers.api import resolve_config
+
+        config = resolve_config(self.env, self.algo, self.seed, self.overrides)
+        iterations = sum(phase.iterations for phase in get_algorithm(self.algo).phases(config, self.run_dir))
+        return float(iterations * config.num_envs * config.rollout_steps)
+
+    def evaluation_work(self, episodes: int) -> float:
+        """The env steps of evaluating the run, at most: ``episodes x`` its env's ``max_steps``."""
+        from simcore.registry import make_scenario
+        from trainers.api import resolve_config
+
+        config = resolve_config(self.env, self.algo, self.seed, self.overrides)
+        return float(episodes * make_scenario(self.env, **config.env_config).max_steps)
+
+
+def protocol_work(jobs: Sequence[TrainJob], train: Sequence[TrainJob], episodes: int, mixed_teams: int,
+                  mixed: bool = True) -> tuple[int, float, int, float]:
+    """The whole protocol's steps and work for one :class:`~simcore.progress.Progress`:
+    ``(training steps, training work, evaluation steps, evaluation work)`` when the runs
+    ``train`` are trained and all of ``jobs`` then evaluated (work in env steps: see
+    :meth:`TrainJob.work` and :meth:`TrainJob.evaluation_work`; a group's mixed teams count
+    ``mixed_teams`` evaluations of one of its runs)."""
+    groups: dict[tuple[str, str], TrainJob] = {}
+    for job in jobs:
+        groups.setdefault((job.env, job.algo), job)
+    evaluation = sum(job.evaluation_work(episodes) for job in jobs)
+    if mixed:
+        evaluation += sum(mixed_teams * job.evaluation_work(episodes) for job in groups.values())
+    return (len(train), sum(job.work() for job in train), len(jobs) + (len(groups) if mixed else 0),
+            float(evaluation))
+
 
 def _train_one(job: TrainJob) -> tuple[TrainJob, float, str]:
     """Worker: train one job; returns (job, seconds, error text or "")."""
@@ -181,12 +217,14 @@ def make_pool(workers: int) -> Any:
 
 
 def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info, *, pool: Any = None,
-              progress: bool = False) -> dict[str, str]:
+              progress: bool = False, bar: Progress | None = None) -> dict[str, str]:
     """Train every unfinished job with ``workers`` processes; returns ``{label: error}`` of the failures.
 
     ``pool``: an existing :func:`make_pool` pool to use (it stays open); otherwise one is
     made and closed here (none when ``workers`` is 1: the jobs run in this process).
-    ``progress``: a :class:`simcore.progress.Progress` over the runs on stderr.
+    ``progress``: a :class:`simcore.progress.Progress` over the runs on stderr; ``bar``: an
+    existing one to advance instead (a step per run, with :meth:`TrainJob.work` when it
+    counts work; it stays open), as :func:`reproduce` does for the whole protocol.
     """
     from trainers.api import config_drift
 
@@ -211,7 +249,9 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info
     if own:
         pool = make_pool(min(workers, len(todo)))
     results: Any = map(_train_one, todo) if pool is None else pool.imap_unordered(_train_one, todo)
-    bar = Progress(len(todo), desc="training", unit="runs", enabled=progress, every=0)
+    shared = bar is not None
+    if bar is None:
+        bar = Progress(len(todo), desc="training", unit="runs", enabled=progress, every=0)
     returned: set[Path] = set()
     try:
         for k, (job, seconds, error) in enumerate(results, 1):
@@ -222,10 +262,11 @@ def train_all(jobs: Sequence[TrainJob], workers: int, log: Logger = _LOGGER.info
                 log(error)
             returned.add(job.run_dir)
             running = sum(_is_running(j.run_dir) for j in todo if j.run_dir not in returned)
-            bar.update(status=f"{k - len(failures)} done, {running} running, {len(failures)} failed; "
-                              f"{status} {job.label}")
+            bar.update(status=f"training: {k - len(failures)} done, {running} running, {len(failures)} failed; "
+                              f"{status} {job.label}", work=job.work() if bar.work_total is not None else None)
     finally:
-        bar.close()
+        if not shared:
+            bar.close()
         if own:
             pool.close()
             pool.join()
@@ -275,29 +316,39 @@ def _evaluate_group(job: tuple[int, Sequence[Path], dict[str, Any]]) -> tuple[in
 
 def evaluate_dirs(
     dirs: Sequence[Path], *, workers: int = 1, threads: int = 1, log: Logger = _LOGGER.info, pool: Any = None,
-    progress: bool = False, **kwargs: Any,
+    progress: bool = False, bar: Progress | None = None, step_work: float | None = None, **kwargs: Any,
 ) -> Evaluation:
     """Evaluate run folders; with ``workers`` > 1 (or a ``pool``), one (env, algo) group per worker process.
 
     ``progress``: a :class:`simcore.progress.Progress` on stderr, a step per run and per group's
-    mixed teams (in worker processes a group's steps arrive together when it is done)."""
+    mixed teams (in worker processes a group's steps arrive together when it is done); ``bar``:
+    an existing one to advance instead (it stays open), each step with ``step_work`` when it
+    counts work."""
     groups: dict[str, list[Path]] = {}
     for d in dirs:  # as pipeline.group_runs groups them: env, env config, algorithm
         groups.setdefault(_group_of(d), []).append(d)
     mixed = bool(kwargs.get("mixed", True))
-    bar = Progress(len(dirs) + (len(groups) if mixed else 0), desc="evaluating", unit="steps", enabled=progress)
+    own = bar is None
+    if bar is None:
+        bar = Progress(len(dirs) + (len(groups) if mixed else 0), desc="evaluating", unit="steps", enabled=progress)
+    use_bar = bar
+
+    def advance(steps: int, status: str) -> None:
+        use_bar.update(steps, status=status, work=None if use_bar.work_total is None else steps * (step_work or 0.0))
+
     tic = time.perf_counter()
     if len(groups) == 1 or (pool is None and workers == 1):
-        with bar:
+        with bar if own else nullcontext(bar):
             evaluation = _evaluate_dirs(list(dirs), {"threads": threads, "log": log,
-                                                     "progress": lambda status: bar.update(status=status), **kwargs})
+                                                     "progress": lambda status: advance(1, status), **kwargs})
     else:
         args = [(k, g, {"threads": threads, **kwargs}) for k, g in enumerate(groups.values())]
         found: dict[int, Evaluation] = {}
-        with bar, (make_pool(min(workers, len(groups))) if pool is None else nullcontext(pool)) as use:
+        with (bar if own else nullcontext(bar)), (make_pool(min(workers, len(groups))) if pool is None
+                                                  else nullcontext(pool)) as use:
             for k, part in use.imap_unordered(_evaluate_group, args):
                 found[k] = part
-                bar.update(len(args[k][1]) + mixed, status=f"{part.groups[0].label} done")
+                advance(len(args[k][1]) + mixed, f"{part.groups[0].label} done")
         parts = [found[k] for k in range(len(args))]
         merged = [g for part in parts for g in part.groups]
         order = {(e, a): k for k, (e, a) in enumerate((e, a) for e in ENV_ORDER for a in ALGO_ORDER)}
@@ -393,8 +444,9 @@ def reproduce(
     jobs = protocol.jobs(out / "runs", critic_thread=2 * workers * protocol.threads <= cpus)
     if pool is None and workers > 1:
         pool = make_pool(min(workers, len(jobs)))  # one pool: workers import torch once
+    bar = _protocol_bar(jobs, protocol, train, progress)
     try:
-        failures = train_all(jobs, workers, log, pool=pool, progress=progress) if train else {}
+        failures = train_all(jobs, workers, log, pool=pool, bar=bar) if train else {}
         train_seconds = time.perf_counter() - start
         finished = [j.run_dir for j in jobs if j.done]
         missing = [j.label for j in jobs if not j.done and j.label not in failures]
@@ -403,10 +455,16 @@ def reproduce(
         if not finished:
             raise RuntimeError(f"no run finished; failures: {sorted(failures)}")
         log(f"evaluating {len(finished)} runs ({protocol.episodes} episodes each)")
+        steps = bar.total - bar.done  # the evaluation's share, planned for every run
+        step_work = (bar.work_total - bar.work_done) / steps if bar.work_total is not None and steps else 0.0
         evaluation = evaluate_dirs(finished, workers=workers, threads=protocol.threads, log=log, pool=pool,
-                                   progress=progress, episodes=protocol.episodes, seed=protocol.eval_seed,
-                                   mixed_count=protocol.mixed_teams)
+                                   bar=bar, step_work=step_work, episodes=protocol.episodes,
+                                   seed=protocol.eval_seed, mixed_count=protocol.mixed_teams)
+        if bar.done < bar.total:  # runs that failed or were not trained are not evaluated
+            bar.update(bar.total - bar.done, status=f"{len(jobs) - len(finished)} runs not evaluated",
+                       work=None if bar.work_total is None else max(0.0, bar.work_total - bar.work_done))
     finally:
+        bar.close()
         if pool is not None:
             pool.close()
             pool.join()
@@ -426,6 +484,18 @@ def reproduce(
                           tables=[train_csv, *written["tables"]], provenance=provenance, notes=notes)
     log(f"report: {report} ({total:.0f} s in all)")
     return report, failures
+
+
+def _protocol_bar(jobs: Sequence[TrainJob], protocol: Protocol, train: bool, enabled: bool) -> Progress:
+    """The one :class:`~simcore.progress.Progress` of :func:`reproduce`: the unfinished runs' training, then
+    every run's evaluation and each group's mixed teams, sized by their work (:func:`protocol_work`)."""
+    if not enabled:
+        return Progress(0, enabled=False)
+    todo = [j for j in jobs if not j.done] if train else []
+    train_steps, train_work, eval_steps, eval_work = protocol_work(jobs, todo, protocol.episodes,
+                                                                  protocol.mixed_teams)
+    return Progress(train_steps + eval_steps, desc="protocol", unit="steps", every=0.02,
+                    work_total=train_work + eval_work)
 
 
 def _git_commit() -> str:

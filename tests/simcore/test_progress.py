@@ -64,6 +64,42 @@ def test_on_a_terminal_it_is_one_tqdm_bar_redrawn_once_per_update() -> None:
     bar.close()
 
 
+def test_with_work_the_share_and_the_time_left_follow_the_work_not_the_step_count() -> None:
+    log = io.StringIO()
+    bar = Progress(4, desc="protocol", unit="steps", stream=log, every=0, work_total=100.0)
+    bar.update(status="long run", work=70.0)  # 1 of 4 steps, but 70 % of the work
+    bar.update(status="short run", work=10.0)
+    bar.update(2, status="evaluated", work=20.0)
+    lines = log.getvalue().splitlines()
+    assert [line.split(",")[0] for line in lines] == ["protocol: 1/4 steps (70 %)", "protocol: 2/4 steps (80 %)",
+                                                       "protocol: 4/4 steps (100 %)"]
+    assert lines[0].endswith("; long run") and "left" in lines[0] and "left" not in lines[-1]
+    log = io.StringIO()
+    bar = Progress(10, stream=log, work_total=10.0)  # a line per 10 % of the work, however many steps
+    for _ in range(9):
+        bar.update(work=0.5)
+    assert [line.split(" (")[0] for line in log.getvalue().splitlines()] == ["2/10 it", "4/10 it", "6/10 it",
+                                                                            "8/10 it"]
+    with pytest.raises(ValueError, match="work goes with the constructor's work_total"):
+        bar.update()
+    with pytest.raises(ValueError, match="work goes with the constructor's work_total"):
+        Progress(3, stream=log).update(work=1.0)
+    with pytest.raises(ValueError, match="work must be >= 0"):
+        bar.update(work=-1.0)
+    with pytest.raises(ValueError, match="work_total must be > 0"):
+        Progress(3, work_total=0.0)
+
+
+def test_with_work_on_a_terminal_the_bar_fills_with_the_work_and_shows_the_count() -> None:
+    screen = Terminal()
+    bar = Progress(4, desc="protocol", unit="steps", stream=screen, work_total=100.0)
+    bar.bar.miniters, bar.bar.mininterval = 0, 0.0
+    bar.update(status="C2/iatrpo seed 0", work=50.0)
+    assert bar.bar.n == 50.0
+    assert "50%" in screen.getvalue() and "1/4 steps; C2/iatrpo seed 0" in screen.getvalue()
+    bar.close()
+
+
 def test_disabled_writes_nothing_and_bad_arguments_are_named() -> None:
     log = io.StringIO()
     bar = Progress(5, stream=log, enabled=False)
