@@ -5,8 +5,10 @@ autoreset, so their episodes are exactly the batched env's episodes (same draws,
 rules); they add only dict/tuple bookkeeping.
 
 * :class:`ParallelView`: PettingZoo's parallel API. ``agents`` lists the agents still
-  active; an agent leaves the list on the step it terminates (reached or broken) or is
-  truncated. ``step`` wants an action for every agent in ``agents`` and rejects others.
+  active (at reset: every agent, or in a scenario with ``variable_agents`` those present
+  in the episode; ``possible_agents`` are then all slots); an agent leaves the list on
+  the step it terminates (reached or broken) or is truncated. ``step`` wants an action
+  for every agent in ``agents`` and rejects others.
   Each agent's info holds ``reached``, ``broken``, ``collision`` (the kind: ``"course"``,
   ``"traffic"``, ``"agent"`` or ``""``) and, on the episode's last step, ``success``.
   ``entities=`` passes an :class:`~simcore.entities.EntityProvider` (other road users)
@@ -103,7 +105,8 @@ class ParallelView(ParallelEnv):  # type: ignore[misc]
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         obs, _ = self.batched.reset(seed=seed)
-        self.agents = list(self.possible_agents)
+        present = self.batched.present[0]  # all of them, except in a scenario with variable_agents
+        self.agents = [a for a in self.possible_agents if present[self._index[a]]]
         self.trails.reset(self.batched)
         return self._obs_dict(obs, self.agents), {a: {} for a in self.agents}
 

@@ -62,6 +62,14 @@ provider (:meth:`~simcore.entities.EntityProvider.seed`), as ``reset(seed=...)``
 Visibility (``scenario.observation_radius``, None by default): others farther than the
 radius from an agent (true centre distance) are absent from its others part, exactly as
 an inactive agent's slot is (zeros, present = 0).
+
+Agents absent from an episode (a scenario with ``variable_agents``, e.g. a
+:class:`simcore.mixture.MixtureScenario` of a 2-, a 3- and a 4-car task in one batch of
+4-agent slots): :meth:`Scenario.sample_episodes` says per episode which slots hold an agent
+(``self.present [E, N]``). An absent agent is inactive from the first step (no transition,
+never moved, never an obstacle, never observed), its episode counts as a success when
+every *present* agent reached its goal, and the episode summary gains ``present``. With
+every agent present (every other scenario) nothing of this changes a bit.
 """
 
 from __future__ import annotations
@@ -177,6 +185,8 @@ class BatchedMultiAgentEnv:
         self.goals = work.goals_ext[:e]
         self.obs = work.obs_ext[:e]
         self.active = np.zeros((e, n), dtype=bool)
+        self.present = np.ones((e, n), dtype=bool)  # which agent slots hold an agent this episode
+        self.variable_agents = scenario.variable_agents
         self.reached = np.zeros((e, n), dtype=bool)
         self.broken_course = np.zeros((e, n), dtype=bool)
         self.broken_agent = np.zeros((e, n), dtype=bool)
@@ -196,6 +206,8 @@ class BatchedMultiAgentEnv:
         }
         if m > 0:
             self._summary["broken_traffic"] = np.zeros((e, n), dtype=bool)
+        if self.variable_agents:
+            self._summary["present"] = np.ones((e, n), dtype=bool)
 
     # ------------------------------------------------------------------ helpers
     def _visible(self, rows: np.ndarray | None = None) -> np.ndarray:
@@ -252,6 +264,8 @@ class BatchedMultiAgentEnv:
             pool[e:, :n] = work.state_ext[e : e + restarted]
             pool[e:, n:] = new.state
             visible[e:, :, n:] = new.mask[:, None, :]
+            if self.variable_agents:  # an absent agent sees nobody
+                visible[e:, :, n:] &= work.present_ext[e : e + restarted, :, None]
         return visible, pool
 
     def _observe_and_restart(self, rows: np.ndarray) -> None:
@@ -271,8 +285,12 @@ class BatchedMultiAgentEnv:
         draw_observation_noise(self.rng, noise.own_observation, noise.others_observation, own[:e], others[:e])
         visible = work.visible_ext[: e + r]
         self._visible()  # rows [:e]
-        self._sample_starts(work.state_ext[e : e + r], work.goals_ext[e : e + r])
+        self._sample_starts(work.state_ext[e : e + r], work.goals_ext[e : e + r], work.present_ext[e : e + r])
         visible[e:] = False if self.solo else work.off_diagonal
+        if self.variable_agents and not self.solo:  # nobody sees or is seen by an absent agent
+            new_present = work.present_ext[e : e + r]
+            visible[e:] &= new_present[:, None, :]
+            visible[e:] &= new_present[:, :, None]
         pool = None
         if self.provider.capacity:
             restarted = work.entities_ext.rows(slice(e, e + r))
@@ -289,15 +307,17 @@ class BatchedMultiAgentEnv:
         if self.obs.base is not work.obs_ext:
             self.obs[...] = work.obs_ext[:e]
 
-    def _sample_starts(self, state_out: np.ndarray, goals_out: np.ndarray) -> None:
-        state, goals = self.scenario.sample(self.rng, len(state_out), self.solo)
+    def _sample_starts(self, state_out: np.ndarray, goals_out: np.ndarray, present_out: np.ndarray) -> None:
+        state, goals, present = self.scenario.sample_episodes(self.rng, len(state_out), self.solo)
         if self.num_agents == self.scenario.num_agents:  # every agent, in order
             state_out[...] = state
             goals_out[...] = goals
+            present_out[...] = True if present is None else present
         else:
             cols = list(self.agent_indices)
             state_out[...] = state[:, cols]
             goals_out[...] = goals[:, cols]
+            present_out[...] = True if present is None else present[:, cols]
 
     def _agent_collisions(self, moving: np.ndarray) -> np.ndarray:
         """``[E, N]`` agents overlapping another moving agent (each pair tested once)."""
@@ -330,8 +350,8 @@ class BatchedMultiAgentEnv:
         return hit
 
     def _clear_episodes(self, rows: np.ndarray) -> None:
-        """Episode bookkeeping of a fresh start in ``rows`` (states and goals already set)."""
-        self.active[rows] = True
+        """Episode bookkeeping of a fresh start in ``rows`` (states, goals and presence already set)."""
+        self.active[rows] = self.present[rows]
         self.reached[rows] = False
         self.broken_course[rows] = False
         self.broken_agent[rows] = False
@@ -391,7 +411,7 @@ class BatchedMultiAgentEnv:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
             self.provider.seed(seed)
-        self._sample_starts(self.state, self.goals)
+        self._sample_starts(self.state, self.goals, self.present)
         rows = np.arange(self.num_envs)
         self._clear_episodes(rows)
         if self.provider.capacity:
@@ -475,7 +495,11 @@ class BatchedMultiAgentEnv:
         if len(rows):
             self._final_obs[rows] = self.obs[rows]
             summary = self._summary
-            summary["success"][rows] = self.reached[rows].all(axis=1)
+            if self.variable_agents:  # every present agent reached its goal
+                summary["success"][rows] = (self.reached[rows] | ~self.present[rows]).all(axis=1)
+                summary["present"][rows] = self.present[rows]
+            else:
+                summary["success"][rows] = self.reached[rows].all(axis=1)
             summary["episode_length"][rows] = self.steps[rows]
             summary["episode_return"][rows] = self.episode_return[rows]
             summary["reach_step"][rows] = self.reach_step[rows]
@@ -489,6 +513,7 @@ class BatchedMultiAgentEnv:
                 self.state[rows] = work.state_ext[e : e + len(rows)]
                 self.goals[rows] = work.goals_ext[e : e + len(rows)]
                 self.obs[rows] = work.obs_ext[e : e + len(rows)]
+                self.present[rows] = work.present_ext[e : e + len(rows)]
                 if self.provider.capacity:
                     entities.assign_rows(rows, work.entities_ext.rows(slice(e, e + len(rows))))
                 self._clear_episodes(rows)
@@ -512,6 +537,7 @@ class _StepWork:
     def __init__(self, e: int, n: int, layout: ObservationLayout, m: int, shape: ShapeConfig) -> None:
         self.state_ext = np.zeros((2 * e, n, STATE_DIM))
         self.goals_ext = np.zeros((2 * e, n, 2))
+        self.present_ext = np.ones((2 * e, n), dtype=bool)
         self.obs_ext = np.zeros((2 * e, n, layout.size))
         self.visible_ext = np.zeros((2 * e, n, n), dtype=bool)
         self.scratch = ObservationScratch(capacity=2 * e)

@@ -70,6 +70,11 @@ class Scenario(ABC):
     def num_agents(self) -> int:
         return len(self.agent_names)
 
+    @property
+    def variable_agents(self) -> bool:
+        """Whether some episodes leave agent slots empty (:meth:`sample_episodes` gives a presence mask)."""
+        return False
+
     def make_entities(self) -> EntityProvider | None:
         """A fresh provider of the other road users this scenario brings (e.g. background
         traffic), used by a world built without an explicit one; None: none."""
@@ -90,3 +95,11 @@ class Scenario(ABC):
             choice = rng.integers(len(self.goal_set), size=(count, self.num_agents))
             goals = self.goal_set[choice]
         return state, goals
+
+    def sample_episodes(
+        self, rng: np.random.Generator, count: int, solo: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """:meth:`sample` and which agent slots hold an agent, ``[count, N]`` bool (None: all,
+        the case of every scenario without :attr:`variable_agents`); what the batched env calls."""
+        state, goals = self.sample(rng, count, solo)
+        return state, goals, None
