@@ -34,6 +34,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         order = run_arrival_order(run, args.episodes, x_offset(0, 1), 0, 1, args.edges)
         cells = " | ".join("–" if np.isnan(v) else f"{100 * v:.0f} % ({n})"
                            for v, n in zip(order.first_share, order.both_arrived, strict=True))
+        if not order.both_arrived.sum():  # no episode in which both arrived: nothing to tell
+            print(f"| {path} | – | {cells} | no episode with both arrivals |")
+            continue
         kind = "fixed" if order.is_fixed() else "situational"
         print(f"| {path} | {100 * order.overall:.1f} % | {cells} | {kind} |")
     return 0
