@@ -34,6 +34,17 @@ def x_offset(a: int, b: int) -> StartFeature:
     return feature
 
 
+def goal_distance(a: int, b: int, goals: np.ndarray) -> StartFeature:
+    """The start feature ``|p[b] - g[b]| - |p[a] - g[a]|`` for fixed goals ``[N, 2]`` (positive:
+    ``a`` starts nearer its goal than ``b``; the robots' "who is ahead", whose goals are fixed)."""
+    goals = np.asarray(goals, dtype=float)
+
+    def feature(starts: np.ndarray) -> np.ndarray:
+        return np.hypot(*(starts[:, b] - goals[b]).T) - np.hypot(*(starts[:, a] - goals[a]).T)
+
+    return feature
+
+
 @dataclass(frozen=True)
 class ArrivalOrder:
     """Per bin of the start feature: the episodes, those in which both agents arrived, and
@@ -57,7 +68,8 @@ def arrival_order(
     """Bin episodes by ``feature(starts)`` and count who of ``a``/``b`` arrived first.
 
     ``starts [E, N, 2]`` start positions; ``reach_step [E, N]`` the step each agent reached
-    (-1: never). Ties (the same step) count as half a first arrival each.
+    (-1: never). Ties (the same step) count as half a first arrival each. A value beyond
+    the edges counts in the outer bin on its side (the outer bins are open-ended).
     """
     values = feature(starts)
     edges_arr = np.asarray(edges, dtype=float)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from evaluation.conventions import arrival_order, x_offset
+from evaluation.conventions import arrival_order, goal_distance, x_offset
 
 
 def starts_with_offsets(offsets: np.ndarray) -> np.ndarray:
@@ -33,3 +33,11 @@ def test_ties_count_half_and_episodes_without_both_arrivals_are_left_out() -> No
 def test_edges_must_increase() -> None:
     with pytest.raises(ValueError, match="increasing"):
         arrival_order(starts_with_offsets(np.zeros(1)), np.array([[1, 2]]), x_offset(0, 1), 0, 1, [1, 0])
+
+
+def test_goal_distance_is_positive_when_the_first_agent_starts_nearer_its_goal() -> None:
+    goals = np.array([[2.0, 0.0], [-2.0, 0.0]])  # R2-like: left robot goes right, right robot goes left
+    starts = np.array([[[-1.0, 0.0], [1.5, 0.0]],   # a: 3.0 from its goal, b: 3.5 -> +0.5
+                       [[-1.5, 0.0], [1.0, 0.0]]])  # a: 3.5, b: 3.0 -> -0.5
+    assert np.allclose(goal_distance(0, 1, goals)(starts), [0.5, -0.5])
+    assert np.allclose(goal_distance(1, 0, goals)(starts), [-0.5, 0.5])
