@@ -1,33 +1,44 @@
-"""The double lane change (C2, C2-fixed): a highway-env scenario and its batched twin.
+"""The lane changes (C2, C2-fixed, C3, C4): a highway-env scenario and its batched twin.
 
-Two cars cross each other's lanes to reach goals at the right end of a straight road
-(paper, Section IV-B; rules and open decisions in :mod:`lanechange.scenario`).
+Two cars (C2, C2-fixed; paper, Section IV-B), three (C3) or four (C4) cross each other's
+lanes to reach goals at the right end of a straight road (rules, the N-car definition and
+open decisions in :mod:`lanechange.scenario`).
 
 =====================  ==============================================================
 Import                 ``import lanechange`` (registers the Gymnasium ids below)
 Variants               ``C2`` (random non-adjacent goal pair, random starts in the
                        left quarters), ``C2-fixed`` (goals on lanes 1 and 3, start
-                       randomness only along +x)
-Agents                 ``bottom`` (orange), ``top`` (blue)
+                       randomness only along +x), ``C3``, ``C4`` (three / four cars
+                       that reverse their lane order, C2-fixed-style starts; any list
+                       of cars with ``cars=[{"name": ..., "start_lane": ...,
+                       "goal_lane": ...}, ...]``)
+Agents                 C2, C2-fixed: ``bottom`` (orange), ``top`` (blue); C3:
+                       ``bottom`` 0 -> 3, ``middle`` (green) 1 -> 2, ``top`` 3 -> 0;
+                       C4: ``bottom`` 0 -> 3, ``lower`` (green) 1 -> 2, ``upper``
+                       (purple) 2 -> 1, ``top`` 3 -> 0 (start lane -> goal lane, 0 =
+                       bottom)
 Action space           ``Box(-1, 1, (2,))`` per car: normalised acceleration and angular
                        acceleration; ``w`` is the steering command of the kinematic
                        bicycle (:mod:`simcore.kinematics`)
-Observation space      ``Box(-b, b, (17,))`` per car (b = 25 by default): own (6), goal (4), other car (7),
-                       see :mod:`simcore.observation`
+Observation space      ``Box(-b, b, (10 + 7 K,))`` per car (b = 25 by default; K = N - 1:
+                       17 for C2, 24 for C3, 31 for C4): own (6), goal (4), each other
+                       car (7), see :mod:`simcore.observation`
 Reward                 the paper's, times 3 (:mod:`simcore.rules`)
 Arguments              every field of :class:`~lanechange.scenario.LaneChangeConfig`
                        (nested tables as dicts, e.g. ``reward={"scale": 1}``) and, for
                        rendering, of :class:`~lanechange.road.HostConfig`; unknown keys
                        and out-of-range values raise
-highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``
+highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``,
+                       ``lanechange/C3-v0``, ``lanechange/C4-v0``
                        (``gymnasium.make(id, config={...}, render_mode=...)``; tuple
                        actions and observations, per-car rewards in
                        ``info["agents_rewards"]``; see :mod:`lanechange.highway_host`);
                        also highway-env's keys (``duration``, ``policy_frequency``,
                        ``lanes_count``, ``observation={"type": "Kinematics"}``, ...;
                        ``docs/highway-env.md``)
-Single-agent ids       ``lanechange/C2-solo-v0``, ``lanechange/C2-fixed-solo-v0`` (one car
-                       alone, own state and goal only; ``agent="bottom"`` or ``"top"``)
+Single-agent ids       ``lanechange/C2-solo-v0``, ``lanechange/C2-fixed-solo-v0``,
+                       ``lanechange/C3-solo-v0``, ``lanechange/C4-solo-v0`` (one car
+                       alone, own state and goal only; ``agent="bottom"``, ``"top"``, ...)
 Render modes           highway-env ids: ``"rgb_array"``, ``"human"``; views: ``"rgb_array"``
                        (all drawn by highway-env's viewer; headless with
                        ``SDL_VIDEODRIVER=dummy``)
@@ -61,13 +72,14 @@ from typing import Any
 
 import gymnasium
 
-from lanechange.scenario import AGENT_COLOURS, VARIANTS, LaneChangeConfig, LaneChangeScenario
+from lanechange.scenario import AGENT_COLOURS, VARIANTS, CarSpec, LaneChangeConfig, LaneChangeScenario
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import from_dict
 
 __all__ = [
     "AGENT_COLOURS",
     "VARIANTS",
+    "CarSpec",
     "LaneChangeConfig",
     "LaneChangeScenario",
     "batched_env",
@@ -78,7 +90,7 @@ __all__ = [
 
 
 def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario:
-    """The C2 / C2-fixed scenario with ``config`` overrides (validated; unknown keys raise)."""
+    """The C2 / C2-fixed / C3 / C4 scenario with ``config`` overrides (validated; unknown keys raise)."""
     return LaneChangeScenario.from_config(from_dict(LaneChangeConfig, {"variant": variant, **config}))
 
 
@@ -92,7 +104,7 @@ def _scenario_and_renderer(variant: str, config: dict[str, Any]) -> tuple[LaneCh
 
 
 def parallel_env(variant: str = "C2", render_mode: str | None = None, **config: Any) -> Any:
-    """PettingZoo ``ParallelEnv`` of C2 or C2-fixed (``config``: task and host fields)."""
+    """PettingZoo ``ParallelEnv`` of a lane change (``config``: task and host fields)."""
     from simcore.adapters import ParallelView
 
     scenario, renderer = _scenario_and_renderer(variant, config)
@@ -110,7 +122,7 @@ def single_agent_env(variant: str = "C2", agent: str | int = 0, render_mode: str
 def batched_env(
     variant: str = "C2", num_envs: int = 1, *, solo: bool = False, seed: int | None = None, **config: Any
 ) -> BatchedMultiAgentEnv:
-    """Batched training env of C2 or C2-fixed (``traffic="medium"`` etc. adds background traffic)."""
+    """Batched training env of a lane change (``traffic="medium"`` etc. adds background traffic)."""
     return BatchedMultiAgentEnv(make_scenario(variant, **config), num_envs, solo=solo, seed=seed)
 
 

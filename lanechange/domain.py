@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import lanechange
-from lanechange.scenario import AGENT_COLOURS, AGENT_NAMES, VARIANTS
+from lanechange.scenario import AGENT_COLOURS, VARIANTS, variant_agent_names
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.domain import RenderFn
 from simcore.scenario import Scenario
@@ -21,7 +21,7 @@ from simcore.scenario import Scenario
 
 @dataclass(frozen=True)
 class LaneChangeDomain:
-    """C2 and C2-fixed (see :mod:`lanechange`)."""
+    """C2, C2-fixed, C3 and C4 (see :mod:`lanechange`)."""
 
     name: str = "lanechange"
     variants: tuple[str, ...] = VARIANTS
@@ -31,9 +31,7 @@ class LaneChangeDomain:
         return lanechange.make_scenario(variant, **config)
 
     def agent_names(self, variant: str) -> tuple[str, ...]:
-        if variant not in VARIANTS:
-            raise ValueError(f"unknown lanechange variant {variant!r}; choose one of {list(VARIANTS)}")
-        return AGENT_NAMES
+        return variant_agent_names(variant)
 
     def parallel_env(self, variant: str, render_mode: str | None = None, **config: Any) -> Any:
         return lanechange.parallel_env(variant, render_mode=render_mode, **config)

@@ -88,8 +88,8 @@ READ_ONLY: dict[str, str] = {
     "offscreen_rendering": "it follows render_mode (offscreen unless render_mode='human')",
     "manual_control": "keyboard control is not supported",
     "render_agent": "the lane-change viewer always draws the cars",
-    "controlled_vehicles": "the lane change has two learned cars (bottom, top); a per-car observation or action "
-    "type alone uses the first",
+    "controlled_vehicles": "the lane change has one learned car per agent of its variant (C2: bottom, top; C4: "
+    "four); a per-car observation or action type alone uses the first",
     "lanechange": "it shows the validated task and host configs; set their fields instead",
 }
 HIGHWAY_KEYS = frozenset(TRANSLATED) | frozenset(READ_ONLY)

@@ -1,8 +1,8 @@
-"""The double lane change as a highway-env environment (``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``).
+"""The lane changes as a highway-env environment (``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``, ``C3``, ``C4``).
 
 :class:`LaneChangeEnv` subclasses highway-env's :class:`~highway_env.envs.common.abstract.AbstractEnv`:
-a road of straight lanes (:func:`lanechange.road.make_road`), two controlled
-:class:`~lanechange.vehicle.KernelVehicle` cars (bottom, top) and one
+a road of straight lanes (:func:`lanechange.road.make_road`), one controlled
+:class:`~lanechange.vehicle.KernelVehicle` car per agent (C2: bottom, top; C3, C4: three, four) and one
 :class:`~lanechange.vehicle.GoalLandmark` per car in the car's colour, rendered by
 highway-env's viewer (:class:`lanechange.viewer.LaneChangeViewer`).
 
@@ -30,7 +30,7 @@ highway-env conventions (the whole mapping: ``docs/highway-env.md``):
 * ``action``: by default (``{"type": "MultiAgentAction", "action_config": {"type":
   "PaperAction"}}``) a tuple with one ``(acceleration, angular acceleration)`` in
   ``[-1, 1]^2`` per car (values outside are clipped, as in the batched env), or an array
-  ``[2, 2]``; highway-env's ``ContinuousAction`` is mapped onto the bicycle
+  ``[N, 2]``; highway-env's ``ContinuousAction`` is mapped onto the bicycle
   (:mod:`lanechange.highway_actions`); a per-car type alone drives the first car only;
 * ``observation``: by default (``{"type": "MultiAgentObservation", "observation_config":
   {"type": "PaperObservation"}}``) a tuple with one float32 vector per car in the shared
@@ -83,7 +83,7 @@ from lanechange.highway_config import (
 from lanechange.highway_observations import make_observation
 from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
 from lanechange.road_users import RoadVehicles
-from lanechange.scenario import AGENT_COLOURS, AGENT_NAMES, VARIANTS, LaneChangeConfig, LaneChangeScenario
+from lanechange.scenario import AGENT_NAMES, VARIANTS, LaneChangeConfig, LaneChangeScenario, agent_colour
 from lanechange.vehicle import GoalLandmark, KernelVehicle
 from simcore.adapters import TrailRecorder
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv, check_seed
@@ -103,7 +103,7 @@ TRAFFIC_COLOUR = (170, 170, 170)
 
 
 class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
-    """C2 / C2-fixed hosted by highway-env (see the module docstring)."""
+    """A lane change (C2, C2-fixed, C3, C4) hosted by highway-env (see the module docstring)."""
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012 (gymnasium)
     viewer: Any
@@ -176,6 +176,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
                 "simulation_frequency": hz,
                 "policy_frequency": hz,
                 "lanes_count": self.lane_config.lanes,
+                "controlled_vehicles": self.world.num_agents,
                 "observation": copy.deepcopy(highway.observation),  # a copy: editing env.config changes nothing
                 "action": copy.deepcopy(highway.action),
                 "other_vehicles_type": highway.other_vehicles_type,
@@ -221,7 +222,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         world, c = self.world, self.lane_config
         self.road = make_road(c, self.frame)
         self._actions = np.zeros((1, world.num_agents, ACTION_DIM))
-        self.agent_colours = [rgb(AGENT_COLOURS[name]) for name in world.agent_names]
+        self.agent_colours = [rgb(agent_colour(name, i)) for i, name in enumerate(world.agent_names)]
         vehicles = [
             KernelVehicle(
                 self.road,

@@ -1,4 +1,4 @@
-"""The double lane change (C2, C2-fixed): config and scenario on the shared core.
+"""The lane changes (C2, C2-fixed, and the N-car C3, C4): config and scenario on the shared core.
 
 Paper rules (Section IV-B): two cars; each episode picks a pair of non-adjacent goal
 lanes at the right end; the bottom car starts in the bottom-left quarter and goes to the
@@ -21,6 +21,37 @@ Decisions the paper leaves open (all config, fields of :class:`LaneChangeConfig`
   centre of the upper goal lane (so they swap lanes), x = ``start_x_min`` + U(0,
   ``start_x_range``);
 * dt = 0.1, episodes truncated after ``max_steps`` = 200 steps.
+
+N cars, one definition (:class:`CarSpec`, the config field ``cars``): a fixed-start variant
+is a list of cars, each with a name, a start lane, a goal lane and a start x range; a car
+starts at rest on the centre of its start lane, heading +x, at x = ``start_x_min`` + U(0,
+``start_x_range``) (the car's own values, or the config's when left out), and its goal is the
+centre of its goal lane at ``x = road_length - goal_inset``. Rules (named errors): at least
+two cars, distinct names, lanes in ``[0, lanes - 1]``, distinct start lanes, distinct goal
+lanes, goal lane != start lane. Draw order: one ``uniform [count, N]`` of x offsets (so
+C2-fixed, the cars ``bottom`` ``low -> high`` and ``top`` ``high -> low`` of
+``fixed_goal_lanes``, draws exactly what it drew before the list existed). ``cars`` left
+out (None) means the variant's own list:
+
+======== =========================================================== ===================
+variant  cars (name: start lane -> goal lane, 0 = bottom)                why
+======== =========================================================== ===================
+C2-fixed ``bottom`` 0 -> 2, ``top`` 2 -> 0 (from ``fixed_goal_lanes``)   the paper's swap
+C3       ``bottom`` 0 -> 3, ``middle`` 1 -> 2, ``top`` 3 -> 0               every pair crosses
+C4       ``bottom`` 0 -> 3, ``lower`` 1 -> 2, ``upper`` 2 -> 1, ``top`` 3 -> 0  every pair crosses
+======== =========================================================== ===================
+
+Why these goals: interaction is required when two cars must swap their lateral order
+(the one starting lower ends higher), since then their paths cross and, starting within
+one unit of each other along x (``start_x_range`` = 1) and driving to the same goal x, a
+car that ignores the others meets them where the paths cross. C4 reverses the four lanes,
+so all six pairs swap; C3 uses three of the four lanes (the default road) and reverses
+their order, so all three pairs swap (with three lanes a reversal would leave the middle
+car on its own lane, which the rules forbid). ``tests/lanechange/test_lanechange_ncars.py``
+checks the swaps, and that interaction is needed: a goal seeker that ignores the others
+brings every car home when each drives alone (solo mode, own goals) and ends every one of
+200 C3 and 200 C4 episodes with a car-car collision when they drive together
+(``test_interaction_is_required``).
 
 Background traffic (opt-in, off by default): ``traffic`` names a level of the variant's
 scenario file (``lanechange/scenarios/<variant>.toml``, the file the SUMO host reads); the
@@ -51,13 +82,61 @@ from simcore.scenario import Scenario, shared_fields
 from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError
 from simcore.traffic_file import TrafficSpec, load_traffic_spec
 
-VARIANTS = ("C2", "C2-fixed")
+VARIANTS = ("C2", "C2-fixed", "C3", "C4")
+FIXED_START_VARIANTS = ("C2-fixed", "C3", "C4")
+"""The variants whose cars are a :class:`CarSpec` list (all but C2, which draws the paper's random starts)."""
 AGENT_NAMES = ("bottom", "top")
-AGENT_COLOURS = {"bottom": "tab:orange", "top": "tab:blue"}
+"""The agents of C2 and C2-fixed (see :func:`variant_agent_names` for every variant)."""
+AGENT_COLOURS = {
+    "bottom": "tab:orange", "top": "tab:blue", "middle": "tab:green", "lower": "tab:green", "upper": "tab:purple",
+}
+FALLBACK_COLOURS = ("tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+"""Colours of cars whose names :data:`AGENT_COLOURS` does not know, by index."""
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 """The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``)."""
 TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity"})
 """The :class:`LaneChangeConfig` fields that choose the batched traffic (not keys of a scenario file's ``[agents]``)."""
+
+
+@dataclass(frozen=True)
+class CarSpec:
+    """One learned car of a fixed-start lane change: it starts at rest on the centre of
+    ``start_lane``, at x = start_x_min + U(0, start_x_range), and drives to the centre of
+    ``goal_lane`` at the goal x (lanes count from 0 at the bottom; None: the config's value)."""
+
+    name: str = ""
+    start_lane: int = bounded(0, 0, None, doc="lane the car starts on (0 = bottom)")
+    goal_lane: int = bounded(1, 0, None, doc="lane of the car's goal (0 = bottom)")
+    start_x_min: float | None = field(default=None, metadata={"doc": "smallest start x (None: the config's)"})
+    start_x_range: float | None = field(
+        default=None, metadata={"doc": "start x spread along +x (None: the config's)"}
+    )
+
+    def __post_init__(self) -> None:  # the name is checked with the list (a default-built spec has none yet)
+        for key in ("start_x_min", "start_x_range"):
+            value = getattr(self, key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))
+                                      or not math.isfinite(value) or value < 0):
+                raise ValueError(f"config field 'CarSpec.{key}' = {value!r} must be None or a number in [0, inf)")
+
+
+C3_CARS = (CarSpec("bottom", 0, 3), CarSpec("middle", 1, 2), CarSpec("top", 3, 0))
+C4_CARS = (CarSpec("bottom", 0, 3), CarSpec("lower", 1, 2), CarSpec("upper", 2, 1), CarSpec("top", 3, 0))
+VARIANT_CARS: dict[str, tuple[CarSpec, ...]] = {"C3": C3_CARS, "C4": C4_CARS}
+"""The default car lists of the N-car variants (C2-fixed's follow ``fixed_goal_lanes``)."""
+
+
+def variant_agent_names(variant: str) -> tuple[str, ...]:
+    """The default agents of a variant, in index order."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown lanechange variant {variant!r}; choose one of {list(VARIANTS)}")
+    cars = VARIANT_CARS.get(variant)
+    return AGENT_NAMES if cars is None else tuple(car.name for car in cars)
+
+
+def agent_colour(name: str, index: int) -> str:
+    """The matplotlib colour of a car: its name's in :data:`AGENT_COLOURS`, else one by index."""
+    return AGENT_COLOURS.get(name, FALLBACK_COLOURS[index % len(FALLBACK_COLOURS)])
 
 
 def _bicycle() -> KinematicsConfig:
@@ -72,7 +151,9 @@ def _car() -> ShapeConfig:
 class LaneChangeConfig:
     """Every knob of the double lane change (paper units)."""
 
-    variant: str = choice("C2", VARIANTS, doc="C2 (random goal pair and starts) or C2-fixed")
+    variant: str = choice(
+        "C2", VARIANTS, doc="C2 (random goal pair and starts), C2-fixed, C3 or C4 (fixed lanes, start x random)"
+    )
     lanes: int = bounded(4, 3, 12, doc="number of lanes (non-adjacent goal pairs need >= 3)")
     lane_width: float = bounded(1.0, 0.0, None, lo_open=True, doc="lane width")
     road_length: float = bounded(12.0, 1.0, None, doc="road length")
@@ -97,6 +178,11 @@ class LaneChangeConfig:
         default=None, metadata={"doc": "cars see the traffic among their K nearest (None: the file's traffic.observe)"}
     )
     traffic_capacity: int | None = field(default=None, metadata={"doc": "traffic slots per env (None: from the level)"})
+    cars: tuple[CarSpec, ...] | None = field(
+        default=None,
+        metadata={"doc": "fixed-start variants: the cars (name, start_lane, goal_lane, start_x_min, start_x_range); "
+                  "None: the variant's own"},
+    )
     agent_slots: str = choice(
         "shared", ("shared", "fixed"),
         doc="seeing traffic: the K nearest of the other car and the traffic alike (shared), or the other car "
@@ -125,6 +211,73 @@ class LaneChangeConfig:
         half_road = 0.5 * self.lanes * self.lane_width
         if 2 * self.start_margin >= half_road:
             raise ValueError(f"config field 'start_margin' = {self.start_margin} leaves no room in a half road")
+        if self.cars is not None and self.variant not in FIXED_START_VARIANTS:
+            raise ValueError(
+                "config field 'LaneChangeConfig.cars' applies to the fixed-start variants "
+                f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
+            )
+        if self.variant in FIXED_START_VARIANTS:
+            self._check_cars(self.car_list)
+
+    def _check_cars(self, cars: tuple[CarSpec, ...]) -> None:
+        """The rules of a car list (see the module docstring), as named errors."""
+        where = "LaneChangeConfig.cars" if self.cars is not None else f"the {self.variant} cars"
+        if len(cars) < 2:
+            raise ValueError(f"config field 'LaneChangeConfig.cars' must list at least 2 cars, got {len(cars)}")
+        for i, car in enumerate(cars):
+            if not isinstance(car.name, str) or not car.name:
+                raise ValueError(f"config field '{where}[{i}].name' = {car.name!r} must be a non-empty string")
+        names = [car.name for car in cars]
+        if len(set(names)) != len(names):
+            raise ValueError(f"config field 'LaneChangeConfig.cars' names must be distinct, got {names}")
+        goal_x = self.road_length - self.goal_inset
+        for i, car in enumerate(cars):
+            for key in ("start_lane", "goal_lane"):
+                lane = getattr(car, key)
+                if not 0 <= lane < self.lanes:
+                    raise ValueError(
+                        f"config field '{where}[{i}].{key}' = {lane} ({car.name!r}) is out of range; "
+                        f"allowed [0, {self.lanes - 1}] on a road of lanes = {self.lanes}"
+                    )
+            if car.goal_lane == car.start_lane:
+                raise ValueError(
+                    f"config field '{where}[{i}].goal_lane' = {car.goal_lane} ({car.name!r}) must differ from its "
+                    "start_lane: every car changes lanes"
+                )
+            x_min, x_range = self.car_start_x(car)
+            if x_min + x_range >= goal_x:
+                raise ValueError(
+                    f"config field '{where}[{i}].start_x_min' + 'start_x_range' = {x_min + x_range} ({car.name!r}) "
+                    f"must be < the goal x = road_length - goal_inset = {goal_x}"
+                )
+        for key in ("start_lane", "goal_lane"):
+            lanes = [getattr(car, key) for car in cars]
+            if len(set(lanes)) != len(lanes):
+                raise ValueError(f"config field '{where}[*].{key}' values must be distinct, got {lanes}")
+
+    @property
+    def car_list(self) -> tuple[CarSpec, ...]:
+        """The cars of a fixed-start variant (``cars``, or the variant's own list); () for C2."""
+        if self.variant not in FIXED_START_VARIANTS:
+            return ()
+        if self.cars is not None:
+            return self.cars
+        if self.variant == "C2-fixed":
+            low, high = self.fixed_goal_lanes
+            return (CarSpec("bottom", low, high), CarSpec("top", high, low))
+        return VARIANT_CARS[self.variant]
+
+    def car_start_x(self, car: CarSpec) -> tuple[float, float]:
+        """A car's ``(start_x_min, start_x_range)``, the config's where the car leaves them out."""
+        x_min = self.start_x_min if car.start_x_min is None else float(car.start_x_min)
+        x_range = self.start_x_range if car.start_x_range is None else float(car.start_x_range)
+        return x_min, x_range
+
+    @property
+    def agent_names(self) -> tuple[str, ...]:
+        """The cars, in index order."""
+        cars = self.car_list
+        return AGENT_NAMES if not cars else tuple(car.name for car in cars)
 
     @property
     def road_width(self) -> float:
@@ -144,7 +297,7 @@ def goal_pairs(lanes: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class LaneChangeScenario(Scenario):
-    """C2 / C2-fixed as a :class:`~simcore.scenario.Scenario` (agents: bottom, top)."""
+    """A lane change as a :class:`~simcore.scenario.Scenario` (agents: ``config.agent_names``)."""
 
     config: LaneChangeConfig = field(default_factory=LaneChangeConfig)
     traffic_config: TrafficConfig | None = None
@@ -156,7 +309,7 @@ class LaneChangeScenario(Scenario):
         goal_set = np.stack([np.full(config.lanes, goal_x), config.lane_centre(lanes)], axis=1)
         return cls(
             name=config.variant,
-            agent_names=AGENT_NAMES,
+            agent_names=config.agent_names,
             bounds=(0.0, config.road_length, 0.0, config.road_width),
             goal_set=goal_set,
             config=config,
@@ -173,20 +326,31 @@ class LaneChangeScenario(Scenario):
         shape = self.config.shape
         return BatchedTraffic(self.traffic_config, 0.5 * shape.length, 0.5 * shape.width)
 
+    @functools.cached_property
+    def car_layout(self) -> np.ndarray:
+        """``[4, N]`` (fixed-start variants): start x min, start x range, start y, goal y per car (read-only)."""
+        c = self.config
+        cars = c.car_list
+        x = np.array([c.car_start_x(car) for car in cars], dtype=float).reshape(len(cars), 2)
+        start_y = c.lane_centre(np.array([car.start_lane for car in cars]))
+        goal_y = c.lane_centre(np.array([car.goal_lane for car in cars]))
+        layout = np.stack([x[:, 0], x[:, 1], start_y, goal_y])
+        layout.flags.writeable = False
+        return layout
+
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
         """Draw order: C2 -> goal pair index, then x [count, 2], then y [count, 2];
-        C2-fixed -> x offsets [count, 2]."""
+        fixed-start variants (C2-fixed, C3, C4) -> x offsets [count, N]."""
         c = self.config
-        state = np.zeros((count, 2, STATE_DIM))
-        goals = np.zeros((count, 2, 2))
+        n = self.num_agents
+        state = np.zeros((count, n, STATE_DIM))
+        goals = np.zeros((count, n, 2))
         goals[..., X] = self.goal_set[0, X]
-        if c.variant == "C2-fixed":
-            low, high = c.fixed_goal_lanes
-            state[..., X] = c.start_x_min + rng.uniform(0.0, c.start_x_range, size=(count, 2))
-            state[:, 0, Y] = c.lane_centre(low)
-            state[:, 1, Y] = c.lane_centre(high)
-            goals[:, 0, Y] = c.lane_centre(high)
-            goals[:, 1, Y] = c.lane_centre(low)
+        if c.variant in FIXED_START_VARIANTS:
+            x_min, x_range, start_y, goal_y = self.car_layout
+            state[..., X] = x_min + rng.uniform(0.0, x_range, size=(count, n))
+            state[..., Y] = start_y
+            goals[..., Y] = goal_y
             return state, goals
         all_pairs = goal_pairs(c.lanes)
         pairs = all_pairs[rng.integers(len(all_pairs), size=count)]

@@ -1,8 +1,10 @@
-"""R2 / R3 multi-robot navigation on the shared core (unicycle robots, no physics engine).
+"""R2 / R3 / R4 multi-robot navigation on the shared core (unicycle robots, no physics engine).
 
 ================  ==========================================================
 Import            ``import robotnav``
-Agents            R2: ``left``, ``right``; R3: ``left``, ``right``, ``bottom``
+Agents            R2: ``left``, ``right``; R3: ``left``, ``right``, ``bottom``; R4: ``left``,
+                  ``right``, ``bottom``, ``top`` (four robots crossing, each to the goal
+                  opposite its start; see :mod:`robotnav.scenario`)
 Action space      ``Box(-1, 1, (2,))``: normalised acceleration, angular acceleration
 Observation       ``Box(-b, b, (10 + 7 K,), float32)`` with ``b = 2 half_size + 1``: own (6),
                   goal (4), others (7 per slot), see :mod:`simcore.observation`; the
@@ -10,9 +12,9 @@ Observation       ``Box(-b, b, (10 + 7 K,), float32)`` with ``b = 2 half_size + 
 Render modes      ``"rgb_array"``: matplotlib (Agg) frames, see :mod:`robotnav.render`
 Arguments         every field of :class:`robotnav.scenario.RobotNavConfig`, nested tables
                   as dicts (e.g. ``reward={"scale": 3}``); unknown keys raise
-Gymnasium ids     ``robotnav/R2-solo-v0``, ``robotnav/R3-solo-v0`` (one agent, solo;
-                  pass ``agent="left"`` etc.)
-Solo goals        drawn from all three goals (the paper's ``g ~ G``), so about 15 % of
+Gymnasium ids     ``robotnav/R2-solo-v0``, ``robotnav/R3-solo-v0``, ``robotnav/R4-solo-v0``
+                  (one agent, solo; pass ``agent="left"`` etc.)
+Solo goals        drawn from all goals (the paper's ``g ~ G``; R4: four), so about 15 % of
                   solo starts lie within reach of their goal and end at the first step;
                   ``solo_min_goal_distance=0.4`` (opt-in) draws only goals that need
                   driving (see :mod:`robotnav.scenario`)
@@ -34,7 +36,7 @@ from typing import Any
 
 import gymnasium
 
-from robotnav.scenario import AGENT_COLOURS, RobotNavConfig, RobotNavScenario
+from robotnav.scenario import AGENT_COLOURS, VARIANT_AGENTS, RobotNavConfig, RobotNavScenario
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import from_dict
 
@@ -50,7 +52,7 @@ __all__ = [
 
 
 def make_scenario(variant: str = "R3", **config: Any) -> RobotNavScenario:
-    """The R2 / R3 scenario with ``config`` overrides (validated; unknown keys raise)."""
+    """The R2 / R3 / R4 scenario with ``config`` overrides (validated; unknown keys raise)."""
     return RobotNavScenario.from_config(from_dict(RobotNavConfig, {"variant": variant, **config}))
 
 
@@ -61,7 +63,7 @@ def _render(env: BatchedMultiAgentEnv, trails: list[Any]) -> Any:
 
 
 def parallel_env(variant: str = "R3", render_mode: str | None = None, **config: Any) -> Any:
-    """PettingZoo ``ParallelEnv`` of R2 or R3."""
+    """PettingZoo ``ParallelEnv`` of R2, R3 or R4."""
     from simcore.adapters import ParallelView
 
     return ParallelView(
@@ -81,11 +83,11 @@ def single_agent_env(
 def batched_env(
     variant: str = "R3", num_envs: int = 1, *, solo: bool = False, seed: int | None = None, **config: Any
 ) -> BatchedMultiAgentEnv:
-    """Batched training env of R2 or R3."""
+    """Batched training env of R2, R3 or R4."""
     return BatchedMultiAgentEnv(make_scenario(variant, **config), num_envs, solo=solo, seed=seed)
 
 
-for _variant in ("R2", "R3"):
+for _variant in VARIANT_AGENTS:
     _id = f"robotnav/{_variant}-solo-v0"
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point="robotnav:single_agent_env", kwargs={"variant": _variant})

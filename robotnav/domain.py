@@ -20,7 +20,7 @@ from simcore.scenario import Scenario
 
 @dataclass(frozen=True)
 class RobotNavDomain:
-    """R2 and R3 (see :mod:`robotnav`)."""
+    """R2, R3 and R4 (see :mod:`robotnav`)."""
 
     name: str = "robotnav"
     variants: tuple[str, ...] = tuple(VARIANT_AGENTS)

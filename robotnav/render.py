@@ -28,7 +28,7 @@ from matplotlib.lines import Line2D
 from matplotlib.offsetbox import AnchoredOffsetbox, HPacker, TextArea
 from matplotlib.patches import Circle, Rectangle
 
-from robotnav.scenario import AGENT_COLOURS, RobotNavScenario
+from robotnav.scenario import AGENT_COLOURS, RobotNavScenario, start_boxes
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.kinematics import HEADING, X, Y
 from simcore.scenario import Scenario
@@ -93,17 +93,11 @@ class CourseRenderer:
                                         bbox_to_anchor=(0.5, 1.0), bbox_transform=ax.transAxes, borderpad=0.2))
 
     def _draw_start_regions(self, scenario: RobotNavScenario) -> None:
-        c = scenario.config
-        near = -c.half_size + c.start_inset
-        boxes = {
-            "left": (near, -c.start_spread, c.start_depth, 2 * c.start_spread),
-            "right": (-near - c.start_depth, -c.start_spread, c.start_depth, 2 * c.start_spread),
-            "bottom": (-c.start_spread, near, 2 * c.start_spread, c.start_depth),
-        }
+        boxes = dict(zip(scenario.agent_names, start_boxes(scenario.config), strict=True))
         for name, colour in zip(self.agent_names, self.colours, strict=True):
             if name in boxes:
-                x, y, w, h = boxes[name]
-                self.ax.add_patch(Rectangle((x, y), w, h, fc=colour, ec="none", alpha=0.10, zorder=0.5))
+                (x, y), (x_max, y_max) = boxes[name]
+                self.ax.add_patch(Rectangle((x, y), x_max - x, y_max - y, fc=colour, ec="none", alpha=0.10, zorder=0.5))
 
     def draw(self, env: BatchedMultiAgentEnv, trails: list[np.ndarray], env_index: int = 0) -> np.ndarray:
         """An ``[H, W, 3]`` uint8 frame of env ``env_index`` with its ``trails`` (each ``[N, 2]``)."""

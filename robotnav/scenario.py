@@ -1,16 +1,19 @@
-"""R2 and R3 multi-robot navigation: the config and the scenario (starts, goals, course).
+"""R2, R3 and R4 multi-robot navigation: the config and the scenario (starts, goals, course).
 
 The paper fixes three goals (top, left, right) and three start regions (left robot goes
 right, right robot goes left, bottom robot goes up; R2 has no bottom robot), unicycle
-kinematics and walls around the course. What it leaves open is decided here and is
-config (every field of :class:`RobotNavConfig`):
+kinematics and walls around the course. R4 (not in the paper) adds a fourth robot, ``top``,
+that starts at the top and goes down to a fourth goal at the bottom, so all four robots
+cross the centre (each robot's goal is opposite its start; R4's goal set is the four goals
+top, left, right, bottom; R2's and R3's stay the paper's three). What the paper leaves open
+is decided here and is config (every field of :class:`RobotNavConfig`):
 
 * the course is the square ``[-half_size, half_size]^2`` (default 2, so 4 x 4 paper units);
   touching a wall is a collision with the environment;
 * robots are discs of radius 0.15; goals sit ``goal_offset`` (1.6) from the centre on the
-  top, left and right axes;
+  top, left and right axes (R4: and the bottom axis);
 * start regions are boxes ``start_depth`` deep (from ``start_inset`` off the wall inward)
-  and ``2 * start_spread`` wide, centred on the left, right and bottom axes;
+  and ``2 * start_spread`` wide, centred on the left, right and bottom axes (R4: and the top);
 * a robot starts at rest (v = w = 0) heading towards the course centre, plus uniform
   noise of ``start_heading_noise`` radians;
 * dt = 0.1 and episodes are truncated after ``max_steps`` = 150 steps (15 time units;
@@ -40,23 +43,26 @@ from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario, shared_fields
 
-VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom")}
-AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray"}
+VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom"), "R4": ("left", "right", "bottom", "top")}
+AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray", "top": "tab:green"}
 # start placement per role: (depth -> x, across -> x, depth -> y, across -> y, base heading);
 # the left robot starts on the left facing +x, the right one on the right facing -x, the
-# bottom one at the bottom facing +y
+# bottom one at the bottom facing +y, the top one at the top facing -y
 START_ROLES = {
     "left": (1.0, 0.0, 0.0, 1.0, 0.0),
     "right": (-1.0, 0.0, 0.0, 1.0, np.pi),
     "bottom": (0.0, 1.0, 1.0, 0.0, 0.5 * np.pi),
+    "top": (0.0, 1.0, -1.0, 0.0, -0.5 * np.pi),
 }
+GOAL_OF_ROLE = {"left": "right", "right": "left", "bottom": "top", "top": "bottom"}
+"""Each robot's goal: the one opposite its start."""
 
 
 @dataclass(frozen=True)
 class RobotNavConfig:
     """Every knob of the robot navigation course (paper units)."""
 
-    variant: str = choice("R3", tuple(VARIANT_AGENTS), doc="R2 (left, right) or R3 (+ bottom)")
+    variant: str = choice("R3", tuple(VARIANT_AGENTS), doc="R2 (left, right), R3 (+ bottom) or R4 (+ bottom, top)")
     half_size: float = bounded(2.0, 0.5, None, doc="course is [-half_size, half_size]^2")
     goal_offset: float = bounded(1.6, 0.0, None, lo_open=True, doc="goal distance from the centre")
     start_inset: float = bounded(0.25, 0.0, None, doc="start box distance from the wall")
@@ -102,10 +108,15 @@ class RobotNavConfig:
             )
 
 
+GOAL_NAMES = ("top", "left", "right", "bottom")
+"""The goals in goal-set order (R2 and R3 use the first three, R4 all four)."""
+
+
 def goal_layout(config: RobotNavConfig) -> np.ndarray:
-    """``[3, 2]`` the goals: top, left, right."""
+    """``[G, 2]`` the goals: top, left, right (G = 3), and for R4 bottom (G = 4)."""
     g = config.goal_offset
-    return np.array([[0.0, g], [-g, 0.0], [g, 0.0]])
+    goals = np.array([[0.0, g], [-g, 0.0], [g, 0.0], [0.0, -g]])
+    return goals if config.variant == "R4" else goals[:3]
 
 
 def start_boxes(config: RobotNavConfig) -> np.ndarray:
@@ -132,7 +143,7 @@ def guaranteed_goal_distance(config: RobotNavConfig) -> float:
 
 @dataclass(frozen=True)
 class RobotNavScenario(Scenario):
-    """R2 / R3 as a :class:`~simcore.scenario.Scenario`."""
+    """R2 / R3 / R4 as a :class:`~simcore.scenario.Scenario`."""
 
     config: RobotNavConfig = field(default_factory=RobotNavConfig)
 
@@ -150,14 +161,13 @@ class RobotNavScenario(Scenario):
         )
 
     def agent_goals(self) -> np.ndarray:
-        """``[N, 2]`` each robot's fixed goal (left -> right goal, right -> left, bottom -> top)."""
+        """``[N, 2]`` each robot's fixed goal (left -> right goal, right -> left, bottom -> top, top -> bottom)."""
         return self._agent_goals.copy()
 
     @cached_property
     def _agent_goals(self) -> np.ndarray:
-        top, left, right = self.goal_set
-        by_role = {"left": right, "right": left, "bottom": top}
-        goals = np.stack([by_role[a] for a in self.agent_names])
+        by_name = dict(zip(GOAL_NAMES, self.goal_set, strict=False))
+        goals = np.stack([by_name[GOAL_OF_ROLE[a]] for a in self.agent_names])
         goals.flags.writeable = False
         return goals
 

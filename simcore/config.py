@@ -140,6 +140,12 @@ def _coerce(owner: str, name: str, annotation: Any, value: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"config field '{full}' = {value!r} must be a string")
         return value
+    if dataclasses.is_dataclass(annotation) and isinstance(annotation, type):
+        if isinstance(value, annotation):
+            return value
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"config field '{full}' = {value!r} must be a table of keys")
+        return from_dict(annotation, value)
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"config field '{full}' = {value!r} must be a list")
@@ -189,7 +195,7 @@ def to_dict(config: Any) -> dict[str, Any]:
         if dataclasses.is_dataclass(value):
             out[field.name] = to_dict(value)
         elif isinstance(value, tuple):
-            out[field.name] = list(value)
+            out[field.name] = [to_dict(item) if dataclasses.is_dataclass(item) else item for item in value]
         elif value is None:
             continue
         else:

@@ -130,7 +130,7 @@ def test_lanes_count_is_the_number_of_lanes() -> None:
         ({"lanes_count": 2}, r"lanes.*\[3, 12\]"),
         ({"scaling": 10}, r"'scaling' = 10 cannot be changed.*fits the whole road"),
         ({"manual_control": True}, r"'manual_control' = True cannot be changed"),
-        ({"controlled_vehicles": 1}, r"'controlled_vehicles' = 1 cannot be changed.*two learned cars.*it is 2"),
+        ({"controlled_vehicles": 1}, r"'controlled_vehicles' = 1 cannot be changed.*one learned car per agent.*is 2"),
         ({"other_vehicles_type": "highway_env.vehicle.behavior.Nope"}, r"other_vehicles_type.*Vehicle class"),
         ({"neighbour_vehicles_connected_lanes": 1}, r"neighbour_vehicles_connected_lanes.*True or False"),
         ({"observation": "Kinematics"}, r"'observation' must be a dict with a 'type'"),

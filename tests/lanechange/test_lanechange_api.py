@@ -153,7 +153,7 @@ def test_bad_config_gets_a_clear_error(config: dict, match: str) -> None:
 
 def test_bad_arguments_of_the_other_entry_points() -> None:
     with pytest.raises(ConfigError, match="variant"):
-        lanechange.parallel_env("C3")
+        lanechange.parallel_env("C5")
     with pytest.raises(ConfigError, match="screen_height"):
         lanechange.parallel_env("C2", screen_height=1)
     with pytest.raises(ConfigError, match="unknown config key"):
@@ -163,4 +163,4 @@ def test_bad_arguments_of_the_other_entry_points() -> None:
     with pytest.raises(ValueError, match="render_mode"):
         LaneChangeEnv(variant="C2", render_mode="video")
     with pytest.raises(ConfigError, match="variant"):
-        LaneChangeEnv(variant="C4")
+        LaneChangeEnv(variant="C5")

@@ -29,13 +29,23 @@ def vehicle_states(host: LaneChangeEnv) -> np.ndarray:
     return np.array(rows)
 
 
-@pytest.mark.parametrize(("variant", "seed"), [("C2", 3), ("C2-fixed", 11)])
-def test_host_and_twin_give_the_same_trajectories_noise_included(variant: str, seed: int) -> None:
-    env = gymnasium.make(f"lanechange/{variant}-v0", config={"metres_per_unit": 6.0})
+# C3 and C4 without the host's road-user slots (entity_capacity=0): with a provider, the core
+# lists the others of an N >= 3 world differently once a car has left (see
+# test_lanechange_ncars.py::test_host_with_road_user_slots_lists_others_like_the_twin)
+@pytest.mark.parametrize(
+    ("variant", "seed", "host_config"),
+    [("C2", 3, {}), ("C2-fixed", 11, {}), ("C3", 5, {"entity_capacity": 0}), ("C4", 7, {"entity_capacity": 0})],
+)
+def test_host_and_twin_give_the_same_trajectories_noise_included(
+    variant: str, seed: int, host_config: dict[str, int]
+) -> None:
+    env = gymnasium.make(f"lanechange/{variant}-v0", config={"metres_per_unit": 6.0, **host_config})
     host: LaneChangeEnv = env.unwrapped
     twin = lanechange.batched_env(variant, 1, seed=seed)
     assert twin.autoreset
-    actions = np.random.default_rng(seed + 100).uniform(-1.3, 1.3, size=(260, 2, 2))  # some get clipped
+    assert len(host.controlled_vehicles) == twin.num_agents == host.config["controlled_vehicles"]
+    # some actions get clipped
+    actions = np.random.default_rng(seed + 100).uniform(-1.3, 1.3, size=(400, twin.num_agents, 2))
 
     obs, _ = env.reset(seed=seed)
     twin_obs, _ = twin.reset()

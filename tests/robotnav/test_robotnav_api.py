@@ -9,21 +9,23 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import robotnav
+from robotnav.scenario import VARIANT_AGENTS
 
 
-@pytest.mark.parametrize("variant", ["R2", "R3"])
+@pytest.mark.parametrize("variant", ["R2", "R3", "R4"])
 def test_parallel_api(variant: str) -> None:
     env = robotnav.parallel_env(variant)
     parallel_api_test(env, num_cycles=200)
-    assert env.possible_agents == (["left", "right"] if variant == "R2" else ["left", "right", "bottom"])
+    assert env.possible_agents == list(VARIANT_AGENTS[variant])
+    assert env.possible_agents[:2] == ["left", "right"] and len(env.possible_agents) == int(variant[1])
 
 
-@pytest.mark.parametrize("variant", ["R2", "R3"])
+@pytest.mark.parametrize("variant", ["R2", "R3", "R4"])
 def test_parallel_seed(variant: str) -> None:
     parallel_seed_test(lambda: robotnav.parallel_env(variant), num_cycles=100)
 
 
-@pytest.mark.parametrize("variant", ["R2", "R3"])
+@pytest.mark.parametrize("variant", ["R2", "R3", "R4"])
 def test_parallel_same_seed_same_episode_different_seed_different(variant: str) -> None:
     def episode(seed: int) -> list[dict[str, np.ndarray]]:
         env = robotnav.parallel_env(variant)
@@ -41,12 +43,12 @@ def test_parallel_same_seed_same_episode_different_seed_different(variant: str) 
     assert not np.array_equal(a[0]["left"], c[0]["left"])
 
 
-@pytest.mark.parametrize("variant", ["R2", "R3"])
+@pytest.mark.parametrize("variant", ["R2", "R3", "R4"])
 def test_single_agent_check_env(variant: str) -> None:
     check_env(robotnav.single_agent_env(variant, agent="right"), skip_render_check=True)
 
 
-@pytest.mark.parametrize("variant", ["R2", "R3"])
+@pytest.mark.parametrize("variant", ["R2", "R3", "R4"])
 def test_registered_ids(variant: str) -> None:
     env = gymnasium.make(f"robotnav/{variant}-solo-v0", render_mode="rgb_array")
     check_env(env.unwrapped)  # includes the render checks

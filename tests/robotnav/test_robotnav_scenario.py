@@ -67,7 +67,7 @@ def test_config_overrides_reach_the_scenario() -> None:
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
-        ({"variant": "R4"}, r"'RobotNavConfig.variant' = 'R4' is not allowed; choose one of \['R2', 'R3'\]"),
+        ({"variant": "R5"}, r"'RobotNavConfig.variant' = 'R5' is not allowed; choose one of \['R2', 'R3', 'R4'\]"),
         ({"speed": 1}, r"unknown config key\(s\) \['speed'\] for RobotNavConfig"),
         ({"half_size": 0.1}, r"'RobotNavConfig.half_size' = 0.1 is out of range; allowed \[0.5, inf\)"),
         ({"max_steps": "10"}, "'RobotNavConfig.max_steps' = '10' must be an integer"),
