@@ -18,7 +18,24 @@ process, so both see the same machine load; it prints both rates and their ratio
 
     python benchmarks/env_throughput.py                      # the README table
     python benchmarks/env_throughput.py --envs R3 --num-envs 1024 --repeats 9
+    python benchmarks/env_throughput.py --envs C2-fixed C3 C4 --num-envs 1 1024   # the N-car lane changes
     python benchmarks/env_throughput.py --against 416751d    # speed-up over a revision
+
+Any env name of ``simcore.registry`` works (``--envs C4 R4``). The N-car variants, measured
+2026-12-15 (``--envs C2-fixed C3 C4 --num-envs 1 1024 --repeats 5``, then ``--envs R3 R4
+--num-envs 1024 --repeats 5``; the machine shared with a full-protocol timing run and
+another engineer's jobs, load average 6.8-7.3 on 2 cores, so wall-clock rates were half the
+per-CPU-second ones), agent-steps per CPU second at 1024 envs, median of 5 blocks:
+
+======== ====== ============ ==========================================
+env      agents agent-steps/s  note
+======== ====== ============ ==========================================
+C2-fixed 2      1,231,957    baseline of the same run
+C3       3      1,287,230
+C4       4      1,260,340    target >= 1,000,000 (issue 13): met
+R3       3      1,402,075
+R4       4      1,234,847
+======== ====== ============ ==========================================
 """
 
 from __future__ import annotations
