@@ -1,15 +1,16 @@
-"""The double lane change hosted in SUMO with background traffic, and scenario files.
+"""The lane changes (C2, C2-fixed, C3, C4) hosted in SUMO with background traffic, and scenario files.
 
 ================  ==========================================================
 Import            ``import sumo_scenarios`` (never needs SUMO; SUMO is imported when
                   an env first resets)
-Scenarios         shipped: ``C2``, ``C2-fixed`` (``lanechange/scenarios/*.toml``); or
+Scenarios         shipped: ``C2``, ``C2-fixed``, ``C3``, ``C4`` (``lanechange/scenarios/*.toml``); or
                   a path to your own ``.toml`` (format: ``sumo_scenarios/README.md``)
 Traffic levels    ``none``, ``light``, ``medium`` (about 20 vehicles), ``heavy``
-Agents            ``bottom``, ``top`` (the learned cars)
+Agents            the learned cars of the file's lane change (C2: ``bottom``, ``top``;
+                  C4: ``bottom``, ``lower``, ``upper``, ``top``), SUMO ids ``learned.<agent>``
 Action space      ``Box(-1, 1, (2,))``: normalised acceleration, steering rate
 Observation       ``Box(-b, b, (10 + 7 K,))``: own (6), goal (4), others (7 per slot),
-                  the lane change's layout (:mod:`simcore.observation`), K = 1
+                  the lane change's layout (:mod:`simcore.observation`), K = N - 1
 Arguments         ``scenario``, ``traffic``, ``backend`` (``"libsumo"`` or ``"traci"``),
                   ``gui`` (TraCI only: open ``sumo-gui``), ``cache_dir`` (generated
                   networks), and overrides: LaneChangeConfig fields (``max_steps=100``,

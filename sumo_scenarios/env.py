@@ -1,4 +1,4 @@
-"""The SUMO-hosted double lane change: a PettingZoo ``ParallelEnv`` with background traffic.
+"""The SUMO-hosted lane changes (C2, C2-fixed, C3, C4): a PettingZoo ``ParallelEnv`` with background traffic.
 
 A thin bridge around the one world step: the env is the core's PettingZoo view
 (:class:`simcore.adapters.ParallelView`) of a one-env
@@ -32,11 +32,14 @@ Random draws: the world's generator in the batched env's order; SUMO's own seed 
 episode comes from a second generator seeded from the same seed (``[seed,
 TRAFFIC_SEED_STREAM]``), so traffic never shifts the learned cars' draws.
 
-Others part: with ``traffic.observe = false`` (default) it holds the other learned car
-(K = 1), the layout the policies were trained on; traffic is not observed (but collides).
-With ``observe = true`` it holds the K nearest road users among the other learned car and
-the traffic (K = ``num_observed_others``, default 1), the core's entity observation;
-traffic vehicles have ``w = 0``.
+Others part: with ``traffic.observe = false`` (default) it holds the other learned cars
+(K = N - 1: 1 for C2, 3 for C4), the layout the policies were trained on; traffic is not
+observed (but collides). With ``observe = true`` it holds the K nearest road users among
+the other learned cars and the traffic (K = ``num_observed_others``, default N - 1), the
+core's entity observation; traffic vehicles have ``w = 0``.
+
+Learned cars: one SUMO vehicle per agent of the scenario file's lane change, id
+``learned.<agent>`` (:func:`vehicle_ids`), of vType ``learned_<agent>``.
 
 Measurements for evaluation (see :mod:`evaluation.sumo.safety`): :attr:`traffic` holds
 this step's traffic vehicles (paper units, plus desired speeds in m/s) and
@@ -68,7 +71,15 @@ from sumo_scenarios.scenario_file import ScenarioFile
 TRAFFIC_SEED_STREAM = 0x5C3D0
 """Second word of the seed of the generator that draws SUMO's per-episode seeds."""
 
-VEHICLE_IDS = tuple(f"learned.{agent}" for agent in AGENT_NAMES)
+
+
+def vehicle_ids(agent_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The SUMO vehicle ids of the learned cars, one per agent: ``learned.<agent>``."""
+    return tuple(f"learned.{agent}" for agent in agent_names)
+
+
+VEHICLE_IDS = vehicle_ids(AGENT_NAMES)
+"""The learned cars' SUMO ids of C2 and C2-fixed (an env's own: :attr:`SumoTraffic.vehicle_ids`)."""
 
 
 @dataclass
@@ -138,6 +149,7 @@ class SumoTraffic(EntityProvider):
     ) -> None:
         self.scenario_file = scenario
         self.lane = lane
+        self.vehicle_ids = vehicle_ids(lane.agent_names)
         self.capacity = capacity
         self.observed = scenario.traffic.observe
         self.sim = simulation
@@ -209,7 +221,7 @@ class SumoTraffic(EntityProvider):
         sim = self.sim
         try:
             for i in np.flatnonzero(gone):
-                sim.api.vehicle.remove(VEHICLE_IDS[i])
+                sim.api.vehicle.remove(self.vehicle_ids[i])
                 self.in_sumo[i] = False
         except sim.exceptions as error:
             raise sim.error(error, "removing finished cars") from error
@@ -243,11 +255,11 @@ class SumoTraffic(EntityProvider):
         for i, ((x, y, _, _, h), place) in enumerate(zip(self._cars.tolist(), rows.tolist(), strict=True)):
             if place:
                 fx, fy = (x + hl * math.cos(h)) * m, (y + hl * math.sin(h)) * m
-                api.vehicle.moveToXY(VEHICLE_IDS[i], "", -1, fx, fy, 90.0 - math.degrees(h), keepRoute=2)
+                api.vehicle.moveToXY(self.vehicle_ids[i], "", -1, fx, fy, 90.0 - math.degrees(h), keepRoute=2)
 
     def _insert_learned(self, api: Any) -> None:
         for i, agent in enumerate(self.lane.agent_names):
-            api.vehicle.add(VEHICLE_IDS[i], ROUTE, typeID=f"learned_{agent}", depart="now", departSpeed="0")
+            api.vehicle.add(self.vehicle_ids[i], ROUTE, typeID=f"learned_{agent}", depart="now", departSpeed="0")
         self.in_sumo[:] = True
         self._place_learned(api, self.in_sumo)
 
@@ -345,7 +357,8 @@ DEFAULT_ENTITY_CAPACITY = 128
 
 
 class SumoLaneChangeEnv(ParallelView):
-    """C2 / C2-fixed hosted in SUMO with background traffic (see the module docstring)."""
+    """A lane change (C2, C2-fixed, C3, C4: one SUMO vehicle per learned car) hosted in SUMO with
+    background traffic (see the module docstring)."""
 
     def __init__(
         self,
@@ -368,10 +381,10 @@ class SumoLaneChangeEnv(ParallelView):
         self.lane = scenario.lanechange_scenario()
         self.observe_traffic = scenario.traffic.observe
         if self.observe_traffic and self.lane.num_observed_others is None:
-            # K = 1 by default: the other car's slot, now shared with the nearest vehicle
+            # K = N - 1 by default: the other cars' slots, now shared with the nearest vehicles
             import dataclasses
 
-            self.lane = dataclasses.replace(self.lane, num_observed_others=1)
+            self.lane = dataclasses.replace(self.lane, num_observed_others=self.lane.num_agents - 1)
         sim = Simulation(backend, gui=gui)  # checks backend and gui before any file is written
         step_length = self.lane.kinematics.dt * scenario.units.seconds_per_unit
         # sumo-gui plays in real time (its --delay is the wall time per step, in ms)
@@ -500,8 +513,9 @@ class SumoLaneChangeEnv(ParallelView):
         api = self.simulation.api
         m, hl = self.scenario_file.units.metres_per_unit, self._half_length
         for i in np.flatnonzero(self.in_sumo):
-            fx, fy = api.vehicle.getPosition(VEHICLE_IDS[i])
-            h = math.radians(90.0 - api.vehicle.getAngle(VEHICLE_IDS[i]))
+            vid = self.provider.vehicle_ids[i]
+            fx, fy = api.vehicle.getPosition(vid)
+            h = math.radians(90.0 - api.vehicle.getAngle(vid))
             out[i] = (fx / m - hl * math.cos(h), fy / m - hl * math.sin(h))
         return out
 

@@ -18,7 +18,7 @@ the middle of the edge ``road``, which starts ``upstream`` before it and ends
 ``downstream`` after it; SUMO lane ``i`` (0 = rightmost, at the bottom when driving
 east) is the paper's lane ``i``.
 
-Routes (per level): the vTypes of the two learned cars (``learned_<agent>``, moved by
+Routes (per level): the vTypes of the learned cars (``learned_<agent>``, one per car, moved by
 TraCI, no randomness), the traffic vTypes and their ``vTypeDistribution`` ``traffic``,
 the route ``road``, initial vehicles at ``depart=0`` placed by SUMO at random free
 positions of each lane (``density x road length``, when the level ``populate``s), and
@@ -38,6 +38,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
+from lanechange.scenario import agent_colour
 from simcore.config import to_dict
 from sumo_scenarios.backend import SumoError, sumo_environment, sumo_tool
 from sumo_scenarios.scenario_file import ScenarioFile
@@ -49,6 +50,16 @@ EDGE = "road"
 ROUTE = "road"
 TRAFFIC_DISTRIBUTION = "traffic"
 LEARNED_COLOURS = {"bottom": "1,0.5,0", "top": "0.12,0.47,0.71"}  # matplotlib tab:orange, tab:blue
+
+
+def learned_colour(name: str, index: int) -> str:
+    """SUMO's ``r,g,b`` of a learned car: C2's two exactly as before, others from the car's
+    matplotlib colour (:func:`lanechange.scenario.agent_colour`)."""
+    if name in LEARNED_COLOURS:
+        return LEARNED_COLOURS[name]
+    from matplotlib.colors import to_rgb
+
+    return ",".join(f"{c:.3g}" for c in to_rgb(agent_colour(name, index)))
 FLOW_END = 1.0e7  # s: flows run for the whole simulation
 
 
@@ -90,7 +101,8 @@ def network_key(scenario: ScenarioFile) -> str:
     relevant = {
         "units": content["units"],
         "road": content["road"],
-        "agents": {"shape": content["agents"]["shape"], "kinematics": content["agents"]["kinematics"]},
+        "agents": {"shape": content["agents"]["shape"], "kinematics": content["agents"]["kinematics"],
+                   "names": list(scenario.lane_change.agent_names)},
         "traffic": content["traffic"],
         "sumo": content["sumo"],
         "sumo_version": sumo_version(),
@@ -198,7 +210,7 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
     m = units.metres_per_unit
     root = ET.Element("routes")
     accel = lane.kinematics.max_acceleration * m / units.seconds_per_unit**2
-    for agent, colour in LEARNED_COLOURS.items():
+    for index, agent in enumerate(lane.agent_names):
         ET.SubElement(
             root,
             "vType",
@@ -212,7 +224,7 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
             decel=_num(accel),
             sigma="0",
             speedDev="0",
-            color=colour,
+            color=learned_colour(agent, index),
         )
     for vtype in scenario.vehicle_types:
         ET.SubElement(root, "vType", _vtype_attributes(vtype))

@@ -25,21 +25,35 @@ from sumo_scenarios.network import ROUTE
 TOL = 1e-9
 
 
-def actions_for(seed: int, steps: int) -> np.ndarray:
+def actions_for(seed: int, steps: int, cars: int = 2) -> np.ndarray:
     """Mostly forward actions with steering, some outside the box (clipped)."""
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1.2, 1.2, size=(steps, 2, 2))
+    actions = rng.uniform(-1.2, 1.2, size=(steps, cars, 2))
     actions[..., 0] = np.abs(actions[..., 0])
     return actions
 
 
-@pytest.mark.parametrize(("backend", "variant", "seed"), [("libsumo", "C2", 7), ("traci", "C2-fixed", 3)])
+# C3 and C4: the twin gets an entity provider with no entities, as the SUMO host always has
+# one; the core lists the others of N >= 3 cars differently with and without a provider once
+# a car has left (tests/lanechange/test_lanechange_ncars.py, the xfail test)
+@pytest.mark.parametrize(
+    ("backend", "variant", "seed"), [("libsumo", "C2", 7), ("traci", "C2-fixed", 3), ("libsumo", "C3", 5),
+                                     ("libsumo", "C4", 4)],
+)
 def test_sumo_host_matches_the_batched_twin_without_traffic(
     backend: str, variant: str, seed: int, cache_dir: Path
 ) -> None:
     env = sumo_scenarios.parallel_env(variant, traffic="none", backend=backend, cache_dir=str(cache_dir))
-    twin = env.scenario_file.batched_env(1)
-    twin.autoreset = False
+    if env.lane.num_agents == 2:
+        twin = env.scenario_file.batched_env(1)
+        twin.autoreset = False
+    else:
+        shape = env.lane.shape
+        no_entities = ConstantVelocityEntities(
+            np.zeros((0, 5)), 0.5 * shape.length, 0.5 * shape.width, env.lane.kinematics.dt, capacity=4, observed=False
+        )
+        twin = BatchedMultiAgentEnv(env.lane, 1, autoreset=False, entities=no_entities)
+    assert env.possible_agents == list(env.lane.agent_names) and len(env.provider.vehicle_ids) == env.lane.num_agents
     try:
         compared = 0
         for episode_seed in (seed, seed + 1, seed + 2):
@@ -47,7 +61,7 @@ def test_sumo_host_matches_the_batched_twin_without_traffic(
             twin.reset(seed=episode_seed)
             np.testing.assert_array_equal(env.obs, twin.obs)
             np.testing.assert_allclose(env.sumo_positions(), twin.state[0, :, :2], rtol=0, atol=TOL)
-            for action in actions_for(episode_seed, 200):
+            for action in actions_for(episode_seed, 200, twin.num_agents):
                 batch = np.where(twin.active[0][:, None], action, 0.0)[None]
                 _, rewards, terminated, truncated, _ = env.step(
                     {a: action[i] for i, a in enumerate(env.possible_agents) if a in env.agents}

@@ -14,7 +14,7 @@ from sumo_scenarios.scenario_file import SCENARIO_DIR, parse_scenario, read_scen
 
 
 def test_shipped_scenarios_define_the_four_levels_and_the_lane_change_defaults() -> None:
-    assert shipped_scenarios() == ("C2", "C2-fixed")
+    assert shipped_scenarios() == ("C2", "C2-fixed", "C3", "C4")
     for name in shipped_scenarios():
         sf = load_scenario(name)
         assert sf.name == name
@@ -121,8 +121,8 @@ def test_syntax_errors_and_unknown_names_are_clear(tmp_path: Path) -> None:
     bad.write_text("name = \n")
     with pytest.raises(ScenarioFileError, match="TOML syntax"):
         load_scenario(bad)
-    with pytest.raises(ValueError, match=r"unknown scenario 'C3'.*\['C2', 'C2-fixed'\]"):
-        load_scenario("C3")
+    with pytest.raises(ValueError, match=r"unknown scenario 'C5'.*\['C2', 'C2-fixed', 'C3', 'C4'\]"):
+        load_scenario("C5")
     with pytest.raises(FileNotFoundError):
         load_scenario(tmp_path / "missing.toml")
     sf = load_scenario("C2")
