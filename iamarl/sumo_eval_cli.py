@@ -2,8 +2,8 @@
 
 ``iamarl sumo-eval RUN --traffic medium --episodes 200`` loads the run's final policies
 (``trainers.policy.load_run``, imported only here), builds the run's scenario (the shipped
-scenario file of its env, ``C2`` or ``C2-fixed``, with the run's ``env_config`` applied;
-or ``--scenario FILE``) and evaluates them at each traffic level
+scenario file of its env, ``C2``, ``C2-fixed``, ``C3`` or ``C4``, with the run's ``env_config``
+applied; or ``--scenario FILE``, checked against the run: :func:`run_scenario`) and evaluates them at each traffic level
 (:mod:`evaluation.sumo.levels`). ``--traffic all`` sweeps every level of the file;
 ``--traffic light,heavy`` picks some. Results go to ``RUN/sumo_eval/`` (or ``--out``):
 ``sumo_eval.md`` (printed too), ``.csv``, ``.json``, ``sumo_eval_episodes.csv`` and the
@@ -36,9 +36,9 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "sumo-eval",
         help="evaluate trained lane-change policies in SUMO traffic",
-        description="Run a trained C2 / C2-fixed run's final policies in SUMO background traffic and report "
-        "success, collisions by kind, minimum gap and time-to-collision, traffic speed and the delay the "
-        "learned cars impose, per traffic level (table + plots).",
+        description="Run a trained lane-change run's (C2, C2-fixed, C3, C4) final policies in SUMO background "
+        "traffic and report success, collisions by kind, minimum gap and time-to-collision, traffic speed and the "
+        "delay the learned cars impose, per traffic level (table + plots).",
     )
     p.add_argument("run", help="run folder (as written by `iamarl train`)")
     p.add_argument(
@@ -57,7 +57,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--cache-dir", default=None, help="SUMO network cache (default: $IAMARL_SUMO_CACHE, else "
                         "$XDG_CACHE_HOME/iamarl/sumo, else ~/.cache/iamarl/sumo)")
     p.add_argument("--allow-scenario-mismatch", action="store_true",
-                   help="evaluate even if the scenario's road or cars differ from the run's (a warning names them)")
+                   help="evaluate even if the scenario's road, goals or observation differ from the run's (a "
+                        "warning names them; another number of cars or observation size stays an error)")
     p.add_argument("--film", metavar="LEVEL", default=None,
                    help="also film one episode at this level (the first successful of 10 seeds from --seed): "
                         "OUT/sumo-LEVEL-filmstrip.png and OUT/sumo-LEVEL.gif, drawn from the SUMO states")
@@ -94,32 +95,108 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
     return config
 
 
-MATCHED_FIELDS = ("variant", "lanes", "lane_width", "road_length", "goal_inset", "fixed_goal_lanes", "kinematics",
-                  "shape", "num_observed_others", "observation_radius", "agent_slots")
-"""Lane-change fields a SUMO scenario must share with the run's training env (road, goals, cars, observation)."""
+MATCHED_FIELDS = ("variant", "agent_names", "car_list", "lanes", "lane_width", "road_length", "goal_inset",
+                  "fixed_goal_lanes", "kinematics", "shape", "observed_others", "observation_radius", "agent_slots",
+                  "observe_traffic")
+"""What a SUMO scenario must share with the run's training env: the cars (their number and
+names, start and goal lanes), the road, the goals, the car model and the observation layout
+(K, the radius, the agent slots and whether traffic is observed). Attributes of
+``LaneChangeConfig`` (``agent_names``, ``car_list`` and ``observed_others`` are its derived
+properties), except ``observe_traffic``, compared as :func:`observes_traffic` resolves it."""
+
+BLOCKING_FIELDS = frozenset({"agent_names", "observed_others"})
+"""Differences ``--allow-scenario-mismatch`` cannot allow: the run's policies cannot drive
+another number of cars, nor read another observation size."""
+
+FIELD_LABELS = {"observed_others": "num_observed_others (K)", "car_list": "cars", "agent_names": "agents",
+                "observe_traffic": "traffic.observe"}
+"""How a difference names a field (the config field, or the scenario file's key)."""
+
+_ROAD_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length"}
+_CONFIG_FIELDS = frozenset({"cars", "num_observed_others"})
+"""The config fields behind the derived :data:`MATCHED_FIELDS` ``car_list`` and ``observed_others``."""
 
 
-def scenario_mismatches(trained: Any, scenario: Any) -> list[str]:
+def observes_traffic(config: Any, file_observe: bool | None = None) -> bool:
+    """Whether the cars of a lane-change config see traffic: ``observe_traffic``, or when that
+    is None, ``file_observe`` (a scenario file's ``traffic.observe``), or the variant's shipped
+    file's."""
+    if config.observe_traffic is not None:
+        return bool(config.observe_traffic)
+    if file_observe is not None:
+        return bool(file_observe)
+    from lanechange.scenario import shipped_traffic
+
+    return bool(shipped_traffic(config.variant, config.lanes).options.observe)
+
+
+def _value(config: Any, name: str, observe: bool | None) -> Any:
+    return observes_traffic(config, observe) if name == "observe_traffic" else getattr(config, name)
+
+
+def scenario_mismatches(trained: Any, scenario: Any, *, scenario_observe: bool | None = None) -> list[str]:
     """``"field: trained X, scenario Y"`` for every :data:`MATCHED_FIELDS` field that differs
-    between the run's training config and the scenario file's (both ``LaneChangeConfig``)."""
-    return [f"{name}: trained {getattr(trained, name)!r}, scenario {getattr(scenario, name)!r}"
-            for name in MATCHED_FIELDS if getattr(trained, name) != getattr(scenario, name)]
+    between the run's training config and the scenario file's (both ``LaneChangeConfig``;
+    ``scenario_observe``: the file's ``traffic.observe``)."""
+    out = []
+    for name in MATCHED_FIELDS:
+        before, after = _value(trained, name, None), _value(scenario, name, scenario_observe)
+        if before != after:
+            if name == "agent_names":
+                out.append(f"agents: trained {len(before)} {list(before)}, scenario {len(after)} {list(after)}")
+            elif name == "car_list":
+                def lanes(cars: Any) -> str:
+                    return ", ".join(f"{c.name} {c.start_lane} -> {c.goal_lane}" for c in cars) or "C2's random"
+                out.append(f"cars: trained [{lanes(before)}], scenario [{lanes(after)}]")
+            else:
+                out.append(f"{FIELD_LABELS.get(name, name)}: trained {before!r}, scenario {after!r}")
+    return out
+
+
+def stated_fields(table: Mapping[str, Any]) -> set[str]:
+    """The lane-change fields a raw scenario table states itself (``[road]`` lane keys under
+    their config names, ``[agents]`` keys, and ``observe_traffic`` for ``traffic.observe``)."""
+    def part(key: str) -> Mapping[str, Any]:
+        value = table.get(key)
+        return value if isinstance(value, Mapping) else {}
+
+    road, agents, traffic = part("road"), part("agents"), part("traffic")
+    stated = {_ROAD_KEYS[k] for k in road if k in _ROAD_KEYS} | set(agents)
+    if "observe" in traffic:
+        stated.add("observe_traffic")
+    return stated
 
 
 def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None, *,
                  allow_mismatch: bool = False) -> Any:
     """The SUMO scenario file (``scenario_name``, default the run's env) with the observation
     the run was trained with (:func:`sumo_overrides`); a ``ValueError`` naming every
-    :data:`MATCHED_FIELDS` difference (with ``allow_mismatch`` a warning on stderr instead)."""
-    from lanechange import make_scenario as make_lane_change
-    from sumo_scenarios.scenario_file import load_scenario
+    :data:`MATCHED_FIELDS` difference (with ``allow_mismatch`` a warning on stderr instead,
+    except for the :data:`BLOCKING_FIELDS`, which stay errors).
 
-    scenario = load_scenario(scenario_name or run.env_name, sumo_overrides(run.env_config))
+    The run's env config applies to the run's own scenario as it is. A file given by name
+    keeps what it states itself: a road, car or observation field the run's config would
+    override is compared instead (so a five-lane file is not quietly made a four-lane road)."""
+    from lanechange import make_scenario as make_lane_change
+    from sumo_scenarios.scenario_file import load_scenario, read_scenario_table
+
+    overrides = sumo_overrides(run.env_config)
+    if scenario_name is not None:
+        stated = stated_fields(read_scenario_table(scenario_name)[0]) & (set(MATCHED_FIELDS) | _CONFIG_FIELDS)
+        keep = {k: v for k, v in overrides.items() if k not in stated and k != "traffic"}
+        if "observe_traffic" not in stated and "traffic" in overrides:
+            keep["traffic"] = overrides["traffic"]
+        overrides = keep
+    scenario = load_scenario(scenario_name or run.env_name, overrides)
     trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
-    differences = scenario_mismatches(trained, scenario.lane_change)
+    differences = scenario_mismatches(trained, scenario.lane_change, scenario_observe=scenario.traffic.observe)
     if differences:
         said = (f"scenario {scenario.name!r} differs from the road and cars run {str(run_dir)!r} was trained on: "
                 + "; ".join(differences))
+        blocking = [d for d in differences if d.split(":")[0] in {FIELD_LABELS[f] for f in BLOCKING_FIELDS}]
+        if blocking:
+            raise ValueError(said + " (the run's policies cannot drive these cars: "
+                             + "; ".join(blocking) + ", which --allow-scenario-mismatch does not allow)")
         if not allow_mismatch:
             raise ValueError(said + " (pass --allow-scenario-mismatch to evaluate anyway)")
         print(f"warning: {said}", file=sys.stderr)

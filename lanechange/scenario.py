@@ -280,6 +280,11 @@ class LaneChangeConfig:
         return AGENT_NAMES if not cars else tuple(car.name for car in cars)
 
     @property
+    def observed_others(self) -> int:
+        """K, the slots of the others part (``num_observed_others``, or N - 1 when None)."""
+        return len(self.agent_names) - 1 if self.num_observed_others is None else self.num_observed_others
+
+    @property
     def road_width(self) -> float:
         return self.lanes * self.lane_width
 
