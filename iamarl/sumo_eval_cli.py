@@ -104,9 +104,17 @@ names, start and goal lanes), the road, the goals, the car model and the observa
 ``LaneChangeConfig`` (``agent_names``, ``car_list`` and ``observed_others`` are its derived
 properties), except ``observe_traffic``, compared as :func:`observes_traffic` resolves it."""
 
-BLOCKING_FIELDS = frozenset({"agent_names", "observed_others"})
-"""Differences ``--allow-scenario-mismatch`` cannot allow: the run's policies cannot drive
-another number of cars, nor read another observation size."""
+
+
+def blocking_mismatches(trained: Any, scenario: Any) -> list[str]:
+    """The differences ``--allow-scenario-mismatch`` cannot allow: the run's policies cannot
+    drive another number of cars, nor read another observation size (K)."""
+    out = []
+    if len(trained.agent_names) != len(scenario.agent_names):
+        out.append(f"{len(trained.agent_names)} cars trained, {len(scenario.agent_names)} in the scenario")
+    if trained.observed_others != scenario.observed_others:
+        out.append(f"num_observed_others (K): trained {trained.observed_others}, scenario {scenario.observed_others}")
+    return out
 
 FIELD_LABELS = {"observed_others": "num_observed_others (K)", "car_list": "cars", "agent_names": "agents",
                 "observe_traffic": "traffic.observe"}
@@ -155,13 +163,19 @@ def scenario_mismatches(trained: Any, scenario: Any, *, scenario_observe: bool |
 
 def stated_fields(table: Mapping[str, Any]) -> set[str]:
     """The lane-change fields a raw scenario table states itself (``[road]`` lane keys under
-    their config names, ``[agents]`` keys, and ``observe_traffic`` for ``traffic.observe``)."""
+    their config names, ``[agents]`` keys (format 2: ``[learned]`` keys, and ``cars`` and
+    ``variant`` for the ``[[agents]]`` list; a stated ``variant`` states its cars too), and
+    ``observe_traffic`` for ``traffic.observe``)."""
     def part(key: str) -> Mapping[str, Any]:
         value = table.get(key)
         return value if isinstance(value, Mapping) else {}
 
-    road, agents, traffic = part("road"), part("agents"), part("traffic")
+    road, agents, traffic = part("road"), {**part("agents"), **part("learned")}, part("traffic")
     stated = {_ROAD_KEYS[k] for k in road if k in _ROAD_KEYS} | set(agents)
+    if isinstance(table.get("agents"), list):  # format 2: the list of cars
+        stated |= {"cars", "variant"}
+    if "variant" in stated:  # a variant brings its own cars
+        stated.add("cars")
     if "observe" in traffic:
         stated.add("observe_traffic")
     return stated
@@ -172,7 +186,7 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     """The SUMO scenario file (``scenario_name``, default the run's env) with the observation
     the run was trained with (:func:`sumo_overrides`); a ``ValueError`` naming every
     :data:`MATCHED_FIELDS` difference (with ``allow_mismatch`` a warning on stderr instead,
-    except for the :data:`BLOCKING_FIELDS`, which stay errors).
+    except for :func:`blocking_mismatches`, which stay errors).
 
     The run's env config applies to the run's own scenario as it is. A file given by name
     keeps what it states itself: a road, car or observation field the run's config would
@@ -193,7 +207,7 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     if differences:
         said = (f"scenario {scenario.name!r} differs from the road and cars run {str(run_dir)!r} was trained on: "
                 + "; ".join(differences))
-        blocking = [d for d in differences if d.split(":")[0] in {FIELD_LABELS[f] for f in BLOCKING_FIELDS}]
+        blocking = blocking_mismatches(trained, scenario.lane_change)
         if blocking:
             raise ValueError(said + " (the run's policies cannot drive these cars: "
                              + "; ".join(blocking) + ", which --allow-scenario-mismatch does not allow)")

@@ -1,8 +1,11 @@
 """Lane-change scenario files (TOML): the dataclasses, the loader and its validation.
 
 One file describes a lane-change scenario completely (the format is documented, table by
-table, in ``sumo_scenarios/README.md``): the road, the two learned cars (their start
-regions and goal sets through the lane change's rule parameters), the reward and noise
+table, in ``sumo_scenarios/README.md``): the road, the learned cars (format 1: their start
+regions and goal sets through the lane change's rule parameters in ``[agents]``; format 2:
+a list of cars, ``[[agents]]``, each with its start lane, start x range and goal lane, their
+shared settings in ``[learned]``; both map onto :class:`lanechange.scenario.LaneChangeConfig`,
+format 2's list onto its ``cars``), the reward and noise
 constants, the scale between the paper's units and metres, the background traffic
 (vehicle types with their SUMO driver models, and named traffic levels as per-lane
 densities or flows) and a few SUMO options. The same :class:`ScenarioFile` builds
@@ -37,6 +40,7 @@ from typing import Any, TypeVar
 from lanechange.scenario import (
     SCENARIO_DIR,
     TRAFFIC_CONFIG_FIELDS,
+    CarSpec,
     LaneChangeConfig,
     LaneChangeScenario,
     level_traffic_config,
@@ -58,14 +62,23 @@ from simcore.traffic_file import (
 )
 
 __all__ = [
-    "FORMAT_VERSION", "SCENARIO_DIR", "TRAFFIC_LEVELS", "RoadTrafficConfig", "ScenarioFile", "ScenarioFileError",
-    "SumoConfig", "TrafficLevelConfig", "TrafficOptions", "UnitsConfig", "VehicleTypeConfig", "apply_overrides",
-    "load_scenario", "parse_scenario", "read_scenario_table", "scenario_path", "shipped_scenarios",
+    "FORMATS", "FORMAT_VERSION", "SCENARIO_DIR", "TRAFFIC_LEVELS", "RoadTrafficConfig", "ScenarioFile",
+    "ScenarioFileError", "SumoConfig", "TrafficLevelConfig", "TrafficOptions", "UnitsConfig", "VehicleTypeConfig",
+    "apply_overrides", "load_scenario", "parse_scenario", "read_scenario_table", "scenario_path", "shipped_scenarios",
 ]
 
 T = TypeVar("T")
 
 FORMAT_VERSION = 1
+"""The format of the normalised content (:meth:`ScenarioFile.to_dict`, the content hash):
+format 1's tables, whatever format the file was written in, so a file's identity does not
+change with the format it is written in."""
+FORMATS = (1, 2)
+"""The formats this version reads: 1 (``[agents]``: the lane change's car rules) and 2
+(``[[agents]]``: a list of learned cars, their shared settings in ``[learned]``)."""
+CAR_KEYS = tuple(f.name for f in dataclasses.fields(CarSpec))
+"""The keys of one ``[[agents]]`` table (format 2)."""
+REQUIRED_CAR_KEYS = ("name", "start_lane", "goal_lane")
 TRAFFIC_LEVELS = ("none", "light", "medium", "heavy")
 """The levels every shipped scenario defines (user files may define any names)."""
 
@@ -218,7 +231,8 @@ _LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "rewa
 _AGENT_KEYS = (
     frozenset(f.name for f in dataclasses.fields(LaneChangeConfig)) - _LANE_FROM_OTHER_TABLES - TRAFFIC_CONFIG_FIELDS
 )
-TOP_LEVEL_KEYS = ("format", "name", "description", "units", "road", "agents", "reward", "noise", "traffic", "sumo")
+TOP_LEVEL_KEYS = ("format", "name", "description", "units", "road", "agents", "learned", "reward", "noise", "traffic",
+                  "sumo")
 
 
 def shipped_scenarios() -> tuple[str, ...]:
@@ -254,7 +268,7 @@ def read_scenario_table(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> ScenarioFile:
-    """Load and validate a shipped scenario (``"C2"``, ``"C2-fixed"``) or a ``.toml`` path.
+    """Load and validate a shipped scenario (``"C2"``, ``"C2-fixed"``, ``"C3"``, ``"C4"``) or a ``.toml`` path.
 
     ``overrides`` are merged into the file before validation; they take the same keys as
     :func:`apply_overrides`.
@@ -277,16 +291,19 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """Deep-merge ``overrides`` into a raw scenario table.
 
-    Keys may be scenario-file tables (``units``, ``road``, ``agents``, ``reward``,
+    Keys may be scenario-file tables (``units``, ``road``, ``agents``, ``learned``, ``reward``,
     ``noise``, ``traffic``, ``sumo``; merged key by key) or flat
     :class:`~lanechange.scenario.LaneChangeConfig` fields (``max_steps=100``,
-    ``road_length=14``, ``variant="C2-fixed"``), which go where the file keeps them; so the
+    ``road_length=14``, ``variant="C2-fixed"``), which go where the file keeps them (format 2:
+    ``cars`` replaces the ``[[agents]]`` list, the other car fields go to ``[learned]``); so the
     ``env_config`` of a trained lane-change run applies unchanged. Unknown keys are kept
     and reported by the validation.
     """
     out = deep_merge({}, table)
+    listed = isinstance(out.get("agents"), list) or "learned" in out  # format 2
+    settings = "learned" if listed else "agents"
     for key, value in overrides.items():
-        if key in ("units", "road", "agents", "reward", "noise", "traffic", "sumo"):
+        if key in ("units", "road", "agents", "learned", "reward", "noise", "traffic", "sumo"):
             if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
                 out[key] = deep_merge(out[key], value)
             else:
@@ -295,8 +312,10 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
             out.setdefault("road", {})[key] = value
         elif key == "road_length":
             out.setdefault("road", {})["length"] = value
+        elif key == "cars" and listed:
+            out["agents"] = value
         elif key in _AGENT_KEYS:
-            agents = out.setdefault("agents", {})
+            agents = out.setdefault(settings, {})
             if isinstance(value, Mapping) and isinstance(agents.get(key), Mapping):
                 agents[key] = deep_merge(agents[key], value)
             else:
@@ -304,6 +323,61 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
         else:
             out[key] = value
     return out
+
+
+def default_variant(count: int) -> str:
+    """The variant of a format-2 file that lists ``count`` cars and names none: the env name a
+    run of it trains as (2 cars: C2-fixed, 3: C3, 4 or more: C4)."""
+    return {2: "C2-fixed", 3: "C3"}.get(count, "C4")
+
+
+def _agent_table(table: Mapping[str, Any], fmt: Any, c: TableCollector) -> tuple[dict[str, Any], str]:
+    """The :class:`LaneChangeConfig` keys of the learned cars and the table they came from:
+    format 1's ``[agents]``; format 2's ``[learned]`` with the ``[[agents]]`` list as ``cars``
+    (each car checked key by key, as ``agents[i].key``)."""
+    raw = table.get("agents")
+    if fmt != 2:
+        if isinstance(raw, list):
+            c.add("agents", "is a list of cars ([[agents]]), which needs format = 2 (format 1's [agents] is a table)")
+            return {}, "agents"
+        if "learned" in table:
+            c.add("learned", "is format 2's table of the cars' shared settings; format 1 keeps them in [agents]")
+        return dict(c.table(raw, "agents")), "agents"
+    learned = dict(c.table(table.get("learned"), "learned"))
+    if "cars" in learned:
+        c.add("learned.cars", "list the cars as [[agents]] tables")
+        learned.pop("cars")
+    if raw is None:
+        return learned, "learned"
+    if not isinstance(raw, list):
+        c.add("agents", "must be a list of car tables ([[agents]]) in format 2; their shared settings go in [learned]")
+        return learned, "learned"
+    road = table.get("road")
+    lanes = road.get("lanes", LaneChangeConfig().lanes) if isinstance(road, Mapping) else LaneChangeConfig().lanes
+    before = len(c.errors)
+    cars = []
+    for i, entry in enumerate(raw):
+        path = f"agents[{i}]"
+        if not isinstance(entry, Mapping):
+            c.add(path, f"must be a table, got {entry!r}")
+            continue
+        for key in REQUIRED_CAR_KEYS:
+            if key not in entry:
+                c.add(f"{path}.{key}", f"required (each car has {list(REQUIRED_CAR_KEYS)}; optional: "
+                      f"{[k for k in CAR_KEYS if k not in REQUIRED_CAR_KEYS]})")
+        car = c.build(CarSpec, entry, path)
+        if car is None:
+            continue
+        for key in ("start_lane", "goal_lane"):
+            lane = getattr(car, key)
+            if key in entry and isinstance(lanes, int) and not 0 <= lane < lanes:
+                c.add(f"{path}.{key}", f"= {lane} is out of range; allowed [0, {lanes - 1}] on a road of "
+                      f"road.lanes = {lanes}")
+        cars.append(to_dict(car))
+    if len(c.errors) == before:  # the list's own rules (distinct lanes, ...) on whole cars only
+        learned["cars"] = cars
+    learned.setdefault("variant", default_variant(len(raw)))
+    return learned, "learned"
 
 
 def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> ScenarioFile:
@@ -314,9 +388,9 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
     for key in table:
         if key not in TOP_LEVEL_KEYS:
             c.add(key, f"unknown key; allowed top-level keys: {list(TOP_LEVEL_KEYS)}")
-    fmt = table.get("format", FORMAT_VERSION)
-    if fmt != FORMAT_VERSION:
-        c.add("format", f"= {fmt!r} is not supported; this version reads format {FORMAT_VERSION}")
+    fmt = table.get("format", 2 if isinstance(table.get("agents"), list) or "learned" in table else 1)
+    if fmt not in FORMATS or isinstance(fmt, bool):
+        c.add("format", f"= {fmt!r} is not supported; this version reads formats {list(FORMATS)}")
     name = table.get("name")
     if name is None and ID_PATTERN.match(Path(source).stem):  # left out: the file's own name
         name = Path(source).stem
@@ -336,8 +410,8 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
             LaneChangeConfig, {k: v for k, v in road.items() if k in _ROAD_LANE_KEYS}, "road", rename=_ROAD_LANE_KEYS
         )
     )
-    agents = c.table(table.get("agents"), "agents")
-    lane_overrides.update(c.check_keys(LaneChangeConfig, agents, "agents", allowed=_AGENT_KEYS))
+    agents, agents_path = _agent_table(table, fmt, c)
+    lane_overrides.update(c.check_keys(LaneChangeConfig, agents, agents_path, allowed=_AGENT_KEYS))
     reward = c.build(RewardConfig, table.get("reward"), "reward")
     noise = c.build(NoiseConfig, table.get("noise"), "noise")
     if reward is not None:
@@ -348,7 +422,7 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
     try:  # cross-field rules, on the fields that passed (bad ones were reported above)
         lane_change = from_dict(LaneChangeConfig, lane_overrides)
     except ValueError as error:
-        c.add("agents", str(error))
+        c.add(agents_path, str(error))
     if lane_change is not None and lane_change.shape.kind != "box":
         c.add("agents.shape.kind", f"= {lane_change.shape.kind!r}: the SUMO host needs cars as boxes ('box')")
 

@@ -109,10 +109,10 @@ def test_road_length_difference_is_named(tmp_path: Path) -> None:
 
 def test_another_number_of_cars_is_an_error_even_when_allowed(capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(ValueError, match=r"agents: trained 2 \['bottom', 'top'\], scenario 4 \['bottom', 'lower', "
-                       r"'upper', 'top'\].*--allow-scenario-mismatch does not allow"):
+                       r"'upper', 'top'\].*cannot drive these cars: 2 cars trained, 4 in the scenario; "
+                       r"num_observed_others \(K\): trained 1, scenario 3, which --allow-scenario-mismatch"):
         run_scenario(fake_run(), "run", "C4", allow_mismatch=True)
-    with pytest.raises(ValueError, match=r"agents: trained 3 .*scenario 2 .*num_observed_others \(K\): trained 2, "
-                       r"scenario 1"):
+    with pytest.raises(ValueError, match=r"agents: trained 3 .*scenario 2 .*3 cars trained, 2 in the scenario"):
         run_scenario(fake_run("C3", cars=3), "run", "C2-fixed", allow_mismatch=True)
     assert "warning" not in capsys.readouterr().err
 
