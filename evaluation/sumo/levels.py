@@ -13,7 +13,7 @@ learned-car starts and goals; SUMO's traffic seed follows from it.
 
 Per level (see :mod:`evaluation.sumo.safety` for the definitions):
 
-* ``success``: share of episodes where both cars reached their goals;
+* ``success``: share of episodes where every learned car reached its goal;
 * ``collision_course`` / ``collision_traffic`` / ``collision_agent``: share of episodes
   where a car left the road / hit a traffic vehicle / hit the other car. An episode counts
   under every kind that happened in it (each car stops at its first collision, but one car

@@ -11,7 +11,7 @@ markdown tables (:mod:`evaluation.markdown`) and figure saving (:mod:`evaluation
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -99,11 +99,18 @@ def write_sumo_report(
     write_json(paths["json"], {"title": title, "ttc_threshold_s": ttc_threshold_s, **(meta or {}),
                                "levels": summaries})  # fmt: skip
     rows = [row for r in results for row in r.rows]
-    write_csv(
-        paths["episodes"], EPISODE_COLUMNS, [[_cell(row.get(c, math.nan)) for c in EPISODE_COLUMNS] for row in rows]
-    )
+    episode_cols = episode_columns(rows)
+    write_csv(paths["episodes"], episode_cols, [[_cell(row.get(c, math.nan)) for c in episode_cols] for row in rows])
     plot_results(results, paths["figure"], title, ttc_threshold_s)
     return paths
+
+
+def episode_columns(rows: Sequence[Mapping[str, Any]]) -> tuple[str, ...]:
+    """:data:`EPISODE_COLUMNS` with one ``reached_<agent>`` column per learned car of the rows
+    (C2's ``reached_bottom``, ``reached_top`` without rows)."""
+    reached = [key for key in rows[0] if key.startswith("reached_")] if rows else ["reached_bottom", "reached_top"]
+    at = EPISODE_COLUMNS.index("reached_bottom")
+    return (*EPISODE_COLUMNS[:at], *reached, *EPISODE_COLUMNS[at + 2:])
 
 
 def _cell(value: Any) -> Any:

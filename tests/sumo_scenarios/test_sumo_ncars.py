@@ -65,3 +65,18 @@ def test_observed_traffic_defaults_to_n_minus_one_slots(cache_dir: Path) -> None
         assert next(iter(obs.values())).shape == (ObservationLayout(2).size,)
     finally:
         env.close()
+
+
+def test_the_episode_table_has_a_reached_column_per_car(tmp_path: Path, cache_dir: Path) -> None:
+    from evaluation.sumo.levels import evaluate_policies
+    from evaluation.sumo.report import write_sumo_report
+
+    class Still:
+        def act(self, obs: np.ndarray, *, deterministic: bool = True) -> np.ndarray:
+            return np.zeros((len(obs), 2))
+
+    sf = sumo_scenarios.load_scenario("C3", {"max_steps": 3})
+    results = evaluate_policies(sf, [Still(), Still(), Still()], ["none"], 1, cache_dir=str(cache_dir), baseline=False)
+    paths = write_sumo_report(results, tmp_path, title="C3")
+    header = paths["episodes"].read_text().splitlines()[0].split(",")
+    assert [c for c in header if c.startswith("reached_")] == ["reached_bottom", "reached_middle", "reached_top"]
