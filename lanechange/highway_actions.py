@@ -6,14 +6,14 @@ continuous action onto the bicycle's inputs.
 * ``{"type": "MultiAgentAction", "action_config": {"type": "PaperAction"}}`` (the default):
   the paper's action per car, normalised ``(acceleration, angular acceleration)`` in
   ``[-1, 1]^2`` (values outside are clipped by the world and counted in
-  ``info["clipped_actions"]``), as a tuple or an array ``[2, 2]``;
+  ``info["clipped_actions"]``), as a tuple or an array ``[N, 2]`` (N cars);
 * ``{"type": "ContinuousAction", ...}``: highway-env's
   :class:`~highway_env.envs.common.action.ContinuousAction`, ``[acceleration, steering]``
   in ``[-1, 1]`` mapped by highway-env onto ``acceleration_range`` (m/s²) and
   ``steering_range`` (front-wheel angle, rad), then by :func:`bicycle_controls` onto the
   bicycle's inputs;
 * a per-car type alone (``PaperAction``, ``ContinuousAction``) drives the first car
-  (``bottom``, highway-env's ``env.vehicle``); the other car keeps its last controls
+  (``bottom``, highway-env's ``env.vehicle``); the other cars keep their last controls
   (zero after a reset: it stays at its start), as highway-env's other controlled vehicles
   keep their last action. ``MultiAgentAction`` of one drives every car
   (:class:`MultiCarAction`, a tuple or an array with one row per car).

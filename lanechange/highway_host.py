@@ -34,7 +34,7 @@ highway-env conventions (the whole mapping: ``docs/highway-env.md``):
   (:mod:`lanechange.highway_actions`); a per-car type alone drives the first car only;
 * ``observation``: by default (``{"type": "MultiAgentObservation", "observation_config":
   {"type": "PaperObservation"}}``) a tuple with one float32 vector per car in the shared
-  layout (:mod:`simcore.observation`: own 6, goal 4, other car 7; the float64 buffer is
+  layout (:mod:`simcore.observation`: own 6, goal 4, 7 per other car; the float64 buffer is
   ``env.unwrapped.world.obs``); highway-env's own ``Kinematics`` and ``OccupancyGrid``
   classes, alone (the first car's) or in its ``MultiAgentObservation``
   (:mod:`lanechange.highway_observations`);

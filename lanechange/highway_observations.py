@@ -5,7 +5,7 @@
 
 * ``{"type": "MultiAgentObservation", "observation_config": {"type": "PaperObservation"}}``
   (the default): the paper's observation (:mod:`simcore.observation`: own 6, goal 4,
-  other car 7), one float32 vector per car, as a tuple (:class:`PaperObservations`);
+  7 per other car), one float32 vector per car, as a tuple (:class:`PaperObservations`);
 * ``{"type": "PaperObservation"}``: the first car's (``bottom``) vector alone
   (:class:`PaperObservation`), as highway-env observes ``env.vehicle``;
 * ``{"type": "Kinematics", ...}`` and ``{"type": "OccupancyGrid", ...}``: highway-env's own
