@@ -90,8 +90,10 @@ AGENT_NAMES = ("bottom", "top")
 AGENT_COLOURS = {
     "bottom": "tab:orange", "top": "tab:blue", "middle": "tab:green", "lower": "tab:green", "upper": "tab:purple",
 }
-FALLBACK_COLOURS = ("tab:red", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
-"""Colours of cars whose names :data:`AGENT_COLOURS` does not know, by index."""
+FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:olive", "tab:pink",
+                    "tab:brown")
+"""Colours of cars whose names :data:`AGENT_COLOURS` does not know, by index (no red: the
+highway-env viewer draws a crashed car red)."""
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 """The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``)."""
 TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity"})
