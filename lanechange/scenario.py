@@ -31,23 +31,20 @@ two cars, distinct names, lanes in ``[0, lanes - 1]``, distinct start lanes, dis
 lanes, goal lane != start lane. Draw order: one ``uniform [count, N]`` of x offsets (so
 C2-fixed, the cars ``bottom`` ``low -> high`` and ``top`` ``high -> low`` of
 ``fixed_goal_lanes``, draws exactly what it drew before the list existed). ``cars`` left
-out (None) means the variant's own list:
+out (None) means the variant's own list (name: start lane -> goal lane, 0 = bottom):
 
-======== =========================================================== ===================
-variant  cars (name: start lane -> goal lane, 0 = bottom)                why
-======== =========================================================== ===================
-C2-fixed ``bottom`` 0 -> 2, ``top`` 2 -> 0 (from ``fixed_goal_lanes``)   the paper's swap
-C3       ``bottom`` 0 -> 3, ``middle`` 1 -> 2, ``top`` 3 -> 0               every pair crosses
-C4       ``bottom`` 0 -> 3, ``lower`` 1 -> 2, ``upper`` 2 -> 1, ``top`` 3 -> 0  every pair crosses
-======== =========================================================== ===================
+* C2-fixed: ``bottom`` 0 -> 2, ``top`` 2 -> 0 (from ``fixed_goal_lanes``; the paper's swap);
+* C3: ``bottom`` 0 -> 3, ``middle`` 1 -> 2, ``top`` 3 -> 0;
+* C4: ``bottom`` 0 -> 3, ``lower`` 1 -> 2, ``upper`` 2 -> 1, ``top`` 3 -> 0.
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
 one unit of each other along x (``start_x_range`` = 1) and driving to the same goal x, a
 car that ignores the others meets them where the paths cross. C4 reverses the four lanes,
-so all six pairs swap; C3 uses three of the four lanes (the default road) and reverses
-their order, so all three pairs swap (with three lanes a reversal would leave the middle
-car on its own lane, which the rules forbid). ``tests/lanechange/test_lanechange_ncars.py``
+so all six pairs swap. C3 puts three cars on the four lanes of the default road (starts 0,
+1, 3; goals 3, 2, 0), so that their order from the bottom is reversed at the goals and all
+three pairs swap (on three lanes a reversal would leave the middle car on its own lane,
+which the rules forbid). ``tests/lanechange/test_lanechange_ncars.py``
 checks the swaps, and that interaction is needed: a goal seeker that ignores the others
 brings every car home when each drives alone (solo mode, own goals) and ends every one of
 200 C3 and 200 C4 episodes with a car-car collision when they drive together
@@ -95,7 +92,7 @@ FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:cy
 """Colours of cars whose names :data:`AGENT_COLOURS` does not know, by index (no red: the
 highway-env viewer draws a crashed car red)."""
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
-"""The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``)."""
+"""The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``, ``C3.toml``, ``C4.toml``)."""
 TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity"})
 """The :class:`LaneChangeConfig` fields that choose the batched traffic (not keys of a scenario file's ``[agents]``)."""
 
@@ -151,7 +148,7 @@ def _car() -> ShapeConfig:
 
 @dataclass(frozen=True)
 class LaneChangeConfig:
-    """Every knob of the double lane change (paper units)."""
+    """Every knob of the lane changes (paper units)."""
 
     variant: str = choice(
         "C2", VARIANTS, doc="C2 (random goal pair and starts), C2-fixed, C3 or C4 (fixed lanes, start x random)"
