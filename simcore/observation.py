@@ -120,22 +120,40 @@ def select_others(
             dy = state[..., slots, Y] - state[..., :, None, Y]
             present = present & (dx * dx + dy * dy <= radius * radius)
         return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
-    nearest, visible = _nearest_visible(state, visible, num_others, state if pool is None else pool, radius)
+    nearest, visible = _nearest_visible(state, visible, num_others, state if pool is None else pool, radius, n)
     nearest.sort(axis=-1)  # listed in pool order
     return nearest, np.take_along_axis(visible, nearest, axis=-1)
 
 
+@lru_cache(maxsize=64)
+def _unseen_rank(n: int, size: int, agents: int) -> np.ndarray:
+    """``[N, size]`` the sort key of a road user an agent does not see: ``inf`` for the other
+    agents (the first ``agents`` of the pool), ``nan`` (sorted after ``inf``) for the agent
+    itself and the entities, so that unseen other agents fill the slots left over before
+    anything else does, as in the agents-only layout where each keeps its own slot."""
+    rank = np.full((n, size), np.nan)
+    rank[:, :agents] = np.inf
+    if agents:
+        rank[np.arange(n), np.arange(n)] = np.nan
+    rank.flags.writeable = False
+    return rank
+
+
 def _nearest_visible(
-    state: np.ndarray, visible: np.ndarray, k: int, pool: np.ndarray, radius: float | None
+    state: np.ndarray, visible: np.ndarray, k: int, pool: np.ndarray, radius: float | None, agents: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``[E, N, k]`` into ``pool`` of each agent's k nearest visible road users
-    (within ``radius``), nearest first, and ``visible`` limited to the radius."""
+    (within ``radius``), nearest first, and ``visible`` limited to the radius. ``agents``:
+    how many road users at the start of ``pool`` are the N agents themselves (0: none);
+    the unseen other agents among them come next, before the agent itself and the unseen
+    entities (:func:`_unseen_rank`)."""
     dx = pool[..., None, :, X] - state[..., :, None, X]
     dy = pool[..., None, :, Y] - state[..., :, None, Y]
     squared = dx * dx + dy * dy
     if radius is not None:
         visible = visible & (squared <= radius * radius)
-    dist = np.where(visible, squared, np.inf)
+    unseen = _unseen_rank(state.shape[-2], pool.shape[-2], agents) if agents else np.inf
+    dist = np.where(visible, squared, unseen)
     return np.argsort(dist, axis=-1, kind="stable")[..., :k], visible
 
 

@@ -185,12 +185,6 @@ def test_pictures_draw_every_car(variant: str) -> None:
     assert not np.array_equal(frames[0], frames[-1])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="simcore.observation.select_others: with an entity provider (here the host's road-user slots, none "
-    "used) and N >= 3 cars, an observer's others are compacted once a car has left, while the agents-only "
-    "path keeps each car's fixed slot; the module promises the same slots (reported to the lead)",
-)
 def test_host_with_road_user_slots_lists_others_like_the_twin() -> None:
     env = gymnasium.make("lanechange/C3-v0")  # entity_capacity 16 (default): a provider with no vehicles
     host: LaneChangeEnv = env.unwrapped

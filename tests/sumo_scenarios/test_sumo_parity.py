@@ -33,9 +33,6 @@ def actions_for(seed: int, steps: int, cars: int = 2) -> np.ndarray:
     return actions
 
 
-# C3 and C4: the twin gets an entity provider with no entities, as the SUMO host always has
-# one; the core lists the others of N >= 3 cars differently with and without a provider once
-# a car has left (tests/lanechange/test_lanechange_ncars.py, the xfail test)
 @pytest.mark.parametrize(
     ("backend", "variant", "seed"), [("libsumo", "C2", 7), ("traci", "C2-fixed", 3), ("libsumo", "C3", 5),
                                      ("libsumo", "C4", 4)],
@@ -44,15 +41,8 @@ def test_sumo_host_matches_the_batched_twin_without_traffic(
     backend: str, variant: str, seed: int, cache_dir: Path
 ) -> None:
     env = sumo_scenarios.parallel_env(variant, traffic="none", backend=backend, cache_dir=str(cache_dir))
-    if env.lane.num_agents == 2:
-        twin = env.scenario_file.batched_env(1)
-        twin.autoreset = False
-    else:
-        shape = env.lane.shape
-        no_entities = ConstantVelocityEntities(
-            np.zeros((0, 5)), 0.5 * shape.length, 0.5 * shape.width, env.lane.kinematics.dt, capacity=4, observed=False
-        )
-        twin = BatchedMultiAgentEnv(env.lane, 1, autoreset=False, entities=no_entities)
+    twin = env.scenario_file.batched_env(1)  # no entity slots: the SUMO host's empty ones list the same others
+    twin.autoreset = False
     assert env.possible_agents == list(env.lane.agent_names) and len(env.provider.vehicle_ids) == env.lane.num_agents
     try:
         compared = 0
