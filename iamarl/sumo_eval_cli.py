@@ -192,6 +192,7 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     keeps what it states itself: a road, car or observation field the run's config would
     override is compared instead (so a five-lane file is not quietly made a four-lane road)."""
     from lanechange import make_scenario as make_lane_change
+    from lanechange.scenario import LaneChangeScenario
     from sumo_scenarios.scenario_file import load_scenario, read_scenario_table
 
     overrides = sumo_overrides(run.env_config)
@@ -202,7 +203,11 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
             keep["traffic"] = overrides["traffic"]
         overrides = keep
     scenario = load_scenario(scenario_name or run.env_name, overrides)
-    trained = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"}).config
+    trained_on = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"})
+    if not isinstance(trained_on, LaneChangeScenario):
+        raise ValueError(f"run {str(run_dir)!r} was trained on the mixture {run.env_name!r}; SUMO evaluates one "
+                         "lane change (C2, C2-fixed, C3, C4), and a mixture run's policies are not yet rebuilt for one")
+    trained = trained_on.config
     differences = scenario_mismatches(trained, scenario.lane_change, scenario_observe=scenario.traffic.observe)
     if differences:
         said = (f"scenario {scenario.name!r} differs from the road and cars run {str(run_dir)!r} was trained on: "

@@ -72,9 +72,18 @@ from typing import Any
 
 import gymnasium
 
-from lanechange.scenario import AGENT_COLOURS, VARIANTS, CarSpec, LaneChangeConfig, LaneChangeScenario
+from lanechange.scenario import (
+    AGENT_COLOURS,
+    MIXTURE_AGENTS,
+    MIXTURES,
+    VARIANTS,
+    CarSpec,
+    LaneChangeConfig,
+    LaneChangeScenario,
+)
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import from_dict
+from simcore.mixture import MixtureScenario, mixture
 
 __all__ = [
     "AGENT_COLOURS",
@@ -89,17 +98,27 @@ __all__ = [
 ]
 
 
-def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario:
-    """The C2 / C2-fixed / C3 / C4 scenario with ``config`` overrides (validated; unknown keys raise)."""
+def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario | MixtureScenario:
+    """The C2 / C2-fixed / C3 / C4 scenario with ``config`` overrides (validated; unknown keys raise),
+    or the mixture ``C-mix`` of C2-fixed, C3 and C4 (``config`` applies to each; :mod:`simcore.mixture`)."""
+    if variant in MIXTURES:
+        parts = [make_scenario(name, **config) for name in MIXTURES[variant]]
+        return mixture(variant, parts, agent_names=MIXTURE_AGENTS)
     return LaneChangeScenario.from_config(from_dict(LaneChangeConfig, {"variant": variant, **config}))
 
 
-def _scenario_and_renderer(variant: str, config: dict[str, Any]) -> tuple[LaneChangeScenario, Any]:
+def _scenario_and_renderer(variant: str, config: dict[str, Any]) -> tuple[LaneChangeScenario | MixtureScenario, Any]:
+    """The scenario and its renderer (None for a mixture, which has no single road to draw)."""
     from lanechange.domain import DOMAIN
     from lanechange.road import split_config
 
     task, host = split_config(config)
     scenario = make_scenario(variant, **task)
+    if isinstance(scenario, MixtureScenario):
+        if host:
+            raise ValueError(f"{variant} is a mixture of tasks and is not drawn; host options {sorted(host)} "
+                             "apply to its components (C2-fixed, C3, C4)")
+        return scenario, None
     return scenario, DOMAIN.renderer(scenario, **host)
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import lanechange
-from lanechange.scenario import AGENT_COLOURS, VARIANTS, variant_agent_names
+from lanechange.scenario import AGENT_COLOURS, MIXTURES, VARIANTS, variant_agent_names
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.domain import RenderFn
 from simcore.scenario import Scenario
@@ -24,7 +24,7 @@ class LaneChangeDomain:
     """C2, C2-fixed, C3 and C4 (see :mod:`lanechange`)."""
 
     name: str = "lanechange"
-    variants: tuple[str, ...] = VARIANTS
+    variants: tuple[str, ...] = VARIANTS + tuple(MIXTURES)
     agent_colours: Mapping[str, str] = field(default_factory=lambda: dict(AGENT_COLOURS))
 
     def make_scenario(self, variant: str, **config: Any) -> Scenario:

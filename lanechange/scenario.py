@@ -84,8 +84,13 @@ FIXED_START_VARIANTS = ("C2-fixed", "C3", "C4")
 """The variants whose cars are a :class:`CarSpec` list (all but C2, which draws the paper's random starts)."""
 AGENT_NAMES = ("bottom", "top")
 """The agents of C2 and C2-fixed (see :func:`variant_agent_names` for every variant)."""
+MIXTURES: dict[str, tuple[str, ...]] = {"C-mix": ("C2-fixed", "C3", "C4")}
+"""Mixture variants (:mod:`simcore.mixture`): every episode one of these tasks, its cars in the
+first of :data:`MIXTURE_AGENTS`' slots (2, 3 or 4 cars on the same road)."""
+MIXTURE_AGENTS = ("car0", "car1", "car2", "car3")
 AGENT_COLOURS = {
     "bottom": "tab:orange", "top": "tab:blue", "middle": "tab:green", "lower": "tab:green", "upper": "tab:purple",
+    "car0": "tab:orange", "car1": "tab:blue", "car2": "tab:green", "car3": "tab:purple",
 }
 FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:olive", "tab:pink",
                     "tab:brown")
@@ -126,9 +131,11 @@ VARIANT_CARS: dict[str, tuple[CarSpec, ...]] = {"C3": C3_CARS, "C4": C4_CARS}
 
 
 def variant_agent_names(variant: str) -> tuple[str, ...]:
-    """The default agents of a variant, in index order."""
+    """The default agents of a variant (or the slots of a mixture variant), in index order."""
+    if variant in MIXTURES:
+        return MIXTURE_AGENTS
     if variant not in VARIANTS:
-        raise ValueError(f"unknown lanechange variant {variant!r}; choose one of {list(VARIANTS)}")
+        raise ValueError(f"unknown lanechange variant {variant!r}; choose one of {list(VARIANTS) + list(MIXTURES)}")
     cars = VARIANT_CARS.get(variant)
     return AGENT_NAMES if cars is None else tuple(car.name for car in cars)
 

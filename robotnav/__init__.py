@@ -36,9 +36,17 @@ from typing import Any
 
 import gymnasium
 
-from robotnav.scenario import AGENT_COLOURS, VARIANT_AGENTS, RobotNavConfig, RobotNavScenario
+from robotnav.scenario import (
+    AGENT_COLOURS,
+    MIXTURE_AGENTS,
+    MIXTURES,
+    VARIANT_AGENTS,
+    RobotNavConfig,
+    RobotNavScenario,
+)
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import from_dict
+from simcore.mixture import MixtureScenario, mixture
 
 __all__ = [
     "AGENT_COLOURS",
@@ -51,8 +59,12 @@ __all__ = [
 ]
 
 
-def make_scenario(variant: str = "R3", **config: Any) -> RobotNavScenario:
-    """The R2 / R3 / R4 scenario with ``config`` overrides (validated; unknown keys raise)."""
+def make_scenario(variant: str = "R3", **config: Any) -> RobotNavScenario | MixtureScenario:
+    """The R2 / R3 / R4 scenario with ``config`` overrides (validated; unknown keys raise), or the
+    mixture ``R-mix`` of R2, R3 and R4 (``config`` applies to each; :mod:`simcore.mixture`)."""
+    if variant in MIXTURES:
+        return mixture(variant, [make_scenario(name, **config) for name in MIXTURES[variant]],
+                       agent_names=MIXTURE_AGENTS)
     return RobotNavScenario.from_config(from_dict(RobotNavConfig, {"variant": variant, **config}))
 
 
@@ -66,9 +78,9 @@ def parallel_env(variant: str = "R3", render_mode: str | None = None, **config: 
     """PettingZoo ``ParallelEnv`` of R2, R3 or R4."""
     from simcore.adapters import ParallelView
 
-    return ParallelView(
-        make_scenario(variant, **config), render_mode=render_mode, render_fn=_render, name=f"robotnav_{variant}_v0"
-    )
+    scenario = make_scenario(variant, **config)
+    render = None if isinstance(scenario, MixtureScenario) else _render  # a mixture is not drawn
+    return ParallelView(scenario, render_mode=render_mode, render_fn=render, name=f"robotnav_{variant}_v0")
 
 
 def single_agent_env(

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import robotnav
-from robotnav.scenario import AGENT_COLOURS, VARIANT_AGENTS
+from robotnav.scenario import AGENT_COLOURS, MIXTURE_AGENTS, MIXTURES, VARIANT_AGENTS
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.domain import RenderFn
 from simcore.scenario import Scenario
@@ -23,15 +23,17 @@ class RobotNavDomain:
     """R2, R3 and R4 (see :mod:`robotnav`)."""
 
     name: str = "robotnav"
-    variants: tuple[str, ...] = tuple(VARIANT_AGENTS)
+    variants: tuple[str, ...] = (*VARIANT_AGENTS, *MIXTURES)
     agent_colours: Mapping[str, str] = field(default_factory=lambda: dict(AGENT_COLOURS))
 
     def make_scenario(self, variant: str, **config: Any) -> Scenario:
         return robotnav.make_scenario(variant, **config)
 
     def agent_names(self, variant: str) -> tuple[str, ...]:
+        if variant in MIXTURES:
+            return MIXTURE_AGENTS
         if variant not in VARIANT_AGENTS:
-            raise ValueError(f"unknown robotnav variant {variant!r}; choose one of {list(VARIANT_AGENTS)}")
+            raise ValueError(f"unknown robotnav variant {variant!r}; choose one of {[*VARIANT_AGENTS, *MIXTURES]}")
         return VARIANT_AGENTS[variant]
 
     def parallel_env(self, variant: str, render_mode: str | None = None, **config: Any) -> Any:

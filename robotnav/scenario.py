@@ -44,7 +44,12 @@ from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario, shared_fields
 
 VARIANT_AGENTS = {"R2": ("left", "right"), "R3": ("left", "right", "bottom"), "R4": ("left", "right", "bottom", "top")}
-AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray", "top": "tab:green"}
+MIXTURES: dict[str, tuple[str, ...]] = {"R-mix": ("R2", "R3", "R4")}
+"""Mixture variants (:mod:`simcore.mixture`): every episode one of these tasks, its robots in
+the first of :data:`MIXTURE_AGENTS`' slots (2, 3 or 4 robots on the same course)."""
+MIXTURE_AGENTS = ("robot0", "robot1", "robot2", "robot3")
+AGENT_COLOURS = {"left": "tab:orange", "right": "tab:blue", "bottom": "tab:gray", "top": "tab:green",
+                 "robot0": "tab:orange", "robot1": "tab:blue", "robot2": "tab:gray", "robot3": "tab:green"}
 # start placement per role: (depth -> x, across -> x, depth -> y, across -> y, base heading);
 # the left robot starts on the left facing +x, the right one on the right facing -x, the
 # bottom one at the bottom facing +y, the top one at the top facing -y
