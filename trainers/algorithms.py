@@ -11,6 +11,11 @@ algorithm       phases (``stage``: folder)                 model of each phase
 ``independent`` 0: the run folder                          full-obs actor and critic
 ==============  =========================================  ==============================
 
+The config's ``ma_module`` (a set module instead of the MLP, :mod:`trainers.set_networks`)
+applies to every model that reads the others; IATRPO's stage 1 reads none and stays an MLP.
+MATRPO's centralised set critic reads each other agent as an element (own + goal, action,
+active flag) instead of its whole observation.
+
 An algorithm says which :class:`Phase` s it trains (one TRPO training of one model each, in
 order), the :class:`~trainers.model_spec.ModelSpec` of each phase's model, where a phase
 comes from a finished run instead of being trained (:class:`Pretrained`), and the policy
@@ -47,7 +52,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from simcore.batched_env import ACTION_DIM
 from simcore.config import ConfigError
 from simcore.observation import ObservationLayout
-from trainers.model_spec import ModelSettings, ModelSpec
+from trainers.model_spec import AGENT_ELEMENT_DIM, ModelSettings, ModelSpec
 
 if TYPE_CHECKING:
     from trainers.config import TrainConfig
@@ -163,7 +168,8 @@ class MATRPO(SinglePhase):
         base: ModelSpec | None = None,
     ) -> ModelSpec:
         full = tuple(range(layout.size))
-        extra = (num_agents - 1) * (layout.size + ACTION_DIM)
+        per_other = AGENT_ELEMENT_DIM if settings.ma_module != "mlp" else layout.size + ACTION_DIM
+        extra = (num_agents - 1) * per_other
         return ModelSpec(num_agents=num_agents, obs_dim=layout.size, actor_cols=full, critic_cols=full,
                          central_critic=num_agents > 1, central_extra=extra, **settings.spec_fields())
 
@@ -206,9 +212,9 @@ class IATRPO(Algorithm):
         base: ModelSpec | None = None,
     ) -> ModelSpec:
         common = {"num_agents": num_agents, "obs_dim": layout.size, **settings.spec_fields()}
-        if stage == 1:
+        if stage == 1:  # reads no others: the SA module is an MLP whatever the MA module
             own_goal = tuple(range(layout.own_and_goal.start, layout.own_and_goal.stop))
-            return ModelSpec(actor_cols=own_goal, critic_cols=own_goal, **common)
+            return ModelSpec(actor_cols=own_goal, critic_cols=own_goal, **{**common, "ma_module": "mlp"})
         if base is None:
             raise ValueError("IATRPO stage 2 needs the stage-1 model spec as base")
         own = tuple(range(layout.own.start, layout.own.stop))

@@ -17,7 +17,8 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
-                          #   squash_mean, obs_clip, normalize_present_only
+                          #   squash_mean, obs_clip, normalize_present_only, ma_module, set_hidden,
+                          #   set_heads, set_pool, share_agents
     [runtime]             # what may change when a run resumes: threads, critic_thread,
                           #   checkpoint_every, tensorboard
 
@@ -47,6 +48,7 @@ import tomli_w
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
 from simcore.registry import ENVIRONMENTS, make_scenario
 from trainers.algorithms import ALGORITHMS
+from trainers.model_spec import MA_MODULES, SET_POOLS
 
 TOP = ""  # the section of the top-level keys (algo, seed)
 SECTION_ORDER = (TOP, "env", "schedule", "trpo", "model", "runtime")  # as config_to_toml writes them
@@ -121,6 +123,16 @@ class TrainConfig:
     normalize_present_only: bool = _in("model", field(default=False, metadata={
         "doc": "normalise each others slot's columns over the rows where the slot holds a road user "
                "(not over empty, all-zero slots)"}))
+    ma_module: str = _in("model", choice("mlp", MA_MODULES, doc=(
+        "the multi-agent module (models that read the others): mlp (the paper's, fixed number of others), "
+        "deepsets or attention (permutation invariant over the present others; docs/set-module.md)")))
+    set_hidden: int = _in("model", bounded(64, 1, 4096, doc="set module: width of the per-other encoder (two "
+                                                            "ReLU layers) and of the pooled vector"))
+    set_heads: int = _in("model", bounded(4, 1, 64, doc="attention: heads (set_hidden must be a multiple)"))
+    set_pool: str = _in("model", choice("max", SET_POOLS, doc="deepsets: pooling over the present others"))
+    share_agents: bool = _in("model", field(default=False, metadata={
+        "doc": "one set of weights (normaliser, log-std) for every agent, trained on all agents' samples; with a "
+               "set module the model runs for any number of agents and others (ActorCritic.for_agents)"}))
     threads: int = _in("runtime", bounded(1, 1, 64, doc="torch intra-op threads"))
     critic_thread: bool = _in("runtime", field(
         default=True,
@@ -152,6 +164,13 @@ class TrainConfig:
         except ConfigError as error:
             raise ConfigError(f"env.config (the {self.env} env's config): {error}") from None
         self._check_curriculum()
+        if self.ma_module == "attention" and self.set_hidden % self.set_heads:
+            raise ConfigError(f"config field 'model.set_hidden' = {self.set_hidden} must be a multiple of "
+                              f"'model.set_heads' = {self.set_heads} (each attention head gets set_hidden / set_heads "
+                              "columns)")
+        if self.share_agents and self.stage2_partners:
+            raise ConfigError("config field 'model.share_agents' = true does not combine with "
+                              "'schedule.stage2_partners' (partner stacks have per-agent weights)")
 
     def _check_curriculum(self) -> None:
         levels, counts = self.traffic_curriculum, self.curriculum_iterations

@@ -27,6 +27,15 @@ action is zeroed (the others part of the observation already says who is present
 
 Which columns each model reads is each algorithm's choice (``model_spec`` of
 :mod:`trainers.algorithms`); :func:`build_spec` looks the algorithm up by name.
+
+With ``spec.ma_module`` a set module (:mod:`trainers.set_networks`), the actor and critic
+that read others are :class:`~trainers.set_networks.SetNetwork` s with a
+:class:`~trainers.set_networks.SetNorm`; MATRPO's centralised set critic reads each other
+agent as one element (its own + goal columns, its masked action, its active flag). With
+``spec.share_agents`` every parameter, normaliser statistic and the log-std has a leading
+axis of 1, shared by every agent (one policy trained on all agents' samples:
+:meth:`ActorCritic.pool_agents`), and :meth:`ActorCritic.for_agents` rebuilds such a model
+for another number of agents and others with the same weights.
 """
 
 from __future__ import annotations
@@ -37,8 +46,9 @@ from torch import Tensor, nn
 from simcore.batched_env import ACTION_DIM
 from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, PRESENT, ObservationLayout
 from trainers.algorithms import get_algorithm
-from trainers.model_spec import ModelSettings, ModelSpec
+from trainers.model_spec import AGENT_ELEMENT_DIM, ModelSettings, ModelSpec, ResizeError, set_layout
 from trainers.networks import RunningNorm, StackedMLP
+from trainers.set_networks import SetNetwork, SetNorm
 
 __all__ = ["ActorCritic", "ModelSpec", "build_spec", "stage2_from_stage1"]
 
@@ -66,22 +76,18 @@ class ActorCritic(nn.Module):
         self.register_buffer("critic_cols", torch.tensor(spec.critic_cols, dtype=torch.long), persistent=False)
         others = [[j for j in range(n) if j != i] for i in range(n)]
         self.register_buffer("others_idx", torch.tensor(others, dtype=torch.long).reshape(n, n - 1), persistent=False)
-        actor_in = len(spec.actor_cols)
-        critic_in = len(spec.critic_cols)
-        critic_in += spec.central_extra
         head_gain = 0.0 if spec.residual else 0.01
         value_gain = 0.0 if spec.residual else 1.0
-        actor_presence = _presence_columns(spec.actor_cols) if spec.present_only else None
-        critic_presence = _presence_columns(spec.critic_cols, spec.central_extra) if spec.present_only else None
-        self.actor_norm: RunningNorm | _Identity = (
-            RunningNorm(n, actor_in, spec.obs_clip, presence=actor_presence) if spec.normalize else _Identity()
-        )
-        self.critic_norm: RunningNorm | _Identity = (
-            RunningNorm(n, critic_in, spec.obs_clip, presence=critic_presence) if spec.normalize else _Identity()
-        )
-        self.actor = StackedMLP(n, actor_in, ACTION_DIM, spec.hidden, out_gain=head_gain)
-        self.critic = StackedMLP(n, critic_in, 1, spec.hidden, out_gain=value_gain)
-        self.log_std = nn.Parameter(torch.full((n, 1, ACTION_DIM), float(spec.init_log_std)))
+        g = spec.parameter_agents
+        self.actor_norm: RunningNorm | SetNorm | _Identity
+        self.critic_norm: RunningNorm | SetNorm | _Identity
+        self.actor: StackedMLP | SetNetwork
+        self.critic: StackedMLP | SetNetwork
+        actor_norm, actor = _network(spec, g, spec.actor_cols, 0, ACTION_DIM, head_gain)
+        critic_norm, critic = _network(spec, g, spec.critic_cols, n - 1 if spec.central_critic else 0, 1, value_gain)
+        # registered in this order (normalisers, then networks): the state dict's order of the MLP models
+        self.actor_norm, self.critic_norm, self.actor, self.critic = actor_norm, critic_norm, actor, critic
+        self.log_std = nn.Parameter(torch.full((g, 1, ACTION_DIM), float(spec.init_log_std)))
         self.base: ActorCritic | None = None
         if spec.base is not None:
             self.base = ActorCritic(spec.base)
@@ -115,9 +121,34 @@ class ActorCritic(nn.Module):
         n, b = obs.shape[0], obs.shape[1]
         idx = self.others_idx
         acts = actions * active.unsqueeze(-1).to(actions.dtype)
+        if self.spec.is_set:  # one element per other agent: own + goal, action, active flag
+            element = torch.cat([obs[..., : AGENT_ELEMENT_DIM - ACTION_DIM - 1], acts,
+                                 active.unsqueeze(-1).to(obs.dtype)], dim=-1)
+            others = element[idx].permute(0, 2, 1, 3).reshape(n, b, (n - 1) * AGENT_ELEMENT_DIM)
+            return torch.cat([own, others], dim=-1)
         other_obs = obs[idx].permute(0, 2, 1, 3).reshape(n, b, -1)
         other_act = acts[idx].permute(0, 2, 1, 3).reshape(n, b, -1)
         return torch.cat([own, other_obs, other_act], dim=-1)
+
+    def pool_agents(self, x: Tensor) -> Tensor:
+        """``x [N, B, ...]`` as ``[1, N * B, ...]`` when every agent shares this module's actor
+        (its TRPO step is then one policy's step on all agents' samples), else ``x`` itself."""
+        if self.spec.share_agents and x.shape[0] > 1:
+            return x.reshape(1, -1, *x.shape[2:])
+        return x
+
+    def for_agents(self, num_agents: int, num_others: int) -> ActorCritic:
+        """This model, same weights and statistics, for ``num_agents`` agents observing
+        ``num_others`` others each (:meth:`ModelSpec.for_agents`; a
+        :class:`~trainers.model_spec.ResizeError` unless it shares its weights and reads the
+        others as a set)."""
+        model = ActorCritic(self.spec.for_agents(num_agents, num_others))
+        model.load_state_dict(self.state_dict())
+        for mine, theirs in zip(self.modules(), model.modules(), strict=True):
+            if isinstance(mine, RunningNorm) and isinstance(theirs, RunningNorm):
+                theirs.frozen = mine.frozen
+        model.train(self.training)
+        return model
 
     def update_normalizers(self, obs: Tensor, actions: Tensor | None, active: Tensor) -> None:
         """Fold a batch (agent-major, rows where ``active``) into the running statistics
@@ -179,6 +210,26 @@ def build_spec(
     return get_algorithm(algo).model_spec(stage, layout, num_agents, settings, base)
 
 
+def _network(
+    spec: ModelSpec, groups: int, cols: tuple[int, ...], agents: int, out_dim: int, gain: float
+) -> tuple[RunningNorm | SetNorm | _Identity, StackedMLP | SetNetwork]:
+    """The normaliser and the network of one head reading observation columns ``cols`` (and,
+    in the centralised critic, ``agents`` other agents): a set module where the spec asks for
+    one and the input holds a set, else the MLP."""
+    width = len(cols) + spec.central_extra * (agents > 0)
+    layout = set_layout(cols, agents) if spec.is_set else None
+    norm: RunningNorm | SetNorm | _Identity
+    if layout is not None and layout.sets:
+        norm = SetNorm(groups, layout, spec.obs_clip) if spec.normalize else _Identity()
+        net = SetNetwork(groups, layout, out_dim, spec.hidden, kind=spec.ma_module, set_hidden=spec.set_hidden,
+                         heads=spec.set_heads, pool=spec.set_pool, out_gain=gain)
+        return norm, net
+    extra = spec.central_extra if agents > 0 else 0
+    presence = _presence_columns(cols, extra) if spec.present_only else None
+    norm = RunningNorm(groups, width, spec.obs_clip, presence=presence) if spec.normalize else _Identity()
+    return norm, StackedMLP(groups, width, out_dim, spec.hidden, out_gain=gain)
+
+
 def _presence_columns(cols: tuple[int, ...], extra: int = 0) -> list[int]:
     """For each input column (observation column ``cols[i]``, then ``extra`` more), the
     input column of the present flag of the others slot it belongs to (-1: not an others
@@ -199,6 +250,9 @@ def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float 
     Its log-std starts at the SA log-std, raised to ``min_log_std`` where it is lower (None:
     the SA log-std as it is). The mean, and so the deterministic policy, equals the SA one
     at the start either way."""
+    if spec.share_agents and not stage1.spec.share_agents:
+        raise ResizeError("share_agents = true needs a stage 1 trained with share_agents = true (one SA module "
+                          f"for every agent); this stage 1 has per-agent weights for {stage1.spec.num_agents} agents")
     model = ActorCritic(spec)
     assert model.base is not None
     model.base.load_state_dict(stage1.state_dict())

@@ -11,6 +11,10 @@ and buffer (:func:`slice_agents`) yields an ordinary single-agent copy.
 * :class:`RunningNorm` - per-agent running mean / variance of the inputs (Chan's parallel
   update, masked so inactive-agent rows do not count), clipped normalisation.
 
+With weights shared by every agent (``share_agents``) the leading axis of the parameters and
+statistics is 1: a layer then applies them to every agent's rows (a broadcast ``matmul``)
+and a normaliser pools every agent's rows into its statistics.
+
 torch has no stacked-weights module (``torch.func.stack_module_state`` + ``vmap`` works
 but makes second-order autograd for the Fisher-vector product slower and harder to read).
 """
@@ -40,6 +44,8 @@ class StackedLinear(nn.Module):
                     nn.init.orthogonal_(self.weight[i], gain=gain)
 
     def forward(self, x: Tensor) -> Tensor:
+        if self.weight.shape[0] != x.shape[0]:  # one set of weights shared by every agent of x
+            return torch.matmul(x, self.weight) + self.bias
         return torch.baddbmm(self.bias, x, self.weight)
 
 
@@ -174,6 +180,9 @@ class RunningNorm(nn.Module):
         (with ``presence``, a slot's columns only where the slot is present)."""
         if self.frozen:
             return
+        if self.mean.shape[0] == 1 and x.shape[0] > 1:  # shared by every agent: pool their rows
+            x = x.reshape(1, -1, x.shape[-1])
+            mask = None if mask is None else mask.reshape(1, -1)
         w = torch.ones(x.shape[:2], dtype=x.dtype) if mask is None else mask.to(x.dtype)
         w = w.unsqueeze(-1)
         if self.by_presence:
@@ -201,5 +210,6 @@ class RunningNorm(nn.Module):
 
 
 def slice_agents(state: dict[str, Tensor], index: int) -> dict[str, Tensor]:
-    """The state dict of agent ``index`` alone (every tensor keeps a leading axis of 1)."""
-    return {k: v[index : index + 1].clone() for k, v in state.items()}
+    """The state dict of agent ``index`` alone (every tensor keeps a leading axis of 1; a
+    tensor whose leading axis is already 1 is shared by every agent and taken whole)."""
+    return {k: (v if v.shape[0] == 1 else v[index : index + 1]).clone() for k, v in state.items()}

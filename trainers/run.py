@@ -154,7 +154,9 @@ def train_phase(
     algorithm = get_algorithm(cfg.algo)
     model_settings = ModelSettings(hidden=cfg.hidden, init_log_std=cfg.init_log_std, obs_clip=cfg.obs_clip,
                                    normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean,
-                                   present_only=cfg.normalize_present_only)
+                                   present_only=cfg.normalize_present_only, ma_module=cfg.ma_module,
+                                   set_hidden=cfg.set_hidden, set_heads=cfg.set_heads, set_pool=cfg.set_pool,
+                                   share_agents=cfg.share_agents)
     if phase.continues:
         if previous is None:
             raise RunError(f"a curriculum phase of {cfg.algo} continues the previous phase's model, which is missing")

@@ -118,6 +118,9 @@ def trpo_step(
         # the inputs and the frozen SA mean do not change during the update: compute them once
         x = model.actor_inputs(obs)
         base_mean = model.base.mean_log_std(obs)[0] if model.base is not None else None
+    n = obs.shape[0]  # an actor shared by every agent takes one step on all their samples (pool_agents)
+    x, actions, adv, mask = (model.pool_agents(t) for t in (x, actions, adv, mask))
+    base_mean = None if base_mean is None else model.pool_agents(base_mean)
 
     def policy(inputs: Tensor = x) -> tuple[Tensor, Tensor]:
         mean = model.head(inputs)
@@ -170,12 +173,13 @@ def trpo_step(
     set_flat_params(params, theta0 + result.fraction[:, None] * full_step)
     with torch.no_grad():
         entropy = diag_gaussian_entropy(model.log_std).squeeze(-1)
-    return {
+    stats = {
         "kl": result.kl.numpy(),
         "step_fraction": result.fraction.numpy(),
         "improvement": result.improvement.numpy(),
         "entropy": entropy.numpy(),
     }
+    return {k: v if v.shape[0] == n else np.repeat(v, n) for k, v in stats.items()}  # per agent
 
 
 def critic_optimizer(model: ActorCritic, lr: float) -> torch.optim.Optimizer:
