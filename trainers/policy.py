@@ -9,6 +9,13 @@ be mixed freely. ``act(obs)`` takes observations in the env's
 full layout (``[B, D]``, as :mod:`simcore.observation` lays them out) and returns clipped
 actions ``[B, 2]``; ``sa_only=True`` (an algorithm with a single-agent module: IATRPO)
 uses the frozen stage-1 SA module alone (the algorithm's ``policy_view``).
+
+``load_run(run_dir, num_agents=N, num_others=K)`` rebuilds the final model for N agents
+observing K others each (:meth:`trainers.models.ActorCritic.for_agents`), e.g. to run a
+policy trained on up to 4 cars on 5: it works for a model trained with ``share_agents``
+and a set module (or one that reads no others) and is a
+:class:`~trainers.model_spec.ResizeError` naming the run otherwise. The agents beyond the
+run's own are named ``agent<i>``.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ import torch
 
 from trainers.algorithms import get_algorithm
 from trainers.checkpoints import load_model_file
+from trainers.model_spec import OWN_GOAL_DIM, SLOT_DIM, ResizeError
 from trainers.models import ActorCritic
 from trainers.networks import slice_agents
 from trainers.runfolder import check_model_meta, complete_run, config_path, metrics_path
@@ -81,14 +89,24 @@ class LoadedRun:
     metrics_csv: Path
 
 
-def load_run(run_dir: str | Path) -> LoadedRun:
+def load_run(run_dir: str | Path, *, num_agents: int | None = None, num_others: int | None = None) -> LoadedRun:
     """The final policy of a complete run folder; :class:`~trainers.runfolder.RunError` if it is not complete
-    or its final model does not belong to its ``config.toml``."""
+    or its final model does not belong to its ``config.toml``. With ``num_agents`` or ``num_others``
+    (None: the run's own) the model is rebuilt for them (see the module docstring)."""
     root = Path(run_dir)
     config, final = complete_run(root)
     model, meta = load_model_file(final)
     check_model_meta(meta, config, final, config_path(root))
     agents = list(meta["agents"])
+    spec = model.spec
+    n = spec.num_agents if num_agents is None else num_agents
+    k = (spec.obs_dim - OWN_GOAL_DIM) // SLOT_DIM if num_others is None else num_others
+    if (n, k) != (spec.num_agents, (spec.obs_dim - OWN_GOAL_DIM) // SLOT_DIM):
+        try:
+            model = model.for_agents(n, k)
+        except ResizeError as error:
+            raise ResizeError(f"run {str(root)!r} cannot be loaded for {n} agents and {k} others: {error}") from None
+        agents = agents[:n] + [f"agent{i}" for i in range(len(agents), n)]
     policies = [AgentPolicy(model, i, name, config.algo, seed=config.seed * 1000 + i) for i, name in enumerate(agents)]
     return LoadedRun(
         run_dir=root, env_name=config.env, env_config=dict(config.env_config), algo=config.algo, seed=config.seed,
