@@ -88,10 +88,8 @@ class SetNetwork(nn.Module):
             raise ValueError(f"set_pool = {pool!r}; choose 'max', 'mean' or 'sum'")
         self.layout, self.kind, self.pool, self.heads = layout, kind, pool, heads
         c = layout.context
-        self.phi = nn.ModuleList(
-            nn.ModuleList([StackedLinear(groups, c + dim, set_hidden), StackedLinear(groups, set_hidden, set_hidden)])
-            for _, _, dim in layout.sets
-        )
+        self.phi_in = nn.ModuleList(StackedLinear(groups, c + dim, set_hidden) for _, _, dim in layout.sets)
+        self.phi_out = nn.ModuleList(StackedLinear(groups, set_hidden, set_hidden) for _ in layout.sets)
         if kind == ATTENTION:
             self.query = nn.ModuleList(StackedLinear(groups, c, set_hidden, gain=1.0) for _ in layout.sets)
             self.key = nn.ModuleList(StackedLinear(groups, set_hidden, set_hidden, gain=1.0) for _ in layout.sets)
@@ -105,9 +103,8 @@ class SetNetwork(nn.Module):
         for i, (start, count, dim) in enumerate(self.layout.sets):
             elems, mask = _elements(x, start, count, dim)
             inputs = torch.cat([ctx.unsqueeze(2).expand(n, b, count, ctx.shape[-1]), elems], dim=-1)
-            h = inputs.reshape(n, b * count, -1)
-            for layer in self.phi[i]:
-                h = torch.relu(layer(h))
+            h = torch.relu(self.phi_in[i](inputs.reshape(n, b * count, -1)))
+            h = torch.relu(self.phi_out[i](h))
             parts.append(self._attend(i, ctx, h, mask) if self.kind == ATTENTION else self._pool(h, mask))
         out: Tensor = self.rho(torch.cat(parts, dim=-1))
         return out
@@ -148,9 +145,10 @@ class SetNorm(nn.Module):
         super().__init__()
         self.layout = layout
         self.context = RunningNorm(groups, layout.context, clip)
-        self.sets = nn.ModuleList(
+        self.sets: list[RunningNorm] = [
             RunningNorm(groups, dim, clip, presence=[dim - 1] * (dim - 1) + [-1]) for _, _, dim in layout.sets
-        )
+        ]
+        self.set_norms = nn.ModuleList(self.sets)  # registered (state dict, freezing); ``sets`` keeps the type
 
     def _rows(self, x: Tensor, start: int, count: int, dim: int) -> Tensor:
         """The set's elements of ``x [N, B, F]`` as rows ``[N, B * count, dim]``."""
@@ -192,7 +190,7 @@ class AutogradLinearization:
 
     def jvp(self, tangents: Sequence[Tensor]) -> Tensor:
         primals = tuple(p.detach() for p in self.params)
-        _, out = torch.func.jvp(self._call, primals, tuple(t.detach() for t in tangents))
+        out = torch.func.jvp(self._call, primals, tuple(t.detach() for t in tangents))[1]
         result: Tensor = out.detach()
         return result
 

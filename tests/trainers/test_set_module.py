@@ -30,7 +30,9 @@ KINDS = [("deepsets", "max"), ("deepsets", "mean"), ("deepsets", "sum"), ("atten
 FIRST = OWN_DIM + GOAL_DIM
 
 
-def _settings(module: str = "deepsets", pool: str = "max", share: bool = False, normalize: bool = True) -> ModelSettings:
+def _settings(
+    module: str = "deepsets", pool: str = "max", share: bool = False, normalize: bool = True
+) -> ModelSettings:
     return ModelSettings(hidden=(16, 16), init_log_std=0.0, obs_clip=10.0, normalize=normalize, ma_module=module,
                          set_hidden=8, set_heads=2, set_pool=pool, share_agents=share)
 

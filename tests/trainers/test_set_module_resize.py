@@ -12,6 +12,7 @@ import torch
 from simcore.config import ConfigError
 from simcore.observation import OTHER_DIM, PRESENT, ObservationLayout
 from simcore.registry import make_batched
+from tests.trainers.test_set_module import FIRST, UPDATE, _model, _obs, _settings, _warm
 from trainers.api import train
 from trainers.checkpoints import atomic_torch_save, load_model_file, model_payload
 from trainers.config import build_config
@@ -20,8 +21,6 @@ from trainers.models import ActorCritic
 from trainers.policy import load_run
 from trainers.rollout import Collector
 from trainers.update import update
-
-from tests.trainers.test_set_module import FIRST, UPDATE, _model, _obs, _settings, _warm
 
 
 def _grow(obs: torch.Tensor, agents: int, slots: int) -> torch.Tensor:
