@@ -103,7 +103,7 @@ def main() -> None:
                 def step(model: ActorCritic = model) -> None:
                     trpo_step(model, obs, actions, adv, mask, settings)
 
-                def critic(model: ActorCritic = model) -> None:
+                def critic(model: ActorCritic = model, r: int = r) -> None:
                     fit_critic(model, critic_optimizer(model, 1e-3), obs, actions, mask, returns, settings,
                                np.random.default_rng(r))
 
