@@ -112,7 +112,8 @@ class SetNetwork(nn.Module):
     def _pool(self, h: Tensor, mask: Tensor) -> Tensor:
         """Masked pooling of encodings ``h [N, B * M, H]`` over the M elements -> ``[N, B, H]``."""
         n, b, m = mask.shape
-        h = torch.where(mask.reshape(n, b * m, 1), h, torch.zeros((), dtype=h.dtype)).reshape(n, b, m, -1)
+        # phi's elements are finite (absent ones were zeroed before encoding): a product masks them
+        h = (h * mask.reshape(n, b * m, 1).to(h.dtype)).reshape(n, b, m, -1)
         if self.pool == "max":  # phi >= 0, so the zeroed absent elements never win; empty set -> 0
             return h.amax(dim=2)
         total = h.sum(dim=2)
