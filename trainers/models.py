@@ -84,7 +84,7 @@ class ActorCritic(nn.Module):
         self.actor: StackedMLP | SetNetwork
         self.critic: StackedMLP | SetNetwork
         actor_norm, actor = _network(spec, g, spec.actor_cols, 0, ACTION_DIM, head_gain)
-        critic_norm, critic = _network(spec, g, spec.critic_cols, n - 1 if spec.central_critic else 0, 1, value_gain)
+        critic_norm, critic = _network(spec, g, spec.critic_cols, spec.central_extra, 1, value_gain)
         # registered in this order (normalisers, then networks): the state dict's order of the MLP models
         self.actor_norm, self.critic_norm, self.actor, self.critic = actor_norm, critic_norm, actor, critic
         self.log_std = nn.Parameter(torch.full((g, 1, ACTION_DIM), float(spec.init_log_std)))
@@ -211,20 +211,19 @@ def build_spec(
 
 
 def _network(
-    spec: ModelSpec, groups: int, cols: tuple[int, ...], agents: int, out_dim: int, gain: float
+    spec: ModelSpec, groups: int, cols: tuple[int, ...], extra: int, out_dim: int, gain: float
 ) -> tuple[RunningNorm | SetNorm | _Identity, StackedMLP | SetNetwork]:
-    """The normaliser and the network of one head reading observation columns ``cols`` (and,
-    in the centralised critic, ``agents`` other agents): a set module where the spec asks for
-    one and the input holds a set, else the MLP."""
-    width = len(cols) + spec.central_extra * (agents > 0)
-    layout = set_layout(cols, agents) if spec.is_set else None
+    """The normaliser and the network of one head reading observation columns ``cols`` and
+    ``extra`` more (the centralised critic's others): a set module where the spec asks for one
+    and the input holds a set, else the MLP."""
+    width = len(cols) + extra
+    layout = set_layout(cols, extra // AGENT_ELEMENT_DIM) if spec.is_set else None
     norm: RunningNorm | SetNorm | _Identity
     if layout is not None and layout.sets:
         norm = SetNorm(groups, layout, spec.obs_clip) if spec.normalize else _Identity()
         net = SetNetwork(groups, layout, out_dim, spec.hidden, kind=spec.ma_module, set_hidden=spec.set_hidden,
                          heads=spec.set_heads, pool=spec.set_pool, out_gain=gain)
         return norm, net
-    extra = spec.central_extra if agents > 0 else 0
     presence = _presence_columns(cols, extra) if spec.present_only else None
     norm = RunningNorm(groups, width, spec.obs_clip, presence=presence) if spec.normalize else _Identity()
     return norm, StackedMLP(groups, width, out_dim, spec.hidden, out_gain=gain)

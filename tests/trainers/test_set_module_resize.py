@@ -161,3 +161,17 @@ def test_the_default_config_is_the_papers_mlp() -> None:
     assert (cfg.ma_module, cfg.share_agents) == ("mlp", False)
     sectioned = build_config({"env": "R3", "model": {"ma_module": "deepsets", "set_pool": "mean"}})
     assert (sectioned.ma_module, sectioned.set_pool) == ("deepsets", "mean")
+
+
+@pytest.mark.parametrize("share", [False, True])
+def test_each_agents_policy_of_a_matrpo_set_model_is_its_slice_of_the_stack(share: bool) -> None:
+    from trainers.policy import AgentPolicy
+
+    torch.manual_seed(14)
+    model = _model("matrpo", 3, 2, _settings("attention", share=share))
+    obs = _obs(3, 9, 2)
+    _warm(model, obs)
+    mean, _ = model.mean_log_std(obs)
+    for i in range(3):
+        policy = AgentPolicy(model, i, f"a{i}", "matrpo")
+        np.testing.assert_allclose(policy.act(obs[i].numpy()), mean[i].clamp(-1, 1).numpy(), rtol=1e-6, atol=1e-6)
