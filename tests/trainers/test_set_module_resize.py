@@ -170,7 +170,7 @@ def test_each_agents_policy_of_a_matrpo_set_model_is_its_slice_of_the_stack(shar
     torch.manual_seed(14)
     model = _model("matrpo", 3, 2, _settings("attention", share=share))
     obs = _obs(3, 9, 2)
-    _warm(model, obs)
+    model.update_normalizers(obs, torch.rand(3, 9, 2), torch.ones(3, 9, dtype=torch.bool))
     mean, _ = model.mean_log_std(obs)
     for i in range(3):
         policy = AgentPolicy(model, i, f"a{i}", "matrpo")
