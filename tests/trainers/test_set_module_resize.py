@@ -171,7 +171,8 @@ def test_each_agents_policy_of_a_matrpo_set_model_is_its_slice_of_the_stack(shar
     model = _model("matrpo", 3, 2, _settings("attention", share=share))
     obs = _obs(3, 9, 2)
     model.update_normalizers(obs, torch.rand(3, 9, 2), torch.ones(3, 9, dtype=torch.bool))
-    mean, _ = model.mean_log_std(obs)
+    with torch.no_grad():
+        mean, _ = model.mean_log_std(obs)
     for i in range(3):
         policy = AgentPolicy(model, i, f"a{i}", "matrpo")
         np.testing.assert_allclose(policy.act(obs[i].numpy()), mean[i].clamp(-1, 1).numpy(), rtol=1e-6, atol=1e-6)
