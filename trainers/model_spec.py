@@ -130,6 +130,11 @@ class ModelSpec:
             raise ResizeError(f"the {self.ma_module!r} module reads a fixed number of others "
                               f"({(self.obs_dim - OWN_GOAL_DIM) // SLOT_DIM} slots, {self.num_agents} agents); only a "
                               "set module (ma_module = \"deepsets\" or \"attention\") runs for another number")
+        reads_slots = any(c >= OWN_GOAL_DIM for c in (*self.actor_cols, *self.critic_cols))
+        if reads_slots and num_others < 1:
+            raise ResizeError(f"a set module that reads the others slots needs num_others >= 1, got {num_others}")
+        if self.central_critic and num_agents < 2:
+            raise ResizeError(f"a centralised critic needs num_agents >= 2 (other agents to read), got {num_agents}")
         obs_dim = OWN_GOAL_DIM + SLOT_DIM * num_others
 
         def remap(cols: tuple[int, ...]) -> tuple[int, ...]:

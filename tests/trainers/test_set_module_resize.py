@@ -73,8 +73,13 @@ def test_resizing_a_fixed_size_or_per_agent_model_is_a_named_error() -> None:
         per_agent.for_agents(4, 3)
     stage1 = _model("iatrpo", 3, 2, _settings("mlp", share=True), stage=1)  # reads no others: resizable
     assert stage1.for_agents(5, 4).spec.obs_dim == FIRST + 4 * OTHER_DIM
+    shared = _model("independent", 3, 2, _settings("deepsets", share=True))
     with pytest.raises(ResizeError, match="num_agents"):
-        _model("independent", 3, 2, _settings("deepsets", share=True)).for_agents(0, 2)
+        shared.for_agents(0, 2)
+    with pytest.raises(ResizeError, match="num_others >= 1"):
+        shared.for_agents(3, 0)
+    with pytest.raises(ResizeError, match="centralised critic needs num_agents >= 2"):
+        _model("matrpo", 3, 2, _settings("deepsets", share=True)).for_agents(1, 2)
 
 
 def test_a_shared_stage2_needs_a_shared_stage1() -> None:
