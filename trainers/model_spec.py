@@ -21,6 +21,7 @@ a spec with shared weights whose inputs do not depend on the number of agents or
 from __future__ import annotations
 
 import dataclasses
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -93,6 +94,10 @@ class ModelSpec:
     base: ModelSpec | None = None
 
     def __post_init__(self) -> None:
+        # interned, so a spec read back from a file pickles to the same bytes as a new one
+        # (pickle writes a string repeated as the same object once)
+        object.__setattr__(self, "ma_module", sys.intern(self.ma_module))
+        object.__setattr__(self, "set_pool", sys.intern(self.set_pool))
         if self.ma_module not in MA_MODULES:
             raise ValueError(f"ModelSpec.ma_module = {self.ma_module!r}; choose one of {list(MA_MODULES)}")
         if self.set_pool not in SET_POOLS:
