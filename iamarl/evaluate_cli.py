@@ -67,6 +67,11 @@ With --cross-play it plays every ordered pair of the runs instead (run i in slot
 other slots; the diagonal is self-play) and writes cross_play.csv, cross_play.md and
 figures/cross_play_heatmap.png (docs/cross-play.md):
   iamarl evaluate runs/C2-fixed-iatrpo-s* --cross-play --episodes 1000 --out eval/C2-fixed-xplay
+
+With --on ENV... it plays each run on those envs instead, rebuilt for their number of agents
+and others (a set-based model with weights shared by every agent plays any count, e.g. one
+trained on the mixture C-mix; docs/set-module.md) and writes transfer.csv and transfer.md:
+  iamarl evaluate runs/C-mix-iatrpo-s* runs/C4-iatrpo-s* --on C2-fixed C3 C4 --out eval/n-agents
 """
 
 REPRODUCE_DESCRIPTION = """\
@@ -105,6 +110,10 @@ def register(subparsers: Any) -> None:
                         "--sumo-episodes per level), the table with the sim-to-sim gap, SUMO dashed in the figure")
     e.add_argument("--sumo-episodes", type=_positive, default=None,
                    help="SUMO episodes per run and level (default: --episodes, or 200)")
+    e.add_argument("--on", nargs="+", metavar="ENV", default=None,
+                   help="instead: play each run on these envs, rebuilt for their agents and others (a set-based "
+                        "model with shared weights plays any count; a fixed-size one only its own): transfer.csv "
+                        "and transfer.md, the success per run and env (default 1000 episodes)")
     e.add_argument("--cross-play", action="store_true",
                    help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
                         "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "
@@ -268,6 +277,10 @@ def run_evaluate(args: argparse.Namespace) -> int:
         return run_traffic_levels(args, dirs)
     if args.cross_play:
         return run_cross_play(args, dirs)
+    if args.on:
+        from iamarl.transfer_cli import run_transfer
+
+        return run_transfer(args, dirs, shlex.join(["iamarl", "evaluate", *_argv_after("evaluate")]))
     evaluation = evaluate_dirs(
         dirs, workers=args.jobs, threads=args.threads, episodes=args.episodes, seed=args.seed,
         frechet=not args.no_frechet, mixed=not args.no_mixed, mixed_count=args.mixed_teams or DEFAULT_TEAMS,

@@ -1,0 +1,72 @@
+"""``iamarl evaluate RUN... --on ENV [ENV ...]``: each run played on other envs (:mod:`evaluation.transfer`).
+
+A run is rebuilt for each target env's number of agents and of observed others
+(:func:`trainers.policy.load_run` with ``num_agents`` / ``num_others``): a set-based model
+with weights shared by every agent (``ma_module = "deepsets"`` or ``"attention"``,
+``share_agents = true``) plays any count; a fixed-size one only its own, and its other
+targets are left out of the table with the reason (the loader's named error). The target
+env is built with the run's own env config (so ``C-mix``'s settings reach C2-fixed, C3
+and C4 alike). It lives in the application because it loads run folders, which the
+evaluation layer does not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from evaluation.files import read_csv_columns, to_floats
+from evaluation.transfer import TransferRow, transfer_row, transfer_table, write_transfer
+from trainers.config import TrainConfig
+
+
+def _label(config: TrainConfig) -> str:
+    """``algo, ma_module[, shared]`` of a run config (the training's name in the table)."""
+    return f"{config.algo}, {config.ma_module}" + (", shared" if config.share_agents else "")
+
+
+def _train_seconds(run_dir: Path) -> float:
+    cols = read_csv_columns(run_dir / "metrics.csv")
+    wall = to_floats(cols.get("wall_time", ["nan"]))
+    return float(wall[-1]) if wall else float("nan")
+
+
+def run_transfer(args: argparse.Namespace, dirs: list[Path], command: str) -> int:
+    import torch
+
+    from simcore.registry import ENVIRONMENTS, make_scenario
+    from trainers.model_spec import ResizeError
+    from trainers.policy import load_run
+    from trainers.runfolder import read_config
+
+    unknown = [env for env in args.on if env not in ENVIRONMENTS]
+    if unknown:
+        raise ValueError(f"--on: unknown envs {unknown}; choose from {sorted(ENVIRONMENTS)}")
+    torch.set_num_threads(args.threads)
+    episodes = args.episodes or 1000
+    rows: list[TransferRow] = []
+    for run_dir in dirs:
+        config = read_config(run_dir)
+        label, seconds = _label(config), _train_seconds(run_dir)
+        for env in args.on:
+            target = make_scenario(env, **dict(config.env_config))
+            others = target.num_agents - 1 if target.num_observed_others is None else target.num_observed_others
+            try:
+                run = load_run(run_dir, num_agents=target.num_agents, num_others=others)
+            except ResizeError as error:
+                rows.append(TransferRow(run_dir.name, config.env, label, config.seed, env, target.num_agents,
+                                        episodes, None, seconds, note=str(error)))
+                continue
+            row = transfer_row(replace(run, env_name=env), config.env, label, seconds, episodes, args.seed,
+                               run_dir.name)
+            rows.append(row)
+            print(f"{run_dir.name} on {env}: success {100 * row.metrics['success']:.1f} %"  # type: ignore[index]
+                  , file=sys.stderr)
+    paths = write_transfer(rows, args.out, command, episodes, args.seed)
+    print("\n".join(transfer_table(rows)))
+    for kind, path in paths.items():
+        print(f"{kind:>10}: {path}", file=sys.stderr)
+    return 0
+
