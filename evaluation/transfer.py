@@ -49,12 +49,13 @@ class TransferRow:
 
 
 def transfer_row(run: Run, trained_env: str, label: str, train_seconds: float, episodes: int, seed: int,
-                 run_name: str) -> TransferRow:
-    """Play ``episodes`` seeded episodes of ``run`` on ``run.env_name`` (its target env)."""
+                 run_name: str, env_label: str | None = None) -> TransferRow:
+    """Play ``episodes`` seeded episodes of ``run`` on ``run.env_name`` with ``run.env_config``
+    (its target); ``env_label``: the target's name in the table (default the env name)."""
     scenario = scenario_of(run)
     rollout = run_episodes(scenario, run.policies, episodes, seed=seed)
-    return TransferRow(run_name, trained_env, label, run.seed, run.env_name, scenario.num_agents, episodes,
-                       run_metrics(rollout.outcomes), train_seconds)
+    return TransferRow(run_name, trained_env, label, run.seed, env_label or run.env_name, scenario.num_agents,
+                       episodes, run_metrics(rollout.outcomes), train_seconds)
 
 
 def transfer_table(rows: Sequence[TransferRow]) -> list[str]:

@@ -114,6 +114,8 @@ def register(subparsers: Any) -> None:
                    help="instead: play each run on these envs, rebuilt for their agents and others (a set-based "
                         "model with shared weights plays any count; a fixed-size one only its own): transfer.csv "
                         "and transfer.md, the success per run and env (default 1000 episodes)")
+    e.add_argument("--on-set", dest="on_set", action="append", default=[], metavar="KEY=VALUE",
+                   help="with --on: env config overrides of the target envs (repeatable), e.g. lanes=5")
     e.add_argument("--cross-play", action="store_true",
                    help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
                         "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "

@@ -6,8 +6,9 @@ with weights shared by every agent (``ma_module = "deepsets"`` or ``"attention"`
 ``share_agents = true``) plays any count; a fixed-size one only its own, and its other
 targets are left out of the table with the reason (the loader's named error). The target
 env is built with the run's own env config (so ``C-mix``'s settings reach C2-fixed, C3
-and C4 alike). It lives in the application because it loads run folders, which the
-evaluation layer does not.
+and C4 alike) and then ``--on-set KEY=VALUE`` on top (e.g. five cars on five lanes:
+``--on C4 --on-set lanes=5 --on-set 'cars=[...]'``; the table names the changed keys).
+It lives in the application because it loads run folders, which the evaluation layer does not.
 """
 
 from __future__ import annotations
@@ -19,12 +20,18 @@ from pathlib import Path
 
 from evaluation.files import read_csv_columns, to_floats
 from evaluation.transfer import TransferRow, transfer_row, transfer_table, write_transfer
-from trainers.config import TrainConfig
+from simcore.config import deep_merge
+from trainers.config import TrainConfig, parse_overrides
 
 
 def _label(config: TrainConfig) -> str:
     """``algo, ma_module[, shared]`` of a run config (the training's name in the table)."""
     return f"{config.algo}, {config.ma_module}" + (", shared" if config.share_agents else "")
+
+
+def _env_label(env: str, extra: dict[str, object]) -> str:
+    """The target's name in the table: the env, and the config keys ``--on-set`` changed."""
+    return f"{env} with {', '.join(sorted(extra))}" if extra else env
 
 
 def _train_seconds(run_dir: Path) -> float:
@@ -46,21 +53,23 @@ def run_transfer(args: argparse.Namespace, dirs: list[Path], command: str) -> in
         raise ValueError(f"--on: unknown envs {unknown}; choose from {sorted(ENVIRONMENTS)}")
     torch.set_num_threads(args.threads)
     episodes = args.episodes or 1000
+    extra = parse_overrides(args.on_set)
     rows: list[TransferRow] = []
     for run_dir in dirs:
         config = read_config(run_dir)
         label, seconds = _label(config), _train_seconds(run_dir)
         for env in args.on:
-            target = make_scenario(env, **dict(config.env_config))
+            target = make_scenario(env, **deep_merge(dict(config.env_config), extra))
             others = target.num_agents - 1 if target.num_observed_others is None else target.num_observed_others
             try:
                 run = load_run(run_dir, num_agents=target.num_agents, num_others=others)
             except ResizeError as error:
-                rows.append(TransferRow(run_dir.name, config.env, label, config.seed, env, target.num_agents,
-                                        episodes, None, seconds, note=str(error)))
+                rows.append(TransferRow(run_dir.name, config.env, label, config.seed, _env_label(env, extra),
+                                        target.num_agents, episodes, None, seconds, note=str(error)))
                 continue
-            row = transfer_row(replace(run, env_name=env), config.env, label, seconds, episodes, args.seed,
-                               run_dir.name)
+            played = replace(run, env_name=env, env_config=deep_merge(dict(run.env_config), extra))
+            row = transfer_row(played, config.env, label, seconds, episodes, args.seed, run_dir.name,
+                               env_label=_env_label(env, extra))
             rows.append(row)
             print(f"{run_dir.name} on {env}: success {100 * row.metrics['success']:.1f} %"  # type: ignore[index]
                   , file=sys.stderr)

@@ -39,6 +39,16 @@ def test_a_mixture_run_plays_every_count_and_a_fixed_size_run_only_its_own(
     report = (out / "transfer.md").read_text()
     assert "Not played:" in report and "C3-iatrpo-s0 on C4" in report
 
+    five = ('cars=[{name="a", start_lane=0, goal_lane=4}, {name="b", start_lane=1, goal_lane=3}, '
+            '{name="c", start_lane=2, goal_lane=0}, {name="d", start_lane=3, goal_lane=1}, '
+            '{name="e", start_lane=4, goal_lane=2}]')
+    code = main(["evaluate", str(mix), "--on", "C4", "--on-set", "lanes=5", "--on-set", five, "--episodes", "4",
+                 "--out", str(tmp_path / "five"), "--no-progress"])
+    assert code == 0
+    with (tmp_path / "five" / "transfer.csv").open(newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert row["env"] == "C4 with cars, lanes" and row["agents"] == "5" and row["success"] != ""
+
 
 def test_an_unknown_target_env_is_a_named_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = tmp_path / "R2-matrpo-s0"
