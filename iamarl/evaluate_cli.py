@@ -116,6 +116,8 @@ def register(subparsers: Any) -> None:
                         "and transfer.md, the success per run and env (default 1000 episodes)")
     e.add_argument("--on-set", dest="on_set", action="append", default=[], metavar="KEY=VALUE",
                    help="with --on: env config overrides of the target envs (repeatable), e.g. lanes=5")
+    e.add_argument("--film", action="store_true",
+                   help="with --on: a filmstrip (and GIF) of one episode of the first run on each target env")
     e.add_argument("--cross-play", action="store_true",
                    help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
                         "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "

@@ -70,6 +70,15 @@ def run_transfer(args: argparse.Namespace, dirs: list[Path], command: str) -> in
             played = replace(run, env_name=env, env_config=deep_merge(dict(run.env_config), extra))
             row = transfer_row(played, config.env, label, seconds, episodes, args.seed, run_dir.name,
                                env_label=_env_label(env, extra))
+            if args.film and run_dir == dirs[0]:  # one episode per target env, of the first run
+                from evaluation.films import save_episode_pictures
+
+                stem = args.out / "films" / f"{run_dir.name}-on-{env}"
+                stem.parent.mkdir(parents=True, exist_ok=True)
+                films, film_seed, success = save_episode_pictures(target, played.policies, stem, seed=args.seed,
+                                                                  gif=not args.no_gifs)
+                print(f"film {run_dir.name} on {env}: episode seed {film_seed} "
+                      f"({'success' if success else 'no success in 10 seeds'}) -> {films[0]}", file=sys.stderr)
             rows.append(row)
             print(f"{run_dir.name} on {env}: success {100 * row.metrics['success']:.1f} %"  # type: ignore[index]
                   , file=sys.stderr)

@@ -23,8 +23,10 @@ def test_a_mixture_run_plays_every_count_and_a_fixed_size_run_only_its_own(
     train("C3", "iatrpo", 0, c3, TINY, progress=False)
     out = tmp_path / "out"
     code = main(["evaluate", str(mix), str(c3), "--on", "C2-fixed", "C3", "C4", "--episodes", "6",
-                 "--out", str(out), "--no-progress"])
+                 "--out", str(out), "--no-progress", "--film", "--no-gifs"])
     assert code == 0
+    films = sorted(p.name for p in (out / "films").iterdir())  # the first run's episode on each env
+    assert films == [f"C-mix-iatrpo-s0-on-{env}-filmstrip.png" for env in ("C2-fixed", "C3", "C4")]
     with (out / "transfer.csv").open(newline="") as f:
         rows = {(r["run"], r["env"]): r for r in csv.DictReader(f)}
     assert len(rows) == 6
