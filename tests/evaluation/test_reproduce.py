@@ -43,7 +43,7 @@ def test_jobs_are_named_like_the_trainer_and_longest_first() -> None:
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [
-    ("envs", ("R4",), "envs must be a non-empty subset"),
+    ("envs", ("R9",), "envs must be a non-empty subset"),
     ("algos", ("ppo",), "algos must be a non-empty subset"),
     ("seeds", 0, "seeds must be an integer >= 1"),
     ("episodes", 1.5, "episodes must be an integer >= 1"),
