@@ -1,4 +1,5 @@
-"""Fault injection on real training processes: SIGKILL at random moments, kills inside a checkpoint
+"""Fault injection on real training processes: SIGKILL at random moments (half of them at random points of the
+run's progress, so they differ however loaded the machine is), kills inside a checkpoint
 write, two writers at once. After every fault the resumed run must end bit-identical to an
 uninterrupted one (``metrics.csv`` apart from its timing columns, and the final model's bytes),
 with every iteration in ``metrics.csv`` exactly once.
@@ -37,6 +38,19 @@ def metrics_without_timing(run_dir: Path) -> list[list[str]]:
     lines = [line.split(",") for line in (run_dir / "metrics.csv").read_text().splitlines()]
     keep = [i for i, name in enumerate(lines[0]) if name not in TIMING_COLUMNS]
     return [[row[i] for i in keep] for row in lines]
+
+
+def wait_for_rows(run_dir: Path, rows: int, deadline: float) -> None:
+    """Until ``metrics.csv`` has ``rows`` lines (header included), the run is done, or ``deadline`` seconds pass."""
+    end = time.monotonic() + deadline
+    path = run_dir / "metrics.csv"
+    while time.monotonic() < end and not is_done(run_dir):
+        try:
+            if len(path.read_text().splitlines()) >= rows:
+                return
+        except OSError:  # not written yet
+            pass
+        time.sleep(0.005)
 
 
 def iterations_in_metrics(run_dir: Path) -> list[int]:
@@ -82,7 +96,11 @@ def test_sigkill_at_random_moments_then_resume_is_bit_identical(
         while not is_done(run_dir):  # bounded: once KILLS kills are done, the next start runs to the end
             pid = trainer.start(RUN["env"], RUN["algo"], RUN["seed"], run_dir, RUN["overrides"])
             if kills < KILLS:
-                time.sleep(float(rng.uniform(0.0, span)))
+                if kills % 2:  # every other kill at a moment of the run's progress, whatever the machine's load
+                    wait_for_rows(run_dir, int(rng.integers(2, ITERATIONS + 1)), deadline=3.0 * span)
+                    time.sleep(float(rng.uniform(0.0, 0.05)))
+                else:  # the others at a random time: the start-up, between the stages, the final files too
+                    time.sleep(float(rng.uniform(0.0, span)))
                 trainer.kill(pid)
             code = trainer.wait(pid)
             assert code in (0, -9)
