@@ -312,12 +312,13 @@ class BatchedMultiAgentEnv:
         if self.num_agents == self.scenario.num_agents:  # every agent, in order
             state_out[...] = state
             goals_out[...] = goals
-            present_out[...] = True if present is None else present
         else:
             cols = list(self.agent_indices)
             state_out[...] = state[:, cols]
             goals_out[...] = goals[:, cols]
-            present_out[...] = True if present is None else present[:, cols]
+            present = None if present is None else present[:, cols]
+        if present is not None:  # otherwise every slot is present, as the arrays start (and stay)
+            present_out[...] = present
 
     def _agent_collisions(self, moving: np.ndarray) -> np.ndarray:
         """``[E, N]`` agents overlapping another moving agent (each pair tested once)."""
@@ -351,7 +352,7 @@ class BatchedMultiAgentEnv:
 
     def _clear_episodes(self, rows: np.ndarray) -> None:
         """Episode bookkeeping of a fresh start in ``rows`` (states, goals and presence already set)."""
-        self.active[rows] = self.present[rows]
+        self.active[rows] = self.present[rows] if self.variable_agents else True
         self.reached[rows] = False
         self.broken_course[rows] = False
         self.broken_agent[rows] = False
@@ -513,7 +514,8 @@ class BatchedMultiAgentEnv:
                 self.state[rows] = work.state_ext[e : e + len(rows)]
                 self.goals[rows] = work.goals_ext[e : e + len(rows)]
                 self.obs[rows] = work.obs_ext[e : e + len(rows)]
-                self.present[rows] = work.present_ext[e : e + len(rows)]
+                if self.variable_agents:
+                    self.present[rows] = work.present_ext[e : e + len(rows)]
                 if self.provider.capacity:
                     entities.assign_rows(rows, work.entities_ext.rows(slice(e, e + len(rows))))
                 self._clear_episodes(rows)
