@@ -11,16 +11,17 @@ episodes or agents (the loop is over the few components).
 
 The components must agree on everything the world applies to all slots alike: kinematics,
 footprint, course bounds, reward and noise constants, episode length, the solo goal rule,
-the observation radius and the slot rule. Their goals together are the mixture's goal set
-(first appearance order), so the solo stage's ``goal_set`` draw covers every task's goals.
+the observation radius and the slot rule. Each episode is drawn by its component's own
+:meth:`~simcore.scenario.Scenario.sample`, solo rules included (the solo stage's goal
+draw, R2's ``solo_min_goal_distance``), so it is exactly an episode of that task. The
+components' goals together are the mixture's goal set (first appearance order).
 Background traffic inside a mixture is not supported (a named error).
 
 Absent slots are parked outside the course, ``PARK_GAP`` left of it on its lower edge, at
 rest, with their goal on themselves; nothing reads them but their own (masked) observation.
 
 Draw order (the parity contract): the component of every episode ``[count]``, then, per
-component in order, its :meth:`~simcore.scenario.Scenario.sample_starts` for its episodes,
-then, in solo mode with ``solo_goals = "goal_set"``, one integer per slot choosing its goal.
+component in order, its :meth:`~simcore.scenario.Scenario.sample` for its episodes.
 """
 
 from __future__ import annotations
@@ -115,8 +116,8 @@ class MixtureScenario(Scenario):
         state.flags.writeable = False
         return state
 
-    def _draw(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(component [count], state [count, N, 5], goals [count, N, 2], present [count, N])``."""
+    def _draw(self, rng: np.random.Generator, count: int, solo: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(state [count, N, 5], goals [count, N, 2], present [count, N])``."""
         which = rng.choice(len(self.components), size=count, p=self.probabilities)
         n = self.num_agents
         state = np.broadcast_to(self.park, (count, n, STATE_DIM)).copy()
@@ -127,25 +128,21 @@ class MixtureScenario(Scenario):
             if not len(rows):
                 continue
             size = component.num_agents
-            state[rows, :size], goals[rows, :size] = component.sample_starts(rng, len(rows))
+            state[rows, :size], goals[rows, :size] = component.sample(rng, len(rows), solo)
             present[rows, :size] = True
-        return which, state, goals, present
+        return state, goals, present
 
     def sample_starts(self, rng: np.random.Generator, count: int) -> tuple[np.ndarray, np.ndarray]:
-        """Starts and goals of :meth:`sample_episodes` without the presence mask (absent slots parked)."""
-        _, state, goals, _ = self._draw(rng, count)
+        """Starts and goals of the multi-agent task without the presence mask (absent slots parked)."""
+        state, goals, _ = self._draw(rng, count, solo=False)
         return state, goals
 
     def sample_episodes(
         self, rng: np.random.Generator, count: int, solo: bool
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Starts, goals and presence; the draw order is the module docstring's."""
-        _, state, goals, present = self._draw(rng, count)
-        if solo and self.solo_goals == "goal_set":
-            choice = rng.integers(len(self.goal_set), size=(count, self.num_agents))
-            goals = np.where(present[..., None], self.goal_set[choice], goals)
-        return state, goals, present
+        return self._draw(rng, count, solo)
 
     def sample(self, rng: np.random.Generator, count: int, solo: bool) -> tuple[np.ndarray, np.ndarray]:
-        state, goals, _ = self.sample_episodes(rng, count, solo)
+        state, goals, _ = self._draw(rng, count, solo)
         return state, goals

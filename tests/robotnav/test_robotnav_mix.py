@@ -25,3 +25,15 @@ def test_r_mix_draws_r2_r3_and_r4_and_its_goals_cover_all_four() -> None:
 def test_r_mix_passes_the_pettingzoo_api_and_seed_tests() -> None:
     parallel_api_test(robotnav.parallel_env("R-mix"), num_cycles=200)
     parallel_seed_test(lambda: robotnav.parallel_env("R-mix"))
+
+
+def test_each_episode_keeps_its_component_s_solo_rule() -> None:
+    # R2, R3 and R4 draw solo goals at least solo_min_goal_distance from the start; the mixture must too
+    env = make_batched("R-mix", 400, solo=True, seed=4, solo_min_goal_distance=1.0)
+    env.reset()
+    gap = np.hypot(*(env.goals - env.state[..., :2]).transpose(2, 0, 1))
+    assert (gap[env.present] >= 1.0).all()
+    plain = make_batched("R-mix", 400, solo=True, seed=4)
+    plain.reset()
+    near = np.hypot(*(plain.goals - plain.state[..., :2]).transpose(2, 0, 1))
+    assert (near[plain.present] < 1.0).any()  # without the rule some solo goals are that near
