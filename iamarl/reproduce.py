@@ -50,6 +50,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from contextlib import nullcontext
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +62,7 @@ from evaluation.report import write_report
 from simcore.progress import Progress, StderrHandler, log_to_stderr
 from simcore.registry import ENVIRONMENTS
 from trainers.algorithms import get_algorithm
-from trainers.config import build_config
+from trainers.config import TrainConfig, build_config
 from trainers.runfolder import config_path, is_done, read_config
 from trainers.runlock import LOCK_FILE
 
@@ -155,21 +156,27 @@ class TrainJob:
     def done(self) -> bool:
         return is_done(self.run_dir)
 
-    def work(self) -> float:
-        """The run's training work in env steps: its phases' iterations x ``num_envs x rollout_steps``."""
+    @cached_property
+    def config(self) -> TrainConfig:
+        """The run's resolved config (defaults, its tuned config file, the overrides), read once."""
         from trainers.api import resolve_config
 
-        config = resolve_config(self.env, self.algo, self.seed, self.overrides)
-        iterations = sum(phase.iterations for phase in get_algorithm(self.algo).phases(config, self.run_dir))
-        return float(iterations * config.num_envs * config.rollout_steps)
+        return resolve_config(self.env, self.algo, self.seed, self.overrides)
+
+    @cached_property
+    def _work(self) -> float:
+        iterations = sum(phase.iterations for phase in get_algorithm(self.algo).phases(self.config, self.run_dir))
+        return float(iterations * self.config.num_envs * self.config.rollout_steps)
+
+    def work(self) -> float:
+        """The run's training work in env steps: its phases' iterations x ``num_envs x rollout_steps``."""
+        return self._work
 
     def evaluation_work(self, episodes: int) -> float:
         """The env steps of evaluating the run, at most: ``episodes x`` its env's ``max_steps``."""
         from simcore.registry import make_scenario
-        from trainers.api import resolve_config
 
-        config = resolve_config(self.env, self.algo, self.seed, self.overrides)
-        return float(episodes * make_scenario(self.env, **config.env_config).max_steps)
+        return float(episodes * make_scenario(self.env, **self.config.env_config).max_steps)
 
 
 def protocol_work(jobs: Sequence[TrainJob], train: Sequence[TrainJob], episodes: int, mixed_teams: int,
