@@ -95,14 +95,15 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
     return config
 
 
-MATCHED_FIELDS = ("variant", "agent_names", "car_list", "lanes", "lane_width", "road_length", "goal_inset",
+MATCHED_FIELDS = ("variant", "agent_names", "car_list", "lanes", "lane_width", "road_length", "road_segments",
+                  "goal_inset",
                   "fixed_goal_lanes", "kinematics", "shape", "observed_others", "observation_radius", "agent_slots",
                   "observe_traffic")
 """What a SUMO scenario must share with the run's training env: the cars (their number and
 names, start and goal lanes), the road, the goals, the car model and the observation layout
 (K, the radius, the agent slots and whether traffic is observed). Attributes of
-``LaneChangeConfig`` (``agent_names``, ``car_list`` and ``observed_others`` are its derived
-properties), except ``observe_traffic``, compared as :func:`observes_traffic` resolves it."""
+``LaneChangeConfig`` (``agent_names``, ``car_list``, ``road_segments`` and ``observed_others``
+are its derived properties), except ``observe_traffic``, compared as :func:`observes_traffic` resolves it."""
 
 
 
@@ -117,12 +118,13 @@ def blocking_mismatches(trained: Any, scenario: Any) -> list[str]:
     return out
 
 FIELD_LABELS = {"observed_others": "num_observed_others (K)", "car_list": "cars", "agent_names": "agents",
-                "observe_traffic": "traffic.observe"}
+                "observe_traffic": "traffic.observe", "road_segments": "road.segments"}
 """How a difference names a field (the config field, or the scenario file's key)."""
 
-_ROAD_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length"}
-_CONFIG_FIELDS = frozenset({"cars", "num_observed_others"})
-"""The config fields behind the derived :data:`MATCHED_FIELDS` ``car_list`` and ``observed_others``."""
+_ROAD_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length", "segments": "segments"}
+_CONFIG_FIELDS = frozenset({"cars", "num_observed_others", "segments"})
+"""The config fields behind the derived :data:`MATCHED_FIELDS` ``car_list``, ``observed_others``
+and ``road_segments``."""
 
 
 def observes_traffic(config: Any, file_observe: bool | None = None) -> bool:
@@ -156,6 +158,10 @@ def scenario_mismatches(trained: Any, scenario: Any, *, scenario_observe: bool |
                 def lanes(cars: Any) -> str:
                     return ", ".join(f"{c.name} {c.start_lane} -> {c.goal_lane}" for c in cars) or "C2's random"
                 out.append(f"cars: trained [{lanes(before)}], scenario [{lanes(after)}]")
+            elif name == "road_segments":
+                def road(segments: Any) -> str:
+                    return ", ".join(f"{s.length:g} x {s.lanes} lanes" for s in segments)
+                out.append(f"road.segments: trained [{road(before)}], scenario [{road(after)}]")
             else:
                 out.append(f"{FIELD_LABELS.get(name, name)}: trained {before!r}, scenario {after!r}")
     return out
@@ -174,8 +180,8 @@ def stated_fields(table: Mapping[str, Any]) -> set[str]:
     stated = {_ROAD_KEYS[k] for k in road if k in _ROAD_KEYS} | set(agents)
     if isinstance(table.get("agents"), list):  # format 2: the list of cars
         stated |= {"cars", "variant"}
-    if "variant" in stated:  # a variant brings its own cars
-        stated.add("cars")
+    if "variant" in stated:  # a variant brings its own cars (and, the merge, its road)
+        stated |= {"cars", "segments"}
     if "observe" in traffic:
         stated.add("observe_traffic")
     return stated

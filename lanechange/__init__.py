@@ -1,8 +1,9 @@
-"""The lane changes (C2, C2-fixed, C3, C4): a highway-env scenario and its batched twin.
+"""The lane changes (C2, C2-fixed, C3, C4, merge): a highway-env scenario and its batched twin.
 
 Two cars (C2, C2-fixed; paper, Section IV-B), three (C3) or four (C4) cross each other's
-lanes to reach goals at the right end of a straight road (rules, the N-car definition and
-open decisions in :mod:`lanechange.scenario`).
+lanes to reach goals at the right end of a straight road; in the merge, a lane ends half way
+and its car must merge across the other's path (rules, the N-car definition, road segments
+and open decisions in :mod:`lanechange.scenario`).
 
 =====================  ==============================================================
 Import                 ``import lanechange`` (registers the Gymnasium ids below)
@@ -11,12 +12,14 @@ Variants               ``C2`` (random non-adjacent goal pair, random starts in t
                        randomness only along +x), ``C3``, ``C4`` (three / four cars
                        that reverse their lane order, C2-fixed-style starts; any list
                        of cars with ``cars=[{"name": ..., "start_lane": ...,
-                       "goal_lane": ...}, ...]``)
+                       "goal_lane": ...}, ...]``), ``merge`` (the top of four lanes
+                       ends at x = 6; any road with ``segments=[{"length": ...,
+                       "lanes": ...}, ...]``)
 Agents                 C2, C2-fixed: ``bottom`` (orange), ``top`` (blue); C3:
                        ``bottom`` 0 -> 3, ``middle`` (green) 1 -> 2, ``top`` 3 -> 0;
                        C4: ``bottom`` 0 -> 3, ``lower`` (green) 1 -> 2, ``upper``
-                       (purple) 2 -> 1, ``top`` 3 -> 0 (start lane -> goal lane, 0 =
-                       bottom)
+                       (purple) 2 -> 1, ``top`` 3 -> 0; merge: ``ramp`` (orange) 3 -> 1,
+                       ``main`` (blue) 1 -> 2 (start lane -> goal lane, 0 = bottom)
 Action space           ``Box(-1, 1, (2,))`` per car: normalised acceleration and angular
                        acceleration; ``w`` is the steering command of the kinematic
                        bicycle (:mod:`simcore.kinematics`)
@@ -29,7 +32,7 @@ Arguments              every field of :class:`~lanechange.scenario.LaneChangeCon
                        rendering, of :class:`~lanechange.road.HostConfig`; unknown keys
                        and out-of-range values raise
 highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``,
-                       ``lanechange/C3-v0``, ``lanechange/C4-v0``
+                       ``lanechange/C3-v0``, ``lanechange/C4-v0``, ``lanechange/merge-v0``
                        (``gymnasium.make(id, config={...}, render_mode=...)``; tuple
                        actions and observations, per-car rewards in
                        ``info["agents_rewards"]``; see :mod:`lanechange.highway_host`);
@@ -37,7 +40,8 @@ highway-env ids        ``lanechange/C2-v0``, ``lanechange/C2-fixed-v0``,
                        ``lanes_count``, ``observation={"type": "Kinematics"}``, ...;
                        ``docs/highway-env.md``)
 Single-agent ids       ``lanechange/C2-solo-v0``, ``lanechange/C2-fixed-solo-v0``,
-                       ``lanechange/C3-solo-v0``, ``lanechange/C4-solo-v0`` (one car
+                       ``lanechange/C3-solo-v0``, ``lanechange/C4-solo-v0``,
+                       ``lanechange/merge-solo-v0`` (one car
                        alone, own state and goal only; ``agent="bottom"``, ``"top"``, ...)
 Render modes           highway-env ids: ``"rgb_array"``, ``"human"``; views: ``"rgb_array"``
                        (all drawn by highway-env's viewer; headless with
@@ -99,7 +103,7 @@ __all__ = [
 
 
 def make_scenario(variant: str = "C2", **config: Any) -> LaneChangeScenario | MixtureScenario:
-    """The C2 / C2-fixed / C3 / C4 scenario with ``config`` overrides (validated; unknown keys raise),
+    """The C2 / C2-fixed / C3 / C4 / merge scenario with ``config`` overrides (validated; unknown keys raise),
     or the mixture ``C-mix`` of C2-fixed, C3 and C4 (``config`` applies to each; :mod:`simcore.mixture`)."""
     if variant in MIXTURES:
         parts = [make_scenario(name, **config) for name in MIXTURES[variant]]

@@ -21,7 +21,7 @@ from simcore.scenario import Scenario
 
 @dataclass(frozen=True)
 class LaneChangeDomain:
-    """C2, C2-fixed, C3 and C4 (see :mod:`lanechange`)."""
+    """C2, C2-fixed, C3, C4, merge and the mixture C-mix (see :mod:`lanechange`)."""
 
     name: str = "lanechange"
     variants: tuple[str, ...] = VARIANTS + tuple(MIXTURES)

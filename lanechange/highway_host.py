@@ -327,8 +327,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         the vehicle."""
         cls: Any = resolve_vehicle_class(self.highway.other_vehicles_type) if vehicle_class is None else vehicle_class
         s = self.frame.metres_per_unit
-        lane_index = highway_lane_index(self.lane_config, paper_lane)
-        vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=x * s, speed=speed * s)
+        lane_index, segment_start = highway_lane_index(self.lane_config, paper_lane, x)
+        vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=(x - segment_start) * s, speed=speed * s)
         self.road.vehicles.append(vehicle)
         return vehicle
 

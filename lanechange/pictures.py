@@ -28,7 +28,7 @@ from simcore.pictures import record_episode, save_filmstrip, save_gif
 PolicyFn = Callable[[Mapping[str, np.ndarray]], dict[str, np.ndarray]]
 
 # the bottom car lets the top car pass first, as in the paper's Figure 6
-CRUISE_SPEED = {"bottom": 0.65, "top": 1.0}
+CRUISE_SPEED = {"bottom": 0.65, "top": 1.0, "main": 0.6, "ramp": 1.0}  # ... and the main car lets the ramp car merge
 
 
 def scripted_policy(obs: Mapping[str, np.ndarray], max_aim: float = 0.5) -> dict[str, np.ndarray]:

@@ -32,6 +32,7 @@ from highway_env.road.lane import LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
 from lanechange.scenario import LaneChangeConfig
+from lanechange.segments import segment_starts
 from simcore.config import ConfigError, bounded
 
 ROAD_NODES = ("0", "1")
@@ -90,26 +91,41 @@ class MetreFrame:
         return p[..., 0] / s, self.road_width - p[..., 1] / s
 
 
-def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
-    """A straight highway-env road of ``config.lanes`` lanes spanning ``[0, road_length]``.
+def segment_nodes(index: int) -> tuple[str, str]:
+    """The highway-env edge of road segment ``index`` (the first, ``("0", "1")``, is :data:`ROAD_NODES`)."""
+    return str(index), str(index + 1)
 
-    Lanes are listed from the top of the screen (highway-env's convention); the outer
-    lines are continuous (leaving the road is a collision), the others striped.
+
+def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
+    """A straight highway-env road: per road segment (:mod:`lanechange.segments`) an edge
+    ``(str(i), str(i + 1))`` with one lane per open lane, spanning the segment's x.
+
+    Lanes are listed from the top of the screen (highway-env's convention), a segment's top
+    lane being its highest open one; the outer lines are continuous (leaving the road is a
+    collision), the others striped. A dropped lane simply has no highway-env lane there,
+    so the viewer shows the road narrowing.
     """
     net = RoadNetwork()
     s = frame.metres_per_unit
     width = config.lane_width * s
-    length = config.road_length * s
-    for lane in range(config.lanes):
-        y = (lane + 0.5) * width  # top of the screen first
-        top = LineType.CONTINUOUS_LINE if lane == 0 else LineType.STRIPED
-        bottom = LineType.CONTINUOUS_LINE if lane == config.lanes - 1 else LineType.NONE
-        net.add_lane(*ROAD_NODES, StraightLane([0.0, y], [length, y], width=width, line_types=(top, bottom)))
+    segments = config.road_segments
+    for index, (start, segment) in enumerate(zip(segment_starts(segments), segments, strict=True)):
+        x0, x1 = start * s, (start + segment.length) * s
+        for paper_lane in range(segment.lanes - 1, -1, -1):  # the top of the screen first
+            y = (config.lanes - paper_lane - 0.5) * width
+            top = LineType.CONTINUOUS_LINE if paper_lane == segment.lanes - 1 else LineType.STRIPED
+            bottom = LineType.CONTINUOUS_LINE if paper_lane == 0 else LineType.NONE
+            net.add_lane(*segment_nodes(index), StraightLane([x0, y], [x1, y], width=width, line_types=(top, bottom)))
     return Road(network=net, np_random=np.random.RandomState(0), record_history=False)
 
 
-def highway_lane_index(config: LaneChangeConfig, paper_lane: int) -> tuple[str, str, int]:
-    """highway-env lane index of the paper's lane ``paper_lane`` (0 = bottom)."""
-    if not 0 <= paper_lane < config.lanes:
-        raise ValueError(f"lane must be in [0, {config.lanes - 1}], got {paper_lane}")
-    return (*ROAD_NODES, config.lanes - 1 - paper_lane)
+def highway_lane_index(config: LaneChangeConfig, paper_lane: int, x: float = 0.0) -> tuple[tuple[str, str, int], float]:
+    """highway-env lane index of the paper's lane ``paper_lane`` (0 = bottom) in the road
+    segment at ``x``, and that segment's start x (paper units)."""
+    segments = config.road_segments
+    starts = segment_starts(segments)
+    index = max(i for i, start in enumerate(starts) if start <= max(x, 0.0))
+    open_lanes = segments[index].lanes
+    if not 0 <= paper_lane < open_lanes:
+        raise ValueError(f"lane must be in [0, {open_lanes - 1}] at x = {x:g}, got {paper_lane}")
+    return (*segment_nodes(index), open_lanes - 1 - paper_lane), starts[index]

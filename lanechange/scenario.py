@@ -1,4 +1,4 @@
-"""The lane changes (C2, C2-fixed, and the N-car C3, C4): config and scenario on the shared core.
+"""The lane changes (C2, C2-fixed, the N-car C3, C4, and the merge): config and scenario on the shared core.
 
 Paper rules (Section IV-B): two cars; each episode picks a pair of non-adjacent goal
 lanes at the right end; the bottom car starts in the bottom-left quarter and goes to the
@@ -35,7 +35,24 @@ out (None) means the variant's own list (name: start lane -> goal lane, 0 = bott
 
 * C2-fixed: ``bottom`` 0 -> 2, ``top`` 2 -> 0 (from ``fixed_goal_lanes``; the paper's swap);
 * C3: ``bottom`` 0 -> 3, ``middle`` 1 -> 2, ``top`` 3 -> 0;
-* C4: ``bottom`` 0 -> 3, ``lower`` 1 -> 2, ``upper`` 2 -> 1, ``top`` 3 -> 0.
+* C4: ``bottom`` 0 -> 3, ``lower`` 1 -> 2, ``upper`` 2 -> 1, ``top`` 3 -> 0;
+* merge: ``ramp`` 3 -> 1, ``main`` 1 -> 2, on a road whose top lane ends half way (below).
+
+Road segments (:mod:`lanechange.segments`, the config field ``segments``, fixed-start variants):
+the road as a list of ``(length, lanes)`` stretches laid from x = 0, lanes kept from the
+bottom up, so a stretch with fewer lanes drops the top ones; what it drops is off the road
+(touching it is a collision with the environment, :attr:`simcore.scenario.Scenario.off_road`).
+Rules (named errors): the lengths add up to ``road_length``, the widest stretch has
+``lanes`` lanes, a car's start lane is open over its whole start x range and its goal lane
+at the goal. ``segments`` left out is one stretch of ``road_length x lanes``, except for the
+**merge**: 4 lanes for x in [0, 6], then 3 (the top lane, 3, ends at ``road_length / 2``).
+Its ``ramp`` car starts on the ending lane and must merge down to lane 1, across the path of
+the ``main`` car, which moves up from lane 1 to lane 2: the lane drop forces the ramp car
+over early, and the swap of their lateral order makes them interact (goal seekers that
+ignore each other collide in 82 % of 200 episodes, and each arrives alone:
+``tests/lanechange/test_lanechange_merge.py``). The solo stage's goals are the lanes open at
+the goal. The batched background traffic drives on roads of one lane count and refuses a
+lane drop by name; the SUMO host has traffic on it (SUMO's vehicles merge at the drop).
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
@@ -71,6 +88,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lanechange.segments import RoadSegment, check_segments, lanes_between, off_road_areas
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import STATE_DIM, KinematicsConfig, X, Y
@@ -79,8 +97,8 @@ from simcore.scenario import Scenario, shared_fields
 from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError
 from simcore.traffic_file import TrafficSpec, load_traffic_spec
 
-VARIANTS = ("C2", "C2-fixed", "C3", "C4")
-FIXED_START_VARIANTS = ("C2-fixed", "C3", "C4")
+VARIANTS = ("C2", "C2-fixed", "C3", "C4", "merge")
+FIXED_START_VARIANTS = ("C2-fixed", "C3", "C4", "merge")
 """The variants whose cars are a :class:`CarSpec` list (all but C2, which draws the paper's random starts)."""
 AGENT_NAMES = ("bottom", "top")
 """The agents of C2 and C2-fixed (see :func:`variant_agent_names` for every variant)."""
@@ -90,6 +108,7 @@ first of :data:`MIXTURE_AGENTS`' slots (2, 3 or 4 cars on the same road)."""
 MIXTURE_AGENTS = ("car0", "car1", "car2", "car3")
 AGENT_COLOURS = {
     "bottom": "tab:orange", "top": "tab:blue", "middle": "tab:green", "lower": "tab:green", "upper": "tab:purple",
+    "ramp": "tab:orange", "main": "tab:blue",
     "car0": "tab:orange", "car1": "tab:blue", "car2": "tab:green", "car3": "tab:purple",
 }
 FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:cyan", "tab:olive", "tab:pink",
@@ -126,7 +145,8 @@ class CarSpec:
 
 C3_CARS = (CarSpec("bottom", 0, 3), CarSpec("middle", 1, 2), CarSpec("top", 3, 0))
 C4_CARS = (CarSpec("bottom", 0, 3), CarSpec("lower", 1, 2), CarSpec("upper", 2, 1), CarSpec("top", 3, 0))
-VARIANT_CARS: dict[str, tuple[CarSpec, ...]] = {"C3": C3_CARS, "C4": C4_CARS}
+MERGE_CARS = (CarSpec("ramp", 3, 1), CarSpec("main", 1, 2))
+VARIANT_CARS: dict[str, tuple[CarSpec, ...]] = {"C3": C3_CARS, "C4": C4_CARS, "merge": MERGE_CARS}
 """The default car lists of the N-car variants (C2-fixed's follow ``fixed_goal_lanes``)."""
 
 
@@ -189,6 +209,12 @@ class LaneChangeConfig:
         metadata={"doc": "fixed-start variants: the cars (name, start_lane, goal_lane, start_x_min, start_x_range); "
                   "None: the variant's own"},
     )
+    segments: tuple[RoadSegment, ...] | None = field(
+        default=None,
+        metadata={"doc": "fixed-start variants: the road as segments (length, lanes), laid from x = 0, the top "
+                  "lanes dropped where a segment has fewer; None: one segment of road_length x lanes (merge: "
+                  "the top lane ends at road_length / 2)"},
+    )
     agent_slots: str = choice(
         "shared", ("shared", "fixed"),
         doc="seeing traffic: the K nearest of the other car and the traffic alike (shared), or the other car "
@@ -222,7 +248,19 @@ class LaneChangeConfig:
                 "config field 'LaneChangeConfig.cars' applies to the fixed-start variants "
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
+        if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
+            raise ValueError(
+                "config field 'LaneChangeConfig.segments' applies to the fixed-start variants "
+                f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws starts over the whole road width"
+            )
         if self.variant in FIXED_START_VARIANTS:
+            check_segments(self.road_segments, self.lanes, self.road_length, "LaneChangeConfig.segments")
+            if self.traffic is not None and self.has_lane_drop:
+                raise TrafficConfigError(
+                    f"config field 'LaneChangeConfig.traffic' = {self.traffic!r}: the batched traffic drives on "
+                    "roads of one lane count, and this road's segments drop lanes (the SUMO host has traffic "
+                    "on such roads: its own vehicles merge at the drop)"
+                )
             self._check_cars(self.car_list)
 
     def _check_cars(self, cars: tuple[CarSpec, ...]) -> None:
@@ -237,20 +275,24 @@ class LaneChangeConfig:
         if len(set(names)) != len(names):
             raise ValueError(f"config field 'LaneChangeConfig.cars' names must be distinct, got {names}")
         goal_x = self.road_length - self.goal_inset
+        half_length = 0.5 * self.shape.length
         for i, car in enumerate(cars):
-            for key in ("start_lane", "goal_lane"):
+            x_min, x_range = self.car_start_x(car)
+            for key, x0, x1 in (("start_lane", x_min, x_min + x_range), ("goal_lane", goal_x, goal_x)):
                 lane = getattr(car, key)
-                if not 0 <= lane < self.lanes:
+                open_lanes = lanes_between(self.road_segments, x0 - half_length, x1 + half_length)
+                if not 0 <= lane < open_lanes:
+                    where_on = (f"on a road of lanes = {self.lanes}" if open_lanes == self.lanes else
+                                f"where the road has {open_lanes} lanes (x in [{x0:g}, {x1:g}], segments)")
                     raise ValueError(
                         f"config field '{where}[{i}].{key}' = {lane} ({car.name!r}) is out of range; "
-                        f"allowed [0, {self.lanes - 1}] on a road of lanes = {self.lanes}"
+                        f"allowed [0, {open_lanes - 1}] {where_on}"
                     )
             if car.goal_lane == car.start_lane:
                 raise ValueError(
                     f"config field '{where}[{i}].goal_lane' = {car.goal_lane} ({car.name!r}) must differ from its "
                     "start_lane: every car changes lanes"
                 )
-            x_min, x_range = self.car_start_x(car)
             if x_min + x_range >= goal_x:
                 raise ValueError(
                     f"config field '{where}[{i}].start_x_min' + 'start_x_range' = {x_min + x_range} ({car.name!r}) "
@@ -272,6 +314,27 @@ class LaneChangeConfig:
             low, high = self.fixed_goal_lanes
             return (CarSpec("bottom", low, high), CarSpec("top", high, low))
         return VARIANT_CARS[self.variant]
+
+    @property
+    def road_segments(self) -> tuple[RoadSegment, ...]:
+        """The road as segments (``segments``; merge: the top lane ends half way; else one segment)."""
+        if self.segments is not None:
+            return self.segments
+        if self.variant == "merge":
+            half = 0.5 * self.road_length
+            return (RoadSegment(half, self.lanes), RoadSegment(self.road_length - half, self.lanes - 1))
+        return (RoadSegment(self.road_length, self.lanes),)
+
+    @property
+    def has_lane_drop(self) -> bool:
+        """Whether some segment has fewer lanes than the road's widest."""
+        return any(segment.lanes < self.lanes for segment in self.road_segments)
+
+    @property
+    def goal_lanes(self) -> int:
+        """The lanes open at the goal x (all of them without a lane drop there)."""
+        goal_x, half_length = self.road_length - self.goal_inset, 0.5 * self.shape.length
+        return lanes_between(self.road_segments, goal_x - half_length, goal_x + half_length)
 
     def car_start_x(self, car: CarSpec) -> tuple[float, float]:
         """A car's ``(start_x_min, start_x_range)``, the config's where the car leaves them out."""
@@ -316,12 +379,13 @@ class LaneChangeScenario(Scenario):
     @classmethod
     def from_config(cls, config: LaneChangeConfig) -> LaneChangeScenario:
         goal_x = config.road_length - config.goal_inset
-        lanes = np.arange(config.lanes)
-        goal_set = np.stack([np.full(config.lanes, goal_x), config.lane_centre(lanes)], axis=1)
+        lanes = np.arange(config.goal_lanes)  # the solo stage's goals: every lane open at the goal x
+        goal_set = np.stack([np.full(len(lanes), goal_x), config.lane_centre(lanes)], axis=1)
         return cls(
             name=config.variant,
             agent_names=config.agent_names,
             bounds=(0.0, config.road_length, 0.0, config.road_width),
+            off_road=off_road_areas(config.road_segments, config.lanes, config.lane_width),
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,

@@ -9,7 +9,9 @@ with three changes, each for a reason:
   under the dummy driver, so stock ``rgb_array`` frames come out black on a headless
   machine;
 * ``display`` adds the lane-change decorations between highway-env's road and its
-  vehicles: the road ends (touching them is a collision), each goal's reach circle
+  vehicles: the off-road areas where the road drops lanes (filled, since highway-env
+  draws lanes as lines on one grey ground), the road ends (touching either is a
+  collision), each goal's reach circle
   (radius ``goal_radius``) in its car's colour, and each car's path so far.
 
 Road, landmarks and cars are drawn by highway-env's own ``RoadGraphics``,
@@ -29,6 +31,7 @@ if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
 
 ROAD_END_COLOUR = (240, 240, 240)
+OFF_ROAD_COLOUR = (74, 110, 64)
 TRAIL_WIDTH_PX = 2
 MARGIN_M = (2.0, 3.0)  # screen margin around the road, metres (x, y)
 
@@ -65,6 +68,7 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
         surface = self.sim_surface
         surface.move_display_window_to(self.window_position())
         RoadGraphics.display(env.road, surface)
+        self._draw_off_road()
         self._draw_road_ends()
         for goal in env.road.objects:
             self._draw_reach_circle(goal)
@@ -79,6 +83,16 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
             if env.config["real_time_rendering"]:
                 self.clock.tick(env.config["policy_frequency"])
             pygame.display.flip()
+
+    def _draw_off_road(self) -> None:
+        surface = self.sim_surface
+        frame = self.env.frame
+        for xmin, xmax, ymin, ymax in self.env.scenario.off_road:
+            (left, top), (right, bottom) = frame.position(np.array([xmin, xmax]), np.array([ymax, ymin]))
+            x0, y0 = surface.pos2pix(left, top)
+            x1, y1 = surface.pos2pix(right, bottom)
+            edge = max(surface.pix(0.15), 1)  # keep highway-env's edge line visible
+            pygame.draw.rect(surface, OFF_ROAD_COLOUR, pygame.Rect(x0, y0, x1 - x0, y1 - y0 - edge))
 
     def _draw_road_ends(self) -> None:
         length_m, width_m = self.env.road_size_m

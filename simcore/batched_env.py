@@ -80,7 +80,14 @@ from typing import Any
 import numpy as np
 
 from simcore.entities import EntityBatch, EntityProvider, NoEntities
-from simcore.geometry import ShapeConfig, boxes_overlap, circles_overlap, entity_hits, outside_bounds
+from simcore.geometry import (
+    ShapeConfig,
+    boxes_overlap,
+    circles_overlap,
+    entity_hits,
+    outside_bounds,
+    overlaps_rectangles,
+)
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
 from simcore.observation import (
     AGENT_SLOTS,
@@ -456,6 +463,8 @@ class BatchedMultiAgentEnv:
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
         hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
+        if scenario.off_road:
+            hit_course |= overlaps_rectangles(x, y, heading, scenario.shape, scenario.off_road)
         hit_agent = work.no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
         hit_env = hit_course
         if self.provider.capacity:

@@ -1,4 +1,4 @@
-"""Batched collision geometry: circles, oriented boxes, and rectangular course bounds.
+"""Batched collision geometry: circles, oriented boxes, rectangular course bounds and off-road areas.
 
 All functions broadcast over leading axes, so the same code tests agent pairs
 ``[E, N, N]`` in the training envs and learned-car-versus-traffic pairs in the SUMO host.
@@ -48,6 +48,25 @@ def outside_bounds(
         ex, ey = axis_extents(heading, shape)
     xmin, xmax, ymin, ymax = bounds
     return (x - ex < xmin) | (x + ex > xmax) | (y - ey < ymin) | (y + ey > ymax)
+
+
+def overlaps_rectangles(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig,
+    rectangles: tuple[tuple[float, float, float, float], ...],
+) -> np.ndarray:
+    """True where a footprint touches any axis-aligned rectangle ``(xmin, xmax, ymin, ymax)``
+    (the exact box or circle test; the loop runs over the few rectangles, not the agents)."""
+    hit = np.zeros(np.shape(x), dtype=bool)
+    upright = np.zeros(())
+    for xmin, xmax, ymin, ymax in rectangles:
+        cx, cy = np.array(0.5 * (xmin + xmax)), np.array(0.5 * (ymin + ymax))
+        hx, hy = 0.5 * (xmax - xmin), 0.5 * (ymax - ymin)
+        if shape.kind == "circle":
+            hit |= circle_box_overlap(x, y, shape.radius, cx, cy, upright, hx, hy)
+        else:
+            hl, hw = 0.5 * shape.length, 0.5 * shape.width
+            hit |= boxes_overlap(x, y, heading, cx, cy, upright, hl, hw, hx, hy)
+    return hit
 
 
 def circles_overlap(

@@ -39,6 +39,9 @@ class Scenario(ABC):
         kinematics: motion model shared by all agents.
         shape: footprint shared by all agents.
         bounds: the course rectangle ``(xmin, xmax, ymin, ymax)``; leaving it is a collision.
+        off_road: rectangles ``(xmin, xmax, ymin, ymax)`` inside the bounds that are not
+            course (e.g. the road beyond a lane drop); touching one is a collision with the
+            environment, as leaving the bounds is (none: the whole rectangle is course).
         goal_set: ``[G, 2]`` every goal position of the task.
         reward, noise: the paper's constants.
         max_steps: episode truncation length.
@@ -65,6 +68,7 @@ class Scenario(ABC):
     solo_goals: str = "goal_set"
     observation_radius: float | None = None
     agent_slots: str = "shared"
+    off_road: tuple[tuple[float, float, float, float], ...] = ()
 
     @property
     def num_agents(self) -> int:

@@ -1,8 +1,11 @@
 """SUMO network and routes of a scenario file, generated with ``netconvert`` into a cache.
 
 :func:`ensure_network` writes the plain-XML road (two dead-end nodes, one straight edge of
-``lanes`` lanes) and runs ``netconvert`` from the ``eclipse-sumo`` package, then writes one
-routes file per traffic level. Everything goes into
+``lanes`` lanes; a road of several segments, :mod:`lanechange.segments`, has one edge per
+segment, ``road.0``, ``road.1``, ..., each with its own lanes laid from the road's bottom
+edge up, joined lane k to lane k at nodes of zero radius, so a dropped lane leads nowhere
+and SUMO's vehicles leave it by their lane-change model) and runs ``netconvert`` from the
+``eclipse-sumo`` package, then writes one routes file per traffic level. Everything goes into
 ``<cache>/<scenario name>-<hash>/``, where the hash covers exactly what the files depend
 on (units, road, learned-car footprint and limits, traffic, SUMO options, the SUMO
 version and :data:`GENERATOR_VERSION`), so editing a scenario file regenerates its
@@ -39,6 +42,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lanechange.scenario import agent_colour
+from lanechange.segments import segment_starts
 from simcore.config import to_dict
 from sumo_scenarios.backend import SumoError, sumo_environment, sumo_tool
 from sumo_scenarios.scenario_file import ScenarioFile
@@ -158,20 +162,28 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     m = scenario.units.metres_per_unit
     lane = scenario.lane_change
     y_mid = 0.5 * lane.road_width * m
+    segments = lane.road_segments
+    bounds = [scenario.road_start, *segment_starts(segments)[1:], scenario.road_end]
+    node_ids = ["in", *(f"j{i}" for i in range(1, len(segments))), "out"]
     nodes = ET.Element("nodes")
-    ET.SubElement(nodes, "node", id="in", x=_num(scenario.road_start * m), y=_num(y_mid), type="dead_end")
-    ET.SubElement(nodes, "node", id="out", x=_num(scenario.road_end * m), y=_num(y_mid), type="dead_end")
+    for node, x in zip(node_ids, bounds, strict=True):
+        ET.SubElement(nodes, "node", id=node, x=_num(x * m), y=_num(y_mid),
+                      type="dead_end" if node in ("in", "out") else "priority", radius="0")
     edges = ET.Element("edges")
-    ET.SubElement(
-        edges,
-        "edge",
-        id=EDGE,
-        attrib={"from": "in", "to": "out"},
-        numLanes=str(lane.lanes),
-        speed=_num(scenario.units.speed_to_si(scenario.road.speed_limit)),
-        width=_num(lane.lane_width * m),
-        spreadType="center",
-    )
+    for index, segment in enumerate(segments):
+        attributes = {
+            "id": edge_ids(scenario)[index],
+            "from": node_ids[index],
+            "to": node_ids[index + 1],
+            "numLanes": str(segment.lanes),
+            "speed": _num(scenario.units.speed_to_si(scenario.road.speed_limit)),
+            "width": _num(lane.lane_width * m),
+            "spreadType": "center",
+        }
+        if segment.lanes != lane.lanes:  # its lanes from the road's bottom edge up, as the core's
+            y = 0.5 * segment.lanes * lane.lane_width * m
+            attributes["shape"] = f"{_num(bounds[index] * m)},{_num(y)} {_num(bounds[index + 1] * m)},{_num(y)}"
+        ET.SubElement(edges, "edge", attrib=attributes)
     _write_xml(nodes, directory / "road.nod.xml")
     _write_xml(edges, directory / "road.edg.xml")
     command = [
@@ -183,6 +195,15 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
         "--no-turnarounds", "true",
         "--no-internal-links", "true",
     ]  # fmt: skip
+    if len(segments) > 1:  # lane k joins lane k (netconvert alone would shift them at a drop)
+        connections = ET.Element("connections")
+        ids = edge_ids(scenario)
+        for index in range(len(segments) - 1):
+            for k in range(min(segments[index].lanes, segments[index + 1].lanes)):
+                ET.SubElement(connections, "connection", attrib={
+                    "from": ids[index], "to": ids[index + 1], "fromLane": str(k), "toLane": str(k)})
+        _write_xml(connections, directory / "road.con.xml")
+        command += ["--connection-files", str(directory / "road.con.xml")]
     result = subprocess.run(command, capture_output=True, text=True, env=sumo_environment(), check=False)
     if result.returncode != 0 or not (directory / "road.net.xml").is_file():
         raise SumoError(
@@ -201,6 +222,14 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
         "levels": list(scenario.level_names),
     }
     (directory / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+
+
+def edge_ids(scenario: ScenarioFile) -> list[str]:
+    """The road's edges in driving order: :data:`EDGE` for a road of one segment, else
+    ``road.0``, ``road.1``, ... (one per segment; the first includes the upstream road,
+    the last the downstream road)."""
+    count = len(scenario.lane_change.road_segments)
+    return [EDGE] if count == 1 else [f"{EDGE}.{i}" for i in range(count)]
 
 
 def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
@@ -236,23 +265,28 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
             vTypes=" ".join(t.id for t in scenario.vehicle_types),
             probabilities=" ".join(_num(t.share) for t in scenario.vehicle_types),
         )
-    ET.SubElement(root, "route", id=ROUTE, edges=EDGE)
+    ET.SubElement(root, "route", id=ROUTE, edges=" ".join(edge_ids(scenario)))
     level = scenario.level(level_name)
-    road_km = (scenario.road_end - scenario.road_start) * m / 1000.0
     if level.populate:
-        for lane_index, density in enumerate(scenario.per_lane(level.density)):
-            for k in range(round(density * road_km)):
-                ET.SubElement(
-                    root,
-                    "vehicle",
-                    id=f"init.{lane_index}.{k}",
-                    type=TRAFFIC_DISTRIBUTION,
-                    route=ROUTE,
-                    depart="0",
-                    departLane=str(lane_index),
-                    departPos="random_free",
-                    departSpeed="desired",
-                )
+        densities = scenario.per_lane(level.density)
+        segments = lane.road_segments
+        bounds = [scenario.road_start, *segment_starts(segments)[1:], scenario.road_end]
+        for index, segment in enumerate(segments):  # one segment: the whole road, as before segments
+            road_km = (bounds[index + 1] - bounds[index]) * m / 1000.0
+            for lane_index, density in enumerate(densities[: segment.lanes]):
+                for k in range(round(density * road_km)):
+                    attributes = {
+                        "id": f"init.{lane_index}.{k}" if len(segments) == 1 else f"init.{index}.{lane_index}.{k}",
+                        "type": TRAFFIC_DISTRIBUTION,
+                        "route": ROUTE,
+                        "depart": "0",
+                        "departLane": str(lane_index),
+                        "departPos": "random_free",
+                        "departSpeed": "desired",
+                    }
+                    if len(segments) > 1:
+                        attributes["departEdge"] = str(index)
+                    ET.SubElement(root, "vehicle", attrib=attributes)
     for lane_index, per_hour in enumerate(scenario.inflow(level_name)):
         if per_hour <= 0.0:
             continue

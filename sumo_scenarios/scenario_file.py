@@ -45,6 +45,7 @@ from lanechange.scenario import (
     LaneChangeScenario,
     level_traffic_config,
 )
+from lanechange.segments import RoadSegment
 from simcore.config import bounded, deep_merge, from_dict, to_dict
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.traffic_file import (
@@ -206,6 +207,7 @@ class ScenarioFile:
                 "lanes": lane["lanes"],
                 "lane_width": lane["lane_width"],
                 "length": lane["road_length"],
+                **({"segments": lane["segments"]} if lane.get("segments") is not None else {}),
                 **to_dict(self.road),
             },
             "agents": agents,
@@ -227,7 +229,9 @@ class ScenarioFile:
 
 # --------------------------------------------------------------------------- loading
 _ROAD_LANE_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length"}
-_LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "reward", "noise"})
+SEGMENT_KEYS = ("length", "lanes")
+"""The keys of one ``[[road.segments]]`` table (both required)."""
+_LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "segments", "reward", "noise"})
 _AGENT_KEYS = (
     frozenset(f.name for f in dataclasses.fields(LaneChangeConfig)) - _LANE_FROM_OTHER_TABLES - TRAFFIC_CONFIG_FIELDS
 )
@@ -276,7 +280,7 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     table, source = read_scenario_table(name_or_path)
     if overrides:
         tables = [k for k in TOP_LEVEL_KEYS if k not in ("format", "name", "description")]
-        lane_fields = sorted(_AGENT_KEYS | {"lanes", "lane_width", "road_length"})
+        lane_fields = sorted(_AGENT_KEYS | {"lanes", "lane_width", "road_length", "segments"})
         unknown = [k for k in overrides if k not in tables and k not in lane_fields]
         if unknown:
             raise ScenarioFileError(
@@ -308,7 +312,7 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
                 out[key] = deep_merge(out[key], value)
             else:
                 out[key] = value
-        elif key in ("lanes", "lane_width"):
+        elif key in ("lanes", "lane_width", "segments"):
             out.setdefault("road", {})[key] = value
         elif key == "road_length":
             out.setdefault("road", {})["length"] = value
@@ -380,6 +384,39 @@ def _agent_table(table: Mapping[str, Any], fmt: Any, c: TableCollector) -> tuple
     return learned, "learned"
 
 
+def _road_segments(road: Mapping[str, Any], c: TableCollector) -> dict[str, Any]:
+    """The :class:`LaneChangeConfig` keys of ``road.segments`` (each segment checked key by key,
+    as ``road.segments[i].key``): ``segments`` and, where ``[road]`` leaves them out, the
+    ``lanes`` (the widest segment's) and ``road_length`` (their sum) they imply."""
+    raw = road.get("segments")
+    if raw is None:
+        return {}
+    if not isinstance(raw, list) or not raw:
+        c.add("road.segments", f"= {raw!r} must be a non-empty list of segment tables ([[road.segments]], "
+              f"each with {list(SEGMENT_KEYS)})")
+        return {}
+    segments = []
+    for i, entry in enumerate(raw):
+        path = f"road.segments[{i}]"
+        if not isinstance(entry, Mapping):
+            c.add(path, f"must be a table with {list(SEGMENT_KEYS)}, got {entry!r}")
+            continue
+        missing = [key for key in SEGMENT_KEYS if key not in entry]
+        for key in missing:
+            c.add(f"{path}.{key}", f"required (each segment has {list(SEGMENT_KEYS)})")
+        segment = c.build(RoadSegment, entry, path)
+        if segment is not None and not missing:
+            segments.append(segment)
+    if len(segments) != len(raw):
+        return {}
+    out: dict[str, Any] = {"segments": [to_dict(segment) for segment in segments]}
+    if "lanes" not in road:
+        out["lanes"] = max(segment.lanes for segment in segments)
+    if "length" not in road:
+        out["road_length"] = sum(float(segment.length) for segment in segments)
+    return out
+
+
 def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> ScenarioFile:
     """Validate a raw scenario table; raises :class:`ScenarioFileError` listing every problem."""
     c = TableCollector()
@@ -410,6 +447,7 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
             LaneChangeConfig, {k: v for k, v in road.items() if k in _ROAD_LANE_KEYS}, "road", rename=_ROAD_LANE_KEYS
         )
     )
+    lane_overrides.update(_road_segments(road, c))
     agents, agents_path = _agent_table(table, fmt, c)
     lane_overrides.update(c.check_keys(LaneChangeConfig, agents, agents_path, allowed=_AGENT_KEYS))
     reward = c.build(RewardConfig, table.get("reward"), "reward")
@@ -428,7 +466,7 @@ def parse_scenario(table: Mapping[str, Any], source: str = "<dict>") -> Scenario
 
     # [units], the traffic keys of [road], [traffic]: the parser the batched traffic shares
     lanes = lane_change.lanes if lane_change is not None else lane_overrides.get("lanes", LaneChangeConfig().lanes)
-    spec = parse_traffic_tables(table, lanes, c, other_road_keys=frozenset(_ROAD_LANE_KEYS), name=name)
+    spec = parse_traffic_tables(table, lanes, c, other_road_keys=frozenset({*_ROAD_LANE_KEYS, "segments"}), name=name)
     vehicle_types = spec.vehicle_types if spec is not None else ()
     sumo = c.build(SumoConfig, table.get("sumo"), "sumo")
     if sumo is not None and sumo.lateral_resolution == 0.0:

@@ -140,3 +140,37 @@ def test_outside_bounds_box_uses_its_rotated_extent() -> None:
     ex, ey = axis_extents(np.array(np.pi / 4), BOX)
     assert float(ex) == pytest.approx((0.3 + 0.15) * np.sqrt(0.5))
     assert float(ey) == pytest.approx(float(ex))
+
+
+def test_overlaps_rectangles_is_a_reach_test_box_by_box() -> None:
+    from simcore.geometry import overlaps_rectangles
+
+    areas = ((6.0, 12.0, 3.0, 4.0), (0.0, 1.0, 0.0, 0.5))
+    box = ShapeConfig(kind="box", length=0.6, width=0.3)
+    x = np.array([[5.69, 5.71, 5.9, 3.0, 0.5]])
+    y = np.array([[3.5, 3.5, 2.84, 3.5, 0.5]])
+    heading = np.array([[0.0, 0.0, 0.0, 0.0, 0.0]])
+    # a front 0.01 short of the area, 0.01 into it, a side 0.01 short, far away, inside the second area
+    np.testing.assert_array_equal(overlaps_rectangles(x, y, heading, box, areas), [[False, True, False, False, True]])
+    # a box turned 90 degrees reaches up by its half length: at y = 2.75 it touches y = 3 from below
+    assert overlaps_rectangles(np.array(7.0), np.array(2.71), np.array(np.pi / 2), box, areas)
+    assert not overlaps_rectangles(np.array(7.0), np.array(2.69), np.array(np.pi / 2), box, areas)
+    circle = ShapeConfig(kind="circle", radius=0.2)
+    x, y = np.array([5.79, 5.81, 5.84, 5.87]), np.array([3.5, 3.5, 2.84, 2.87])
+    got = overlaps_rectangles(x, y, np.zeros(4), circle, areas)
+    np.testing.assert_array_equal(got, [False, True, False, True])  # the corner (6, 3): 0.226, then 0.184 away
+    assert overlaps_rectangles(np.zeros(3), np.zeros(3), np.zeros(3), box, ()).shape == (3,)
+
+
+@settings(max_examples=200, deadline=None)
+@given(x=st.floats(4.0, 8.0), y=st.floats(2.0, 4.5), heading=angle)
+def test_overlaps_rectangles_agrees_with_polygon_reference(x: float, y: float, heading: float) -> None:
+    from simcore.geometry import overlaps_rectangles
+
+    eps = 1e-6
+    area = np.array([[6.0, 3.0], [12.0, 3.0], [12.0, 4.0], [6.0, 4.0]])
+    grown = polygons_intersect(_corners(x, y, heading, 0.3 + eps, 0.15 + eps), area)
+    assume(grown == polygons_intersect(_corners(x, y, heading, 0.3 - eps, 0.15 - eps), area))
+    box = ShapeConfig(kind="box", length=0.6, width=0.3)
+    got = overlaps_rectangles(np.array(x), np.array(y), np.array(heading), box, ((6.0, 12.0, 3.0, 4.0),))
+    assert bool(got) == grown

@@ -92,3 +92,27 @@ def test_netconvert_failure_is_a_clear_error(tmp_path: Path, monkeypatch: pytest
     with pytest.raises(SumoError, match="netconvert failed for scenario 'C2'"):
         ensure_network(load_scenario("C2"), tmp_path)
     assert list(tmp_path.iterdir()) == [], "a failed build leaves nothing behind"
+
+
+def test_a_lane_drop_is_one_edge_per_segment_with_lanes_from_the_bottom(cache_dir: Path) -> None:
+    sf = load_scenario("merge")
+    files = ensure_network(sf, cache_dir)
+    net = sumolib.net.readNet(str(files.net))
+    m = sf.units.metres_per_unit
+    first, second = net.getEdge("road.0"), net.getEdge("road.1")
+    assert (len(first.getLanes()), len(second.getLanes())) == (4, 3)
+    for edge, (start, end) in ((first, (-20.0, 6.0)), (second, (6.0, 20.0))):  # upstream .. drop .. downstream
+        for index, lane in enumerate(edge.getLanes()):
+            (x0, y0), (x1, y1) = lane.getShape()
+            assert y0 == pytest.approx((index + 0.5) * m) and y1 == pytest.approx(y0)  # lane k is the core's lane k
+            assert x0 == pytest.approx(start * m) and x1 == pytest.approx(end * m)
+    # lane k goes on as lane k; the dropped top lane leads nowhere (its traffic must change lanes)
+    joins = sorted((c.getFromLane().getIndex(), c.getToLane().getIndex())
+                   for connections in first.getOutgoing().values() for c in connections)
+    assert joins == [(0, 0), (1, 1), (2, 2)]
+    route = ET.parse(files.routes_for("medium")).getroot().find("route")
+    assert route is not None and route.get("edges") == "road.0 road.1"
+    # the initial traffic fills each segment's own lanes
+    starts = {(v.get("departEdge"), v.get("departLane")) for v in ET.parse(files.routes_for("heavy")).getroot()
+              .iter("vehicle")}
+    assert ("1", "3") not in starts and ("0", "3") in starts and ("1", "2") in starts

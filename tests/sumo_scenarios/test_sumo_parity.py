@@ -35,7 +35,7 @@ def actions_for(seed: int, steps: int, cars: int = 2) -> np.ndarray:
 
 @pytest.mark.parametrize(
     ("backend", "variant", "seed"), [("libsumo", "C2", 7), ("traci", "C2-fixed", 3), ("libsumo", "C3", 5),
-                                     ("libsumo", "C4", 4)],
+                                     ("libsumo", "C4", 4), ("libsumo", "merge", 6)],
 )
 def test_sumo_host_matches_the_batched_twin_without_traffic(
     backend: str, variant: str, seed: int, cache_dir: Path

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -14,13 +15,16 @@ from sumo_scenarios.scenario_file import SCENARIO_DIR, parse_scenario, read_scen
 
 
 def test_shipped_scenarios_define_the_four_levels_and_the_lane_change_defaults() -> None:
-    assert shipped_scenarios() == ("C2", "C2-fixed", "C3", "C4")
+    assert shipped_scenarios() == ("C2", "C2-fixed", "C3", "C4", "merge")
     for name in shipped_scenarios():
         sf = load_scenario(name)
         assert sf.name == name
         assert sf.level_names == TRAFFIC_LEVELS
-        # the file spells out the lane change exactly as the lanechange package defines it
-        assert sf.lane_change == LaneChangeConfig(variant=name)
+        # the file spells out the lane change exactly as the lanechange package defines it (merge, a
+        # format-2 file, lists its cars and road segments: the variant's own)
+        own = LaneChangeConfig(variant=name)
+        assert sf.lane_change.car_list == own.car_list and sf.lane_change.road_segments == own.road_segments
+        assert dataclasses.replace(sf.lane_change, cars=None, segments=None) == own
         assert sf.traffic.default == "medium"
         assert sf.inflow("none") == (0.0,) * 4
         light, medium, heavy = (sum(sf.inflow(level)) for level in ("light", "medium", "heavy"))
@@ -121,7 +125,7 @@ def test_syntax_errors_and_unknown_names_are_clear(tmp_path: Path) -> None:
     bad.write_text("name = \n")
     with pytest.raises(ScenarioFileError, match="TOML syntax"):
         load_scenario(bad)
-    with pytest.raises(ValueError, match=r"unknown scenario 'C5'.*\['C2', 'C2-fixed', 'C3', 'C4'\]"):
+    with pytest.raises(ValueError, match=r"unknown scenario 'C5'.*\['C2', 'C2-fixed', 'C3', 'C4', 'merge'\]"):
         load_scenario("C5")
     with pytest.raises(FileNotFoundError):
         load_scenario(tmp_path / "missing.toml")

@@ -140,3 +140,58 @@ def test_sumo_net_writes_the_training_config_of_a_file(tmp_path: Path, capsys: p
     assert env["name"] == "C3"
     assert lanechange.make_scenario(env["name"], **env["config"]).config == load_scenario(path).lane_change
     assert out.read_text().startswith("# training config of scenario 'three_cars'")
+
+
+MERGE_ROAD = """\
+format = 2
+
+[[road.segments]]
+length = 5.0
+lanes = 3
+
+[[road.segments]]
+length = 7.0
+lanes = 2
+
+[[agents]]
+name = "ramp"
+start_lane = 2
+goal_lane = 0
+
+[[agents]]
+name = "main"
+start_lane = 0
+goal_lane = 1
+"""
+
+
+def test_road_segments_give_the_road_its_lanes_and_length(tmp_path: Path) -> None:
+    sf = load_scenario(write(tmp_path, "drop", MERGE_ROAD))
+    lane = sf.lane_change
+    assert (lane.lanes, lane.road_length, lane.has_lane_drop) == (3, 12.0, True)
+    assert sf.lanechange_scenario().off_road == ((5.0, 12.0, 2.0, 3.0),)
+    assert sf.to_dict()["road"]["segments"] == [{"length": 5.0, "lanes": 3}, {"length": 7.0, "lanes": 2}]
+    # the same road by overrides of the shipped C2-fixed (a road of one segment has no segments key)
+    assert "segments" not in load_scenario("C2-fixed").to_dict()["road"]
+    shipped = load_scenario("merge")
+    assert shipped.lane_change.road_segments == lanechange.make_scenario("merge").config.road_segments
+
+
+@pytest.mark.parametrize(
+    ("text", "messages"),
+    [
+        (MERGE_ROAD.replace("length = 7.0\n", ""), ["road.segments[1].length: required"]),
+        (MERGE_ROAD.replace("lanes = 2", "lanes = 0"), ["road.segments[1].lanes", "allowed [1, 12]"]),
+        (MERGE_ROAD.replace("lanes = 2", "lanes = 2\nspeed = 1"), ["road.segments[1].speed: unknown key"]),
+        ("format = 2\n[road]\nsegments = 3\n", ["road.segments: = 3 must be a non-empty list"]),
+        (MERGE_ROAD.replace("[[road.segments]]\nlength = 5.0", "[road]\nlength = 14.0\n[[road.segments]]\nlength = 5.0",
+                            1), ["lengths add up to 12, but road_length = 14"]),
+        (MERGE_ROAD.replace("goal_lane = 1", "goal_lane = 2"),
+         ["cars[1].goal_lane' = 2 ('main') is out of range; allowed [0, 1] where the road has 2 lanes"]),
+    ],
+)
+def test_bad_road_segments_are_named(tmp_path: Path, text: str, messages: list[str]) -> None:
+    with pytest.raises(ScenarioFileError) as caught:
+        load_scenario(write(tmp_path, "bad", text))
+    for message in messages:
+        assert message in str(caught.value)
