@@ -67,7 +67,7 @@ class RunResult:
 
 @dataclass
 class GroupResult:
-    """All seeds of one (env, env config, algorithm)."""
+    """All seeds of one (env, env config, algorithm; ``algo`` is the training label, :func:`run_label`)."""
 
     env_name: str
     algo: str
@@ -132,19 +132,28 @@ class Evaluation:
         return next((g for g in self.groups if g.env_name == env_name and g.algo == algo), None)
 
 
+def run_label(run: Run) -> str:
+    """How a run's training is named in groups and reports: its ``label`` where it has one
+    (``iatrpo+partners`` for a partner-robust IATRPO run), else its ``algo``."""
+    return str(getattr(run, "label", "") or run.algo)
+
+
 def _group_key(run: Run) -> tuple[str, str, str]:
-    return run.env_name, json.dumps(run.env_config, sort_keys=True, default=str), run.algo
+    return run.env_name, json.dumps(run.env_config, sort_keys=True, default=str), run_label(run)
 
 
 def _order(key: tuple[str, str, str]) -> tuple[int, str, int, str]:
     env, config, algo = key
     env_rank = ENV_ORDER.index(env) if env in ENV_ORDER else len(ENV_ORDER)
-    algo_rank = ALGO_ORDER.index(algo) if algo in ALGO_ORDER else len(ALGO_ORDER)
+    base = algo.split("+")[0]  # a variant (iatrpo+partners) right after its algorithm
+    algo_rank = ALGO_ORDER.index(base) if base in ALGO_ORDER else len(ALGO_ORDER)
     return env_rank, env + config, algo_rank, algo
 
 
 def group_runs(runs: Sequence[Run]) -> list[list[Run]]:
-    """Runs grouped by (env, env config, algo), seeds ascending; duplicate seeds are an error."""
+    """Runs grouped by (env, env config, training label: :func:`run_label`, so partner-robust
+    IATRPO runs form a group of their own beside plain IATRPO), seeds ascending; duplicate seeds
+    are an error."""
     groups: dict[tuple[str, str, str], list[Run]] = {}
     for run in runs:
         groups.setdefault(_group_key(run), []).append(run)
@@ -181,7 +190,7 @@ def evaluate_runs(
     start = time.perf_counter()
     results = []
     grouped = group_runs(runs)
-    pairs = [(m[0].env_name, m[0].algo) for m in grouped]
+    pairs = [(m[0].env_name, run_label(m[0])) for m in grouped]
     for env, algo in sorted({p for p in pairs if pairs.count(p) > 1}):
         log(f"warning: runs of {env}/{algo} with different env configs form separate groups; "
             "the report's Tables I and II show only the first")
@@ -189,7 +198,7 @@ def evaluate_runs(
         first = members[0]
         scenario = scenario_of(first)
         sa_scenario = scenario_of(first, solo_goals="own") if sa_world == "solo" else None
-        group = GroupResult(first.env_name, first.algo, dict(first.env_config), tuple(scenario.agent_names),
+        group = GroupResult(first.env_name, run_label(first), dict(first.env_config), tuple(scenario.agent_names),
                             scenario)
         for run in members:
             tic = time.perf_counter()

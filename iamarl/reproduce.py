@@ -301,12 +301,13 @@ def _evaluate_dirs(dirs: Sequence[Path], kwargs: dict[str, Any]) -> Evaluation:
 
 
 def _group_of(run_dir: Path) -> str:
-    """The (env, env config, algo) key of a run folder, from its ``config.toml``."""
+    """The (env, env config, training label) key of a run folder, from its ``config.toml``
+    (the label as :func:`evaluation.pipeline.run_label` groups: ``iatrpo+partners`` apart)."""
     try:
         config = read_config(run_dir)
     except (OSError, ValueError) as error:
         raise ValueError(f"cannot read the run config {config_path(run_dir)}: {error}") from None
-    return json.dumps([config.env, config.env_config, config.algo], sort_keys=True)
+    return json.dumps([config.env, config.env_config, get_algorithm(config.algo).label(config)], sort_keys=True)
 
 
 def _phase_count(algo: str) -> int:

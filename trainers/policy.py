@@ -87,6 +87,9 @@ class LoadedRun:
     seed: int
     policies: list[AgentPolicy]
     metrics_csv: Path
+    label: str = ""
+    """How reports name the run's training (:meth:`trainers.algorithms.Algorithm.label`, e.g.
+    ``iatrpo+partners``); empty: ``algo``."""
 
 
 def load_run(run_dir: str | Path, *, num_agents: int | None = None, num_others: int | None = None) -> LoadedRun:
@@ -110,5 +113,5 @@ def load_run(run_dir: str | Path, *, num_agents: int | None = None, num_others: 
     policies = [AgentPolicy(model, i, name, config.algo, seed=config.seed * 1000 + i) for i, name in enumerate(agents)]
     return LoadedRun(
         run_dir=root, env_name=config.env, env_config=dict(config.env_config), algo=config.algo, seed=config.seed,
-        policies=policies, metrics_csv=metrics_path(root),
+        policies=policies, metrics_csv=metrics_path(root), label=get_algorithm(config.algo).label(config),
     )

@@ -98,3 +98,18 @@ def test_films_of_the_first_seed_of_each_group(tmp_path: Path) -> None:
     evaluation = evaluate_runs(runs, episodes=10, seed=0, frechet=False, mixed=False, log=lambda _: None)
     written = write_outputs(evaluation, tmp_path / "out", figures=False, gifs=False, log=lambda _: None)
     assert [p.name for p in written["figures"]] == ["R2-matrpo-episode-filmstrip.png"]
+
+
+def test_partner_robust_runs_form_a_group_of_their_own(tmp_path: Path) -> None:
+    import dataclasses
+
+    plain = fake_runs(tmp_path / "plain", "R2", ("left", "right"), "iatrpo", range(2))
+    robust = [dataclasses.replace(r, run_dir=tmp_path / f"robust-{r.seed}") for r in plain]
+    for run in robust:
+        run.label = "iatrpo+partners"  # as load_run labels a run trained with stage2_partners
+    groups = group_runs(robust + plain)  # the same env, algo and seeds: not a repeated seed
+    assert [[r.run_dir for r in g] for g in groups] == [[r.run_dir for r in plain], [r.run_dir for r in robust]]
+    evaluation = evaluate_runs(plain + robust, episodes=4, seed=0, frechet=False, mixed=False, log=lambda _: None)
+    assert [g.algo for g in evaluation.groups] == ["iatrpo", "iatrpo+partners"]
+    with pytest.raises(ValueError, match="repeat a seed"):
+        group_runs(plain + plain[:1])

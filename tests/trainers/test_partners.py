@@ -201,7 +201,9 @@ def test_a_resume_refuses_partners_that_changed(tmp_path: Path, population: list
         train(ENV, "iatrpo", 4, run, _with(copies), progress=False)
     shutil.copy(final_model_path(population[1]), final_model_path(copies[1]))  # put it back: resumes
     train(ENV, "iatrpo", 4, run, _with(copies), progress=False)
-    assert load_run(run).algo == "iatrpo"
+    loaded = load_run(run)
+    assert loaded.algo == "iatrpo" and loaded.label == "iatrpo+partners"  # evaluation groups it apart
+    assert load_run(population[0]).label == "iatrpo"
 
 
 def test_only_iatrpos_stage_2_trains_with_partners() -> None:
