@@ -96,6 +96,7 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
 
 
 MATCHED_FIELDS = ("variant", "agent_names", "car_list", "lanes", "lane_width", "road_length", "road_segments",
+                  "curvature",
                   "goal_inset",
                   "fixed_goal_lanes", "kinematics", "shape", "observed_others", "observation_radius", "agent_slots",
                   "observe_traffic")
@@ -121,7 +122,8 @@ FIELD_LABELS = {"observed_others": "num_observed_others (K)", "car_list": "cars"
                 "observe_traffic": "traffic.observe", "road_segments": "road.segments"}
 """How a difference names a field (the config field, or the scenario file's key)."""
 
-_ROAD_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length", "segments": "segments"}
+_ROAD_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length", "segments": "segments",
+              "curvature": "curvature"}
 _CONFIG_FIELDS = frozenset({"cars", "num_observed_others", "segments"})
 """The config fields behind the derived :data:`MATCHED_FIELDS` ``car_list``, ``observed_others``
 and ``road_segments``."""

@@ -14,7 +14,8 @@ Variants               ``C2`` (random non-adjacent goal pair, random starts in t
                        of cars with ``cars=[{"name": ..., "start_lane": ...,
                        "goal_lane": ...}, ...]``), ``merge`` (the top of four lanes
                        ends at x = 6; any road with ``segments=[{"length": ...,
-                       "lanes": ...}, ...]``)
+                       "lanes": ...}, ...]``); any variant on a curved road with
+                       ``curvature=k`` (1 / radius; > 0 bends left)
 Agents                 C2, C2-fixed: ``bottom`` (orange), ``top`` (blue); C3:
                        ``bottom`` 0 -> 3, ``middle`` (green) 1 -> 2, ``top`` 3 -> 0;
                        C4: ``bottom`` 0 -> 3, ``lower`` (green) 1 -> 2, ``upper``

@@ -81,7 +81,7 @@ from lanechange.highway_config import (
     translate,
 )
 from lanechange.highway_observations import make_observation
-from lanechange.road import HostConfig, MetreFrame, highway_lane_index, make_road, split_config
+from lanechange.road import HostConfig, MetreFrame, highway_lane_index, lane_longitudinal, make_road, split_config
 from lanechange.road_users import RoadVehicles
 from lanechange.scenario import AGENT_NAMES, VARIANTS, LaneChangeConfig, LaneChangeScenario, agent_colour
 from lanechange.vehicle import GoalLandmark, KernelVehicle
@@ -161,7 +161,7 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         self.lane_config, self.host_config, self.highway = lane_config, host_config, highway
         self._spaces_stale = True
         self.scenario = LaneChangeScenario.from_config(self.lane_config)
-        self.frame = MetreFrame(self.host_config.metres_per_unit, self.lane_config.road_width)
+        self.frame = MetreFrame(self.host_config.metres_per_unit, self.scenario.bounds[3])  # top: the screen's y = 0
         previous = self.world
         capacity = self.host_config.entity_capacity
         self.road_users = RoadVehicles(self, capacity) if capacity else None
@@ -213,9 +213,16 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
     # ------------------------------------------------------------------ scene
     @property
     def road_size_m(self) -> tuple[float, float]:
-        """Road length and width in highway-env metres."""
+        """Road length and width in highway-env metres (a curved road's: the rectangle that holds it)."""
         s = self.frame.metres_per_unit
-        return self.lane_config.road_length * s, self.lane_config.road_width * s
+        xmin, xmax, ymin, ymax = self.scenario.bounds
+        return (xmax - xmin) * s, (ymax - ymin) * s
+
+    @property
+    def road_centre_m(self) -> np.ndarray:
+        """The centre of that rectangle in highway-env metres (where the viewer looks)."""
+        xmin, xmax, ymin, ymax = self.scenario.bounds
+        return self.frame.position(0.5 * (xmin + xmax), 0.5 * (ymin + ymax))
 
     def _build_scene(self) -> None:
         """Road, cars and goal landmarks viewing the rows of ``self.world``."""
@@ -328,7 +335,8 @@ class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
         cls: Any = resolve_vehicle_class(self.highway.other_vehicles_type) if vehicle_class is None else vehicle_class
         s = self.frame.metres_per_unit
         lane_index, segment_start = highway_lane_index(self.lane_config, paper_lane, x)
-        vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=(x - segment_start) * s, speed=speed * s)
+        along = lane_longitudinal(self.lane_config, paper_lane, x - segment_start)  # x is s on a curved road
+        vehicle = cls.make_on_lane(self.road, lane_index, longitudinal=along * s, speed=speed * s)
         self.road.vehicles.append(vehicle)
         return vehicle
 

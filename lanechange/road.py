@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from highway_env.road.lane import LineType, StraightLane
+from highway_env.road.lane import CircularLane, LineType, StraightLane
 from highway_env.road.road import Road, RoadNetwork
 
 from lanechange.scenario import LaneChangeConfig
@@ -112,11 +112,42 @@ def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
     for index, (start, segment) in enumerate(zip(segment_starts(segments), segments, strict=True)):
         x0, x1 = start * s, (start + segment.length) * s
         for paper_lane in range(segment.lanes - 1, -1, -1):  # the top of the screen first
-            y = (config.lanes - paper_lane - 0.5) * width
             top = LineType.CONTINUOUS_LINE if paper_lane == segment.lanes - 1 else LineType.STRIPED
             bottom = LineType.CONTINUOUS_LINE if paper_lane == 0 else LineType.NONE
-            net.add_lane(*segment_nodes(index), StraightLane([x0, y], [x1, y], width=width, line_types=(top, bottom)))
+            if config.curvature != 0.0:
+                lane = curved_lane(config, frame, paper_lane, (top, bottom))
+            else:
+                y = (config.lanes - paper_lane - 0.5) * width
+                lane = StraightLane([x0, y], [x1, y], width=width, line_types=(top, bottom))
+            net.add_lane(*segment_nodes(index), lane)
     return Road(network=net, np_random=np.random.RandomState(0), record_history=False)
+
+
+def curved_lane(config: LaneChangeConfig, frame: MetreFrame, paper_lane: int, line_types: tuple[Any, Any]) -> Any:
+    """highway-env's ``CircularLane`` of paper lane ``paper_lane`` on a curved road
+    (:mod:`lanechange.road_shape`): the arc of its centre line, in highway-env metres (the
+    screen's mirror image turns a left bend clockwise-looking, which highway-env calls
+    ``clockwise=False`` as its phase then falls)."""
+    s = frame.metres_per_unit
+    radius = 1.0 / config.curvature
+    d = (paper_lane + 0.5) * config.lane_width
+    centre = frame.position(0.0, radius)
+    start = 0.5 * np.pi if config.curvature > 0 else -0.5 * np.pi
+    # highway-env draws a CONTINUOUS_LINE as one straight stripe; CONTINUOUS follows the arc
+    line_types = tuple(LineType.CONTINUOUS if t == LineType.CONTINUOUS_LINE else t for t in line_types)
+    return CircularLane(
+        centre, abs(radius - d) * s, start, start - config.road_length * config.curvature,
+        clockwise=config.curvature < 0, width=config.lane_width * s, line_types=line_types,
+    )
+
+
+def lane_longitudinal(config: LaneChangeConfig, paper_lane: int, s: float) -> float:
+    """The arc length (paper units) along paper lane ``paper_lane``'s centre at road coordinate
+    ``s`` (:mod:`lanechange.road_shape`; on a straight road, ``s`` itself)."""
+    if config.curvature == 0.0:
+        return s
+    radius = 1.0 / config.curvature
+    return s * (radius - (paper_lane + 0.5) * config.lane_width) / radius
 
 
 def highway_lane_index(config: LaneChangeConfig, paper_lane: int, x: float = 0.0) -> tuple[tuple[str, str, int], float]:

@@ -54,6 +54,18 @@ ignore each other collide in 82 % of 200 episodes, and each arrives alone:
 the goal. The batched background traffic drives on roads of one lane count and refuses a
 lane drop by name; the SUMO host has traffic on it (SUMO's vehicles merge at the drop).
 
+Curvature (:mod:`lanechange.road_shape`, the config field ``curvature``, any variant): the
+road bent into an arc of constant curvature (1 / radius of its bottom edge; > 0 bends left).
+Starts and goals are drawn in road coordinates (s along the bottom edge, d across it, as x
+and y of the straight road, the same draws) and placed on the arc, each start heading along
+the road; the world stays Cartesian, so the kinematics, the collisions between cars and the
+observations are the straight road's, and the course is the annular sector between the
+edges and the two radial ends (:attr:`simcore.scenario.Scenario.course_arc`, an exact test).
+Rules (named errors): ``|curvature| * road_length <= pi`` (at most a half circle) and
+``|curvature| * lanes * lane_width <= 0.5``; a curved road does not yet take a lane drop or
+the batched traffic. highway-env draws it with ``CircularLane`` and SUMO with the arc as the
+edge's shape (straight approach and exit).
+
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
 one unit of each other along x (``start_x_range`` = 1) and driving to the same goal x, a
@@ -88,10 +100,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_to_world
 from lanechange.segments import RoadSegment, check_segments, lanes_between, off_road_areas
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
-from simcore.kinematics import STATE_DIM, KinematicsConfig, X, Y
+from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario, shared_fields
 from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError
@@ -215,6 +228,11 @@ class LaneChangeConfig:
                   "lanes dropped where a segment has fewer; None: one segment of road_length x lanes (merge: "
                   "the top lane ends at road_length / 2)"},
     )
+    curvature: float = field(
+        default=0.0,
+        metadata={"doc": "1 / radius of the road's bottom edge (> 0 bends left, < 0 right; 0: straight); "
+                  "|curvature| <= pi / road_length and <= 0.5 / road width"},
+    )
     agent_slots: str = choice(
         "shared", ("shared", "fixed"),
         doc="seeing traffic: the K nearest of the other car and the traffic alike (shared), or the other car "
@@ -247,6 +265,13 @@ class LaneChangeConfig:
             raise ValueError(
                 "config field 'LaneChangeConfig.cars' applies to the fixed-start variants "
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
+            )
+        check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
+        if self.curvature != 0.0 and (self.traffic is not None or self.has_lane_drop):
+            what = "the batched traffic" if self.traffic is not None else "a lane drop (segments)"
+            raise ValueError(
+                f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take {what} "
+                "yet; curve a straight road of one lane count, without traffic"
             )
         if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
             raise ValueError(
@@ -380,12 +405,15 @@ class LaneChangeScenario(Scenario):
     def from_config(cls, config: LaneChangeConfig) -> LaneChangeScenario:
         goal_x = config.road_length - config.goal_inset
         lanes = np.arange(config.goal_lanes)  # the solo stage's goals: every lane open at the goal x
-        goal_set = np.stack([np.full(len(lanes), goal_x), config.lane_centre(lanes)], axis=1)
+        goals_x, goals_y, _ = road_to_world(np.full(len(lanes), goal_x), config.lane_centre(lanes), config.curvature)
+        goal_set = np.stack([goals_x, goals_y], axis=1)
+        curved = config.curvature != 0.0
         return cls(
             name=config.variant,
             agent_names=config.agent_names,
-            bounds=(0.0, config.road_length, 0.0, config.road_width),
+            bounds=course_bounds(config.curvature, config.road_length, config.road_width),
             off_road=off_road_areas(config.road_segments, config.lanes, config.lane_width),
+            course_arc=course_arc(config.curvature, config.road_length, config.road_width) if curved else None,
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,
@@ -420,13 +448,13 @@ class LaneChangeScenario(Scenario):
         n = self.num_agents
         state = np.zeros((count, n, STATE_DIM))
         goals = np.zeros((count, n, 2))
-        goals[..., X] = self.goal_set[0, X]
+        goals[..., X] = c.road_length - c.goal_inset  # road coordinates (goal_set[0, X] on a straight road)
         if c.variant in FIXED_START_VARIANTS:
             x_min, x_range, start_y, goal_y = self.car_layout
             state[..., X] = x_min + rng.uniform(0.0, x_range, size=(count, n))
             state[..., Y] = start_y
             goals[..., Y] = goal_y
-            return state, goals
+            return self._bend(state, goals)
         all_pairs = goal_pairs(c.lanes)
         pairs = all_pairs[rng.integers(len(all_pairs), size=count)]
         half_length = 0.5 * c.shape.length
@@ -437,6 +465,16 @@ class LaneChangeScenario(Scenario):
         state[:, 1, Y] = half_road + y[:, 1]
         goals[:, 0, Y] = c.lane_centre(pairs[:, 1])
         goals[:, 1, Y] = c.lane_centre(pairs[:, 0])
+        return self._bend(state, goals)
+
+    def _bend(self, state: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Starts and goals drawn in road coordinates (s, d), placed on a curved road
+        (:func:`lanechange.road_shape.road_to_world`: a start heads along the road); a
+        straight road's are returned as they are."""
+        curvature = self.config.curvature
+        if curvature != 0.0:
+            state[..., X], state[..., Y], state[..., HEADING] = road_to_world(state[..., X], state[..., Y], curvature)
+            goals[..., X], goals[..., Y], _ = road_to_world(goals[..., X], goals[..., Y], curvature)
         return state, goals
 
 

@@ -60,8 +60,7 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
         self.sim_surface.centering_position = [0.5, 0.5]
 
     def window_position(self) -> np.ndarray:
-        length_m, width_m = self.env.road_size_m
-        return np.array([0.5 * length_m, 0.5 * width_m])
+        return np.asarray(self.env.road_centre_m, dtype=float)
 
     def display(self) -> None:
         env = self.env
@@ -95,11 +94,15 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
             pygame.draw.rect(surface, OFF_ROAD_COLOUR, pygame.Rect(x0, y0, x1 - x0, y1 - y0 - edge))
 
     def _draw_road_ends(self) -> None:
-        length_m, width_m = self.env.road_size_m
+        from lanechange.road_shape import road_to_world
+
+        c = self.env.lane_config
         surface = self.sim_surface
         line = max(surface.pix(0.3), 1)
-        for x in (0.0, length_m):
-            pygame.draw.line(surface, ROAD_END_COLOUR, surface.pos2pix(x, 0.0), surface.pos2pix(x, width_m), line)
+        for s in (0.0, c.road_length):  # across the road at each end (radial on a curved road)
+            x, y, _ = road_to_world(np.array([s, s]), np.array([0.0, c.road_width]), c.curvature)
+            (x0, y0), (x1, y1) = self.env.frame.position(x, y)
+            pygame.draw.line(surface, ROAD_END_COLOUR, surface.pos2pix(x0, y0), surface.pos2pix(x1, y1), line)
 
     def _draw_reach_circle(self, goal: Any) -> None:
         surface = self.sim_surface

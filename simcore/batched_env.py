@@ -85,6 +85,7 @@ from simcore.geometry import (
     boxes_overlap,
     circles_overlap,
     entity_hits,
+    outside_arc_course,
     outside_bounds,
     overlaps_rectangles,
 )
@@ -462,7 +463,10 @@ class BatchedMultiAgentEnv:
             entities.check()
 
         x, y, heading = self.state[..., X], self.state[..., Y], self.state[..., HEADING]
-        hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
+        if scenario.course_arc is None:
+            hit_course = outside_bounds(x, y, heading, scenario.shape, scenario.bounds)
+        else:
+            hit_course = outside_arc_course(x, y, heading, scenario.shape, scenario.course_arc)
         if scenario.off_road:
             hit_course |= overlaps_rectangles(x, y, heading, scenario.shape, scenario.off_road)
         hit_agent = work.no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)

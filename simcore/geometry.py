@@ -50,6 +50,42 @@ def outside_bounds(
     return (x - ex < xmin) | (x + ex > xmax) | (y - ey < ymin) | (y + ey > ymax)
 
 
+def outside_arc_course(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig,
+    arc: tuple[float, float, float, float, float, float],
+) -> np.ndarray:
+    """True where a footprint leaves an annular-sector course ``arc = (cx, cy, r_min, r_max,
+    angle_mid, half_span)`` (a curved road: the points at a distance in ``[r_min, r_max]`` from
+    ``(cx, cy)`` whose polar angle is within ``half_span`` of ``angle_mid``, with half_span <= pi / 2).
+
+    Exact: a box is inside the outer disk iff its corners are, beyond a radial end line (a
+    half plane near the road) iff a corner is, and it meets the inner disk by the
+    circle-box test; a circle by its centre's distance from each boundary."""
+    cx, cy, r_min, r_max, mid, half_span = arc
+    if shape.kind == "circle":
+        r = shape.radius
+        dx, dy = x - cx, y - cy
+        dist = np.hypot(dx, dy)
+        side = np.abs(wrap_pi(np.arctan2(dy, dx) - mid))  # angle off the middle radial line
+        # past an end's radial line, or nearer to it than r (its distance: dist sin(angle to it))
+        near_end = (side > half_span) | (dist * np.sin(np.maximum(half_span - side, 0.0)) < r)
+        return (dist + r > r_max) | (dist - r < r_min) | near_end
+    hl, hw = 0.5 * shape.length, 0.5 * shape.width
+    c, s = np.cos(heading), np.sin(heading)
+    hit = circle_box_overlap(np.array(cx), np.array(cy), r_min, x, y, heading, hl, hw)
+    for u, v in ((hl, hw), (hl, -hw), (-hl, hw), (-hl, -hw)):
+        qx = x + u * c - v * s - cx
+        qy = y + u * s + v * c - cy
+        hit |= qx * qx + qy * qy > r_max * r_max
+        hit |= np.abs(wrap_pi(np.arctan2(qy, qx) - mid)) > half_span
+    return hit
+
+
+def wrap_pi(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to ``[-pi, pi)``."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
 def overlaps_rectangles(
     x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig,
     rectangles: tuple[tuple[float, float, float, float], ...],

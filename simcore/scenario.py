@@ -42,6 +42,9 @@ class Scenario(ABC):
         off_road: rectangles ``(xmin, xmax, ymin, ymax)`` inside the bounds that are not
             course (e.g. the road beyond a lane drop); touching one is a collision with the
             environment, as leaving the bounds is (none: the whole rectangle is course).
+        course_arc: a curved course ``(cx, cy, r_min, r_max, angle_mid, half_span)``, an
+            annular sector (:func:`simcore.geometry.outside_arc_course`) that replaces the
+            bounds rectangle as the course (which then only frames it); None: the rectangle.
         goal_set: ``[G, 2]`` every goal position of the task.
         reward, noise: the paper's constants.
         max_steps: episode truncation length.
@@ -69,6 +72,7 @@ class Scenario(ABC):
     observation_radius: float | None = None
     agent_slots: str = "shared"
     off_road: tuple[tuple[float, float, float, float], ...] = ()
+    course_arc: tuple[float, float, float, float, float, float] | None = None
 
     @property
     def num_agents(self) -> int:

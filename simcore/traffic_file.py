@@ -448,7 +448,8 @@ def load_traffic_spec(path: Path, lanes: int | None = None) -> TrafficSpec:
     c = TableCollector()
     name = table.get("name", path.stem)
     spec = parse_traffic_tables(
-        table, lanes, c, other_road_keys=frozenset({"lanes", "lane_width", "length", "segments"}), name=str(name)
+        table, lanes, c, other_road_keys=frozenset({"lanes", "lane_width", "length", "segments", "curvature"}),
+        name=str(name),
     )
     if spec is None:
         raise TrafficFileError(str(path), c.errors)

@@ -33,6 +33,7 @@ from __future__ import annotations
 import hashlib
 import importlib.metadata
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -40,6 +41,8 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from lanechange.scenario import agent_colour
 from lanechange.segments import segment_starts
@@ -165,10 +168,14 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     segments = lane.road_segments
     bounds = [scenario.road_start, *segment_starts(segments)[1:], scenario.road_end]
     node_ids = ["in", *(f"j{i}" for i in range(1, len(segments))), "out"]
+    centre = centre_line(scenario)  # paper units; its ends are the road's ends
     nodes = ET.Element("nodes")
     for node, x in zip(node_ids, bounds, strict=True):
-        ET.SubElement(nodes, "node", id=node, x=_num(x * m), y=_num(y_mid),
-                      type="dead_end" if node in ("in", "out") else "priority", radius="0")
+        if node in ("in", "out"):
+            nx, ny = centre[0] if node == "in" else centre[-1]
+            ET.SubElement(nodes, "node", id=node, x=_num(nx * m), y=_num(ny * m), type="dead_end")
+        else:
+            ET.SubElement(nodes, "node", id=node, x=_num(x * m), y=_num(y_mid), type="priority", radius="0")
     edges = ET.Element("edges")
     for index, segment in enumerate(segments):
         attributes = {
@@ -183,6 +190,8 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
         if segment.lanes != lane.lanes:  # its lanes from the road's bottom edge up, as the core's
             y = 0.5 * segment.lanes * lane.lane_width * m
             attributes["shape"] = f"{_num(bounds[index] * m)},{_num(y)} {_num(bounds[index + 1] * m)},{_num(y)}"
+        elif len(centre) > 2:  # a curved road (one segment): the arc between straight approaches
+            attributes["shape"] = " ".join(f"{_num(x * m)},{_num(y * m)}" for x, y in centre)
         ET.SubElement(edges, "edge", attrib=attributes)
     _write_xml(nodes, directory / "road.nod.xml")
     _write_xml(edges, directory / "road.edg.xml")
@@ -222,6 +231,32 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
         "levels": list(scenario.level_names),
     }
     (directory / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+
+
+ARC_STEP = 0.25
+"""Paper units between the points of a curved road's shape in SUMO (the polyline's largest
+gap from the arc is ``ARC_STEP**2 / (8 R)``: 0.001 units at a radius of 8)."""
+
+
+def centre_line(scenario: ScenarioFile) -> list[tuple[float, float]]:
+    """The SUMO road's centre line (paper units, d = road width / 2), from its upstream to its
+    downstream end: two points on a straight road; on a curved one (:mod:`lanechange.road_shape`),
+    the straight upstream approach, the course's arc every :data:`ARC_STEP`, and the straight
+    downstream road along the arc's end tangent."""
+    lane = scenario.lane_change
+    half = 0.5 * lane.road_width
+    if lane.curvature == 0.0:
+        return [(scenario.road_start, half), (scenario.road_end, half)]
+    from lanechange.road_shape import road_to_world
+
+    s = np.linspace(0.0, lane.road_length, max(2, math.ceil(lane.road_length / ARC_STEP) + 1))
+    x, y, heading = road_to_world(s, np.full_like(s, half), lane.curvature)
+    approach = [(scenario.road_start, half)] if scenario.road_start < 0 else []
+    points = [*approach, *zip(x.tolist(), y.tolist(), strict=True)]
+    down = scenario.road.downstream
+    if down > 0:
+        points.append((x[-1] + down * math.cos(heading[-1]), y[-1] + down * math.sin(heading[-1])))
+    return points
 
 
 def edge_ids(scenario: ScenarioFile) -> list[str]:

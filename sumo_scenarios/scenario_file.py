@@ -208,6 +208,7 @@ class ScenarioFile:
                 "lane_width": lane["lane_width"],
                 "length": lane["road_length"],
                 **({"segments": lane["segments"]} if lane.get("segments") is not None else {}),
+                **({"curvature": lane["curvature"]} if lane.get("curvature", 0.0) != 0.0 else {}),
                 **to_dict(self.road),
             },
             "agents": agents,
@@ -228,10 +229,10 @@ class ScenarioFile:
 
 
 # --------------------------------------------------------------------------- loading
-_ROAD_LANE_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length"}
+_ROAD_LANE_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length", "curvature": "curvature"}
 SEGMENT_KEYS = ("length", "lanes")
 """The keys of one ``[[road.segments]]`` table (both required)."""
-_LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "segments", "reward", "noise"})
+_LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "segments", "curvature", "reward", "noise"})
 _AGENT_KEYS = (
     frozenset(f.name for f in dataclasses.fields(LaneChangeConfig)) - _LANE_FROM_OTHER_TABLES - TRAFFIC_CONFIG_FIELDS
 )
@@ -280,7 +281,7 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
     table, source = read_scenario_table(name_or_path)
     if overrides:
         tables = [k for k in TOP_LEVEL_KEYS if k not in ("format", "name", "description")]
-        lane_fields = sorted(_AGENT_KEYS | {"lanes", "lane_width", "road_length", "segments"})
+        lane_fields = sorted(_AGENT_KEYS | {"lanes", "lane_width", "road_length", "segments", "curvature"})
         unknown = [k for k in overrides if k not in tables and k not in lane_fields]
         if unknown:
             raise ScenarioFileError(
@@ -312,7 +313,7 @@ def apply_overrides(table: Mapping[str, Any], overrides: Mapping[str, Any]) -> d
                 out[key] = deep_merge(out[key], value)
             else:
                 out[key] = value
-        elif key in ("lanes", "lane_width", "segments"):
+        elif key in ("lanes", "lane_width", "segments", "curvature"):
             out.setdefault("road", {})[key] = value
         elif key == "road_length":
             out.setdefault("road", {})["length"] = value

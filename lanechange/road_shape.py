@@ -1,0 +1,96 @@
+"""Curved roads: a road of constant curvature, from road coordinates to the world and back.
+
+A road is straight (curvature 0) or an arc of constant ``curvature`` (1 / radius of its
+bottom edge, in 1 / paper units; positive bends left, towards +y, negative right). Road
+coordinates are ``s``, the arc length along the bottom edge from the road's start, and
+``d``, the distance from the bottom edge towards the top (lane ``k``'s centre is at
+``d = (k + 0.5) * lane_width``). The road starts at the origin heading +x, as the straight
+road does, so a curved road is the straight one bent around the centre ``(0, 1 /
+curvature)``:
+
+    x = (R - d) sin(s / R),  y = R - (R - d) cos(s / R),  heading = s / R   (R = 1 / curvature)
+
+The world stays Cartesian (the kinematics, the collisions between cars and the observations
+are those of the straight road, and exact); only the course and the lane geometry bend. The
+course is the annular sector between the edges' radii and the radial lines at the road's
+two ends (:func:`course_arc`, the core's :attr:`simcore.scenario.Scenario.course_arc`), the
+starts and goals are placed with :func:`road_to_world`, and every host draws or builds the
+same arc (highway-env's ``CircularLane``, SUMO's edge shape).
+
+Written by hand: the map is three lines of trigonometry, and highway-env's ``CircularLane``
+(one lane, one vehicle at a time) cannot place a batch of starts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+MAX_BEND = math.pi
+"""The largest angle a road may turn through over its length (a half circle)."""
+MAX_CURVATURE_WIDTH = 0.5
+"""The largest ``|curvature| * road width``: the inner edge's radius is at least the road's width."""
+
+
+def check_curvature(curvature: float, road_length: float, road_width: float, where: str) -> None:
+    """The rules of a curvature, as named errors: finite, ``|curvature| * road_length <= pi``
+    and ``|curvature| * road_width <= 0.5``."""
+    if isinstance(curvature, bool) or not isinstance(curvature, (int, float)) or not math.isfinite(curvature):
+        raise ValueError(f"config field '{where}' = {curvature!r} must be a finite number (1 / radius; 0: straight)")
+    if abs(curvature) * road_length > MAX_BEND + 1e-12:
+        raise ValueError(
+            f"config field '{where}' = {curvature:g} bends the road through {abs(curvature) * road_length:.3g} rad; "
+            f"allowed |curvature| <= pi / road_length = {MAX_BEND / road_length:.4g} (at most a half circle)"
+        )
+    if abs(curvature) * road_width > MAX_CURVATURE_WIDTH + 1e-12:
+        raise ValueError(
+            f"config field '{where}' = {curvature:g} is too sharp for a road {road_width:g} wide; allowed "
+            f"|curvature| <= {MAX_CURVATURE_WIDTH} / road width = {MAX_CURVATURE_WIDTH / road_width:.4g}"
+        )
+
+
+def road_to_world(s: np.ndarray, d: np.ndarray, curvature: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World ``x, y`` and the road's heading at road coordinates ``s, d`` (broadcast)."""
+    s, d = np.asarray(s, dtype=float), np.asarray(d, dtype=float)
+    if curvature == 0.0:
+        return s.copy(), d.copy(), np.zeros(np.broadcast(s, d).shape)
+    radius = 1.0 / curvature
+    angle = np.broadcast_to(s * curvature, np.broadcast(s, d).shape)
+    return (radius - d) * np.sin(angle), radius - (radius - d) * np.cos(angle), angle.copy()
+
+
+def world_to_road(x: np.ndarray, y: np.ndarray, curvature: float) -> tuple[np.ndarray, np.ndarray]:
+    """Road coordinates ``s, d`` of world points ``x, y`` (the inverse of :func:`road_to_world`
+    within the road's half circle)."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if curvature == 0.0:
+        return x.copy(), y.copy()
+    radius = 1.0 / curvature
+    dy = radius - y
+    sign = math.copysign(1.0, radius)
+    angle = np.arctan2(sign * x, sign * dy)
+    return angle * radius, radius - sign * np.hypot(x, dy)
+
+
+def course_arc(
+    curvature: float, road_length: float, road_width: float
+) -> tuple[float, float, float, float, float, float]:
+    """The course of a curved road as ``(cx, cy, r_min, r_max, angle_mid, half_span)``: the
+    points whose distance from the centre ``(cx, cy)`` is in ``[r_min, r_max]`` and whose polar
+    angle about it lies within ``half_span`` of ``angle_mid``."""
+    radius = 1.0 / curvature
+    inner, outer = sorted((abs(radius), abs(radius - road_width)))
+    start = -math.pi / 2 if curvature > 0 else math.pi / 2  # the polar angle of the road's start
+    mid = start + 0.5 * road_length * curvature
+    return 0.0, radius, inner, outer, mid, 0.5 * abs(road_length * curvature)
+
+
+def course_bounds(curvature: float, road_length: float, road_width: float) -> tuple[float, float, float, float]:
+    """The world rectangle ``(xmin, xmax, ymin, ymax)`` that holds the whole road."""
+    if curvature == 0.0:
+        return 0.0, road_length, 0.0, road_width
+    s = np.linspace(0.0, road_length, 257)
+    x, y, _ = road_to_world(np.concatenate([s, s]), np.concatenate([np.zeros_like(s), np.full_like(s, road_width)]),
+                            curvature)
+    return float(x.min()), float(x.max()), float(y.min()), float(y.max())
