@@ -155,6 +155,7 @@ def summary(timeline: Timeline) -> dict[str, Any]:
         "runs": len(timeline.runs), "failed": sum(r.failed for r in timeline.runs), "slots": slots,
         "total_s": round(timeline.end, 1), "training_s": round(timeline.train_end, 1),
         "evaluation_and_report_s": round(timeline.end - timeline.train_end, 1),
+        "last_run_end_s": round(max((r.end for r in timeline.runs), default=0.0), 1),
         "summed_run_s": round(busy, 1),
         "slot_utilisation_in_training": round(busy / (slots * timeline.train_end), 3) if slots else 0.0,
         "run_s_by_env_algo": {k: round(v, 1) for k, v in sorted(per_env.items())},

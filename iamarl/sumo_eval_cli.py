@@ -153,6 +153,8 @@ def scenario_mismatches(trained: Any, scenario: Any, *, scenario_observe: bool |
     out = []
     for name in MATCHED_FIELDS:
         before, after = _value(trained, name, None), _value(scenario, name, scenario_observe)
+        if name == "road_segments" and len(before) == len(after) == 1:
+            continue  # roads of one segment: their lanes and road_length say it
         if before != after:
             if name == "agent_names":
                 out.append(f"agents: trained {len(before)} {list(before)}, scenario {len(after)} {list(after)}")

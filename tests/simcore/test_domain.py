@@ -57,9 +57,9 @@ class TinyDomain:
 def test_the_shipped_domains_come_from_the_entry_points() -> None:
     assert dict(ENVIRONMENTS) == {
         "C2": "lanechange", "C2-fixed": "lanechange", "C3": "lanechange", "C4": "lanechange", "C-mix": "lanechange",
-        "R2": "robotnav", "R3": "robotnav", "R4": "robotnav", "R-mix": "robotnav",
+        "merge": "lanechange", "R2": "robotnav", "R3": "robotnav", "R4": "robotnav", "R-mix": "robotnav",
     }
-    assert list(ENVIRONMENTS) == ["C-mix", "C2", "C2-fixed", "C3", "C4", "R-mix", "R2", "R3", "R4"]
+    assert list(ENVIRONMENTS) == ["C-mix", "C2", "C2-fixed", "C3", "C4", "R-mix", "R2", "R3", "R4", "merge"]
     names = {p.name: p.value for p in registry.declared_entry_points()}
     assert names == {"lanechange": "lanechange.domain:DOMAIN", "robotnav": "robotnav.domain:DOMAIN"}
     for name in ("lanechange", "robotnav"):
@@ -95,7 +95,7 @@ def test_the_checkout_entry_points_replace_a_stale_install_of_iamarl_only(monkey
 
 
 def test_unknown_names_are_named_errors() -> None:
-    known = r"\['C-mix', 'C2', 'C2-fixed', 'C3', 'C4', 'R-mix', 'R2', 'R3', 'R4'\]"
+    known = r"\['C-mix', 'C2', 'C2-fixed', 'C3', 'C4', 'R-mix', 'R2', 'R3', 'R4', 'merge'\]"
     with pytest.raises(DomainError, match=rf"unknown environment 'R9'; choose one of {known}"):
         make_scenario("R9")
     with pytest.raises(ValueError, match="unknown domain 'nowhere'"):
