@@ -361,16 +361,7 @@ def _agent_table(table: Mapping[str, Any], fmt: Any, c: TableCollector) -> tuple
     lanes = road.get("lanes", LaneChangeConfig().lanes) if isinstance(road, Mapping) else LaneChangeConfig().lanes
     before = len(c.errors)
     cars = []
-    for i, entry in enumerate(raw):
-        path = f"agents[{i}]"
-        if not isinstance(entry, Mapping):
-            c.add(path, f"must be a table, got {entry!r}")
-            continue
-        for key in REQUIRED_CAR_KEYS:
-            if key not in entry:
-                c.add(f"{path}.{key}", f"required (each car has {list(REQUIRED_CAR_KEYS)}; optional: "
-                      f"{[k for k in CAR_KEYS if k not in REQUIRED_CAR_KEYS]})")
-        car = c.build(CarSpec, entry, path)
+    for path, entry, car, _ in _listed_tables(raw, "agents", CarSpec, REQUIRED_CAR_KEYS, CAR_KEYS, "car", c):
         if car is None:
             continue
         for key in ("start_lane", "goal_lane"):
@@ -385,6 +376,28 @@ def _agent_table(table: Mapping[str, Any], fmt: Any, c: TableCollector) -> tuple
     return learned, "learned"
 
 
+def _listed_tables(
+    raw: list[Any], where: str, cls: type[T], required: tuple[str, ...], keys: tuple[str, ...], what: str,
+    c: TableCollector,
+) -> list[tuple[str, Mapping[str, Any], T | None, list[str]]]:
+    """Each table of a TOML list (``[[agents]]``, ``[[road.segments]]``) checked key by key as
+    ``where[i].key``: ``(path, table, built or None, missing required keys)`` per table (one
+    that is not a table is reported and left out)."""
+    out = []
+    optional = [k for k in keys if k not in required]
+    for i, entry in enumerate(raw):
+        path = f"{where}[{i}]"
+        if not isinstance(entry, Mapping):
+            c.add(path, f"must be a table, got {entry!r}")
+            continue
+        missing = [key for key in required if key not in entry]
+        for key in missing:
+            c.add(f"{path}.{key}", f"required (each {what} has {list(required)}"
+                  + (f"; optional: {optional})" if optional else ")"))
+        out.append((path, entry, c.build(cls, entry, path), missing))
+    return out
+
+
 def _road_segments(road: Mapping[str, Any], c: TableCollector) -> dict[str, Any]:
     """The :class:`LaneChangeConfig` keys of ``road.segments`` (each segment checked key by key,
     as ``road.segments[i].key``): ``segments`` and, where ``[road]`` leaves them out, the
@@ -396,18 +409,9 @@ def _road_segments(road: Mapping[str, Any], c: TableCollector) -> dict[str, Any]
         c.add("road.segments", f"= {raw!r} must be a non-empty list of segment tables ([[road.segments]], "
               f"each with {list(SEGMENT_KEYS)})")
         return {}
-    segments = []
-    for i, entry in enumerate(raw):
-        path = f"road.segments[{i}]"
-        if not isinstance(entry, Mapping):
-            c.add(path, f"must be a table with {list(SEGMENT_KEYS)}, got {entry!r}")
-            continue
-        missing = [key for key in SEGMENT_KEYS if key not in entry]
-        for key in missing:
-            c.add(f"{path}.{key}", f"required (each segment has {list(SEGMENT_KEYS)})")
-        segment = c.build(RoadSegment, entry, path)
-        if segment is not None and not missing:
-            segments.append(segment)
+    segments = [segment for _, _, segment, missing in
+                _listed_tables(raw, "road.segments", RoadSegment, SEGMENT_KEYS, SEGMENT_KEYS, "segment", c)
+                if segment is not None and not missing]
     if len(segments) != len(raw):
         return {}
     out: dict[str, Any] = {"segments": [to_dict(segment) for segment in segments]}
