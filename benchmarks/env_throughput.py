@@ -191,6 +191,14 @@ def main(argv: list[str] | None = None) -> int:
     if any(e < 1 for e in args.num_envs):
         parser.error(f"--num-envs values must be >= 1, got {args.num_envs}")
     if args.against:
+        from robotnav.domain import DOMAIN as ROBOTS
+
+        ROBOT_ENVS = ROBOTS.variants
+
+        others = [e for e in args.envs if e not in ROBOT_ENVS]
+        if others:
+            parser.error(f"--against compares the robot envs {list(ROBOT_ENVS)} (it loads robotnav at REV); "
+                         f"got {others}")
         with tempfile.TemporaryDirectory() as tmp:
             old_package = load_revision(args.against, Path(tmp))
             rows = [
