@@ -36,7 +36,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "sumo-eval",
         help="evaluate trained lane-change policies in SUMO traffic",
-        description="Run a trained lane-change run's (C2, C2-fixed, C3, C4) final policies in SUMO background "
+        description="Run a trained lane-change run's (C2, C2-fixed, C3, C4, merge) final policies in SUMO background "
         "traffic and report success, collisions by kind, minimum gap and time-to-collision, traffic speed and the "
         "delay the learned cars impose, per traffic level (table + plots).",
     )
@@ -216,7 +216,8 @@ def run_scenario(run: Any, run_dir: str | Path, scenario_name: str | None = None
     trained_on = make_lane_change(run.env_name, **{k: v for k, v in run.env_config.items() if k != "traffic"})
     if not isinstance(trained_on, LaneChangeScenario):
         raise ValueError(f"run {str(run_dir)!r} was trained on the mixture {run.env_name!r}; SUMO evaluates one "
-                         "lane change (C2, C2-fixed, C3, C4), and a mixture run's policies are not yet rebuilt for one")
+                         "lane change (C2, C2-fixed, C3, C4, merge), and a mixture run's policies are not yet rebuilt "
+                         "for one")
     trained = trained_on.config
     differences = scenario_mismatches(trained, scenario.lane_change, scenario_observe=scenario.traffic.observe)
     if differences:

@@ -103,7 +103,7 @@ TRAFFIC_COLOUR = (170, 170, 170)
 
 
 class LaneChangeEnv(AbstractEnv):  # type: ignore[misc]
-    """A lane change (C2, C2-fixed, C3, C4) hosted by highway-env (see the module docstring)."""
+    """A lane change (C2, C2-fixed, C3, C4, merge) hosted by highway-env (see the module docstring)."""
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012 (gymnasium)
     viewer: Any

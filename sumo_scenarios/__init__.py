@@ -1,4 +1,4 @@
-"""The lane changes (C2, C2-fixed, C3, C4) hosted in SUMO with background traffic, and scenario files.
+"""The lane changes (C2, C2-fixed, C3, C4, merge) hosted in SUMO with background traffic, and scenario files.
 
 ================  ==========================================================
 Import            ``import sumo_scenarios`` (never needs SUMO; SUMO is imported when

@@ -25,7 +25,7 @@ def register(subparsers: Any) -> None:
         "scenario into the cache, and print where they are and how to open them in sumo-gui. A scenario already "
         "in the cache (same network and route settings) is reused unless --force is given.",
     )
-    n.add_argument("scenario", help="scenario name (C2, C2-fixed, C3, C4) or .toml file")
+    n.add_argument("scenario", help="scenario name (C2, C2-fixed, C3, C4, merge) or .toml file")
     n.add_argument("--force", action="store_true", help="regenerate even if cached")
     n.add_argument("--train-config", metavar="OUT.toml", default=None,
                    help="also write a training config for `iamarl train --config OUT.toml`: [env] name and config "

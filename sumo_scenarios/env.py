@@ -1,4 +1,4 @@
-"""The SUMO-hosted lane changes (C2, C2-fixed, C3, C4): a PettingZoo ``ParallelEnv`` with background traffic.
+"""The SUMO-hosted lane changes (C2, C2-fixed, C3, C4, merge): a PettingZoo ``ParallelEnv`` with background traffic.
 
 A thin bridge around the one world step: the env is the core's PettingZoo view
 (:class:`simcore.adapters.ParallelView`) of a one-env
