@@ -96,8 +96,7 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
 
 
 MATCHED_FIELDS = ("variant", "agent_names", "car_list", "lanes", "lane_width", "road_length", "road_segments",
-                  "curvature",
-                  "goal_inset",
+                  "curvature", "goal_inset",
                   "fixed_goal_lanes", "kinematics", "shape", "observed_others", "observation_radius", "agent_slots",
                   "observe_traffic")
 """What a SUMO scenario must share with the run's training env: the cars (their number and

@@ -35,8 +35,6 @@ from lanechange.scenario import LaneChangeConfig
 from lanechange.segments import segment_starts
 from simcore.config import ConfigError, bounded
 
-ROAD_NODES = ("0", "1")
-
 
 @dataclass(frozen=True)
 class HostConfig:
@@ -92,7 +90,7 @@ class MetreFrame:
 
 
 def segment_nodes(index: int) -> tuple[str, str]:
-    """The highway-env edge of road segment ``index`` (the first, ``("0", "1")``, is :data:`ROAD_NODES`)."""
+    """The highway-env edge of road segment ``index`` (the first, a road of one segment's, ``("0", "1")``)."""
     return str(index), str(index + 1)
 
 
@@ -130,7 +128,7 @@ def curved_lane(config: LaneChangeConfig, frame: MetreFrame, paper_lane: int, li
     ``clockwise=False`` as its phase then falls)."""
     s = frame.metres_per_unit
     radius = 1.0 / config.curvature
-    d = (paper_lane + 0.5) * config.lane_width
+    d = float(config.lane_centre(paper_lane))
     centre = frame.position(0.0, radius)
     start = 0.5 * np.pi if config.curvature > 0 else -0.5 * np.pi
     # highway-env draws a CONTINUOUS_LINE as one straight stripe; CONTINUOUS follows the arc
@@ -147,7 +145,7 @@ def lane_longitudinal(config: LaneChangeConfig, paper_lane: int, s: float) -> fl
     if config.curvature == 0.0:
         return s
     radius = 1.0 / config.curvature
-    return s * (radius - (paper_lane + 0.5) * config.lane_width) / radius
+    return s * (radius - float(config.lane_centre(paper_lane))) / radius
 
 
 def highway_lane_index(config: LaneChangeConfig, paper_lane: int, x: float = 0.0) -> tuple[tuple[str, str, int], float]:

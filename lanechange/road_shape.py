@@ -75,10 +75,13 @@ def world_to_road(x: np.ndarray, y: np.ndarray, curvature: float) -> tuple[np.nd
 
 def course_arc(
     curvature: float, road_length: float, road_width: float
-) -> tuple[float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float] | None:
     """The course of a curved road as ``(cx, cy, r_min, r_max, angle_mid, half_span)``: the
     points whose distance from the centre ``(cx, cy)`` is in ``[r_min, r_max]`` and whose polar
-    angle about it lies within ``half_span`` of ``angle_mid``."""
+    angle about it lies within ``half_span`` of ``angle_mid`` (None on a straight road, whose
+    course is its bounds rectangle)."""
+    if curvature == 0.0:
+        return None
     radius = 1.0 / curvature
     inner, outer = sorted((abs(radius), abs(radius - road_width)))
     start = -math.pi / 2 if curvature > 0 else math.pi / 2  # the polar angle of the road's start

@@ -407,13 +407,12 @@ class LaneChangeScenario(Scenario):
         lanes = np.arange(config.goal_lanes)  # the solo stage's goals: every lane open at the goal x
         goals_x, goals_y, _ = road_to_world(np.full(len(lanes), goal_x), config.lane_centre(lanes), config.curvature)
         goal_set = np.stack([goals_x, goals_y], axis=1)
-        curved = config.curvature != 0.0
         return cls(
             name=config.variant,
             agent_names=config.agent_names,
             bounds=course_bounds(config.curvature, config.road_length, config.road_width),
             off_road=off_road_areas(config.road_segments, config.lanes, config.lane_width),
-            course_arc=course_arc(config.curvature, config.road_length, config.road_width) if curved else None,
+            course_arc=course_arc(config.curvature, config.road_length, config.road_width),
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,

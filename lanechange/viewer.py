@@ -27,6 +27,8 @@ import pygame
 from highway_env.envs.common.graphics import EnvViewer
 from highway_env.road.graphics import RoadGraphics, RoadObjectGraphics
 
+from lanechange.road_shape import road_to_world
+
 if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
 
@@ -94,8 +96,6 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
             pygame.draw.rect(surface, OFF_ROAD_COLOUR, pygame.Rect(x0, y0, x1 - x0, y1 - y0 - edge))
 
     def _draw_road_ends(self) -> None:
-        from lanechange.road_shape import road_to_world
-
         c = self.env.lane_config
         surface = self.sim_surface
         line = max(surface.pix(0.3), 1)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from simcore.config import bounded, choice
+from simcore.kinematics import wrap_angle
 
 
 @dataclass(frozen=True)
@@ -66,7 +67,7 @@ def outside_arc_course(
         r = shape.radius
         dx, dy = x - cx, y - cy
         dist = np.hypot(dx, dy)
-        side = np.abs(wrap_pi(np.arctan2(dy, dx) - mid))  # angle off the middle radial line
+        side = np.abs(wrap_angle(np.arctan2(dy, dx) - mid))  # angle off the middle radial line
         # past an end's radial line, or nearer to it than r (its distance: dist sin(angle to it))
         near_end = (side > half_span) | (dist * np.sin(np.maximum(half_span - side, 0.0)) < r)
         return (dist + r > r_max) | (dist - r < r_min) | near_end
@@ -77,13 +78,8 @@ def outside_arc_course(
         qx = x + u * c - v * s - cx
         qy = y + u * s + v * c - cy
         hit |= qx * qx + qy * qy > r_max * r_max
-        hit |= np.abs(wrap_pi(np.arctan2(qy, qx) - mid)) > half_span
+        hit |= np.abs(wrap_angle(np.arctan2(qy, qx) - mid)) > half_span
     return hit
-
-
-def wrap_pi(angle: np.ndarray) -> np.ndarray:
-    """Angles wrapped to ``[-pi, pi)``."""
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def overlaps_rectangles(
@@ -94,13 +90,13 @@ def overlaps_rectangles(
     (the exact box or circle test; the loop runs over the few rectangles, not the agents)."""
     hit = np.zeros(np.shape(x), dtype=bool)
     upright = np.zeros(())
+    hl, hw = 0.5 * shape.length, 0.5 * shape.width
     for xmin, xmax, ymin, ymax in rectangles:
         cx, cy = np.array(0.5 * (xmin + xmax)), np.array(0.5 * (ymin + ymax))
         hx, hy = 0.5 * (xmax - xmin), 0.5 * (ymax - ymin)
         if shape.kind == "circle":
             hit |= circle_box_overlap(x, y, shape.radius, cx, cy, upright, hx, hy)
         else:
-            hl, hw = 0.5 * shape.length, 0.5 * shape.width
             hit |= boxes_overlap(x, y, heading, cx, cy, upright, hl, hw, hx, hy)
     return hit
 

@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lanechange.road_shape import road_to_world
 from lanechange.scenario import agent_colour
 from lanechange.segments import segment_starts
 from simcore.config import to_dict
@@ -166,7 +167,8 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     lane = scenario.lane_change
     y_mid = 0.5 * lane.road_width * m
     segments = lane.road_segments
-    bounds = [scenario.road_start, *segment_starts(segments)[1:], scenario.road_end]
+    bounds = segment_bounds(scenario)
+    ids = edge_ids(scenario)
     node_ids = ["in", *(f"j{i}" for i in range(1, len(segments))), "out"]
     centre = centre_line(scenario)  # paper units; its ends are the road's ends
     nodes = ET.Element("nodes")
@@ -179,7 +181,7 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     edges = ET.Element("edges")
     for index, segment in enumerate(segments):
         attributes = {
-            "id": edge_ids(scenario)[index],
+            "id": ids[index],
             "from": node_ids[index],
             "to": node_ids[index + 1],
             "numLanes": str(segment.lanes),
@@ -206,7 +208,6 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     ]  # fmt: skip
     if len(segments) > 1:  # lane k joins lane k (netconvert alone would shift them at a drop)
         connections = ET.Element("connections")
-        ids = edge_ids(scenario)
         for index in range(len(segments) - 1):
             for k in range(min(segments[index].lanes, segments[index + 1].lanes)):
                 ET.SubElement(connections, "connection", attrib={
@@ -247,8 +248,6 @@ def centre_line(scenario: ScenarioFile) -> list[tuple[float, float]]:
     half = 0.5 * lane.road_width
     if lane.curvature == 0.0:
         return [(scenario.road_start, half), (scenario.road_end, half)]
-    from lanechange.road_shape import road_to_world
-
     s = np.linspace(0.0, lane.road_length, max(2, math.ceil(lane.road_length / ARC_STEP) + 1))
     x, y, heading = road_to_world(s, np.full_like(s, half), lane.curvature)
     approach = [(scenario.road_start, half)] if scenario.road_start < 0 else []
@@ -257,6 +256,12 @@ def centre_line(scenario: ScenarioFile) -> list[tuple[float, float]]:
     if down > 0:
         points.append((x[-1] + down * math.cos(heading[-1]), y[-1] + down * math.sin(heading[-1])))
     return points
+
+
+def segment_bounds(scenario: ScenarioFile) -> list[float]:
+    """The x (paper units) where SUMO's road segments meet, from the upstream end to the
+    downstream end: the first segment includes the upstream road, the last the downstream."""
+    return [scenario.road_start, *segment_starts(scenario.lane_change.road_segments)[1:], scenario.road_end]
 
 
 def edge_ids(scenario: ScenarioFile) -> list[str]:
@@ -305,7 +310,7 @@ def routes_xml(scenario: ScenarioFile, level_name: str) -> ET.Element:
     if level.populate:
         densities = scenario.per_lane(level.density)
         segments = lane.road_segments
-        bounds = [scenario.road_start, *segment_starts(segments)[1:], scenario.road_end]
+        bounds = segment_bounds(scenario)
         for index, segment in enumerate(segments):  # one segment: the whole road, as before segments
             road_km = (bounds[index + 1] - bounds[index]) * m / 1000.0
             for lane_index, density in enumerate(densities[: segment.lanes]):
