@@ -17,6 +17,14 @@ so cells differ only by who plays. When the runs are one algorithm's seeds,
 *are* off-diagonal cells (read from the matrix, not played again), for more agents they
 are played with :func:`evaluation.mixed.evaluate_mixed`.
 
+Held out or not: a partner-robust IATRPO run's ``partners.json`` records the SHA-256 of each
+partner's final model (:mod:`trainers.partners`). A cell whose two runs trained together
+(one run's final model is among the other's partners) is marked in
+:attr:`CrossPlay.trained_together`, starred in the heatmap, and left out of
+:func:`group_means`: the success of each pair of training labels (``iatrpo+partners`` with
+``iatrpo``, ...) over both slots and over held-out cells only, which is the number the
+partner-robust training is judged by.
+
 Runs must share the env and its config; ``solo_goals`` (which only shapes the solo
 stage 1, never a team's episodes) may differ, so IATRPO runs (``solo_goals = "own"`` on
 the lane change) and MATRPO runs can meet.
@@ -41,6 +49,8 @@ from evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed, mixed_teams
 from evaluation.protocols import Run, scenario_of
 from evaluation.rollout import DEFAULT_BATCH_SIZE, run_episodes
 from simcore.scenario import Scenario
+from trainers.partners import model_sha256, recorded_partners
+from trainers.runfolder import final_model_path
 
 SOLO_ONLY_FIELDS = ("solo_goals",)
 """Env-config fields that only change the solo stage, so runs that differ in them may cross-play."""
@@ -62,6 +72,13 @@ class CrossPlay:
     seed: int
     cells: tuple[tuple[dict[str, float], ...], ...]
     wall_time: float = 0.0
+    trained_together: tuple[tuple[bool, ...], ...] = ()  # [K][K]; empty: no run trained with partners
+
+    @property
+    def together(self) -> np.ndarray:
+        """``[K, K]`` bool: the cell's two runs trained together (not held out); see :func:`trained_together`."""
+        k = len(self.labels)
+        return np.array(self.trained_together, dtype=bool) if self.trained_together else np.zeros((k, k), bool)
 
     @property
     def success(self) -> np.ndarray:
@@ -116,6 +133,57 @@ def check_runs(runs: Sequence[Run]) -> Scenario:
     return scenario
 
 
+def trained_together(runs: Sequence[Run]) -> np.ndarray:
+    """``[K, K]`` bool: cell ``(i, j)``, ``i != j``, pairs two runs of which one trained with the other as a
+    stage-2 partner: the other's ``final/model.pt`` SHA-256 is in its ``partners.json``. Such a cell is
+    not a held-out team. Hashing compares the model bytes, so a run copied elsewhere is still recognised."""
+    k = len(runs)
+    together = np.zeros((k, k), dtype=bool)
+    partners = [{p.model_sha256 for p in recorded_partners(r.run_dir)} for r in runs]
+    if not any(partners):
+        return together
+    finals = [final_model_path(r.run_dir) for r in runs]
+    hashes = [model_sha256(f) if f.is_file() else None for f in finals]
+    for i in range(k):
+        for j in range(k):
+            if i != j and ((hashes[j] is not None and hashes[j] in partners[i])
+                           or (hashes[i] is not None and hashes[i] in partners[j])):
+                together[i, j] = True
+    return together
+
+
+@dataclass(frozen=True)
+class GroupCells:
+    """The off-diagonal cells pairing a run of label ``first`` with a run of label ``second`` (either slot)."""
+
+    first: str
+    second: str
+    cells: int  # held-out cells counted
+    left_out: int  # cells of runs that trained together, not counted
+    success: tuple[float, float]  # mean, std (ddof 0) over the counted cells; nan when none
+
+
+def group_means(matrix: CrossPlay) -> list[GroupCells]:
+    """Per pair of training labels (in the order the labels first appear, each with itself and the later
+    ones): the success over the off-diagonal cells with one run of each label, both slots, leaving out
+    the cells whose runs trained together."""
+    labels = list(dict.fromkeys(matrix.algos))
+    algos = np.array(matrix.algos)
+    k = len(algos)
+    off = ~np.eye(k, dtype=bool)
+    together = matrix.together
+    success = matrix.success
+    groups = []
+    for a, first in enumerate(labels):
+        for second in labels[a:]:
+            row_a, row_b = algos[:, None] == first, algos[:, None] == second
+            pair = off & ((row_a & row_b.T) | (row_b & row_a.T))
+            held = pair & ~together
+            value = mean_std(success[held]) if held.any() else (float("nan"), float("nan"))
+            groups.append(GroupCells(first, second, int(held.sum()), int((pair & together).sum()), value))
+    return groups
+
+
 def team(row: Run, col: Run) -> list[Any]:
     """The policies of cell ``(row, col)``: ``row``'s slot 0, ``col``'s other slots."""
     return [row.policies[0], *col.policies[1:]]
@@ -156,6 +224,7 @@ def cross_play(
         algos=tuple(algos) if algos is not None else tuple(r.algo for r in runs),
         seeds=tuple(r.seed for r in runs), env_name=runs[0].env_name, agent_names=tuple(scenario.agent_names),
         episodes=episodes, seed=seed, cells=cells, wall_time=time.perf_counter() - start,
+        trained_together=tuple(tuple(bool(v) for v in row) for row in trained_together(runs)),
     )
     return matrix, outcomes
 
@@ -185,16 +254,23 @@ def paper_mixed(
 # ---------------------------------------------------------------------- outputs
 def long_rows(matrix: CrossPlay) -> tuple[list[str], list[list[Any]]]:
     """``cross_play.csv``: one row per cell (header, rows)."""
-    header = ["row_run", "col_run", "row_algo", "col_algo", "row_seed", "col_seed", "self_play", "episodes",
-              *CELL_METRICS]
+    header = ["row_run", "col_run", "row_algo", "col_algo", "row_seed", "col_seed", "self_play",
+              "trained_together", "episodes", *CELL_METRICS]
     rows = []
     k = len(matrix.labels)
+    together = matrix.together
     for i in range(k):
         for j in range(k):
             cell = matrix.cells[i][j]
             rows.append([matrix.labels[i], matrix.labels[j], matrix.algos[i], matrix.algos[j], matrix.seeds[i],
-                         matrix.seeds[j], i == j, matrix.episodes, *(cell[m] for m in CELL_METRICS)])
+                         matrix.seeds[j], i == j, bool(together[i, j]), matrix.episodes,
+                         *(cell[m] for m in CELL_METRICS)])
     return header, rows
+
+
+def shows_groups(matrix: CrossPlay) -> bool:
+    """The group means say more than the off-diagonal mean: several labels, or cells left out."""
+    return len(set(matrix.algos)) > 1 or bool(matrix.together.any())
 
 
 def _pct(value: tuple[float, float]) -> str:
@@ -211,6 +287,11 @@ def summary_lines(matrix: CrossPlay, mixed: list[tuple[tuple[int, ...], float]] 
     lines += ["", f"- self-play (diagonal): {_pct(matrix.diagonal())} % over {len(success)} runs",
               f"- cross-play (off-diagonal): {_pct(matrix.off_diagonal())} % over {len(success) ** 2 - len(success)} "
               "cells"]
+    if shows_groups(matrix):
+        for g in group_means(matrix):
+            left = f"; {g.left_out} cells of runs that trained together left out" if g.left_out else ""
+            lines.append(f"- {g.first} with {g.second} (held out, both slots): "
+                         + (f"{_pct(g.success)} % over {g.cells} cells{left}" if g.cells else f"no cells{left}"))
     if mixed:
         lines.append(f"- the paper's mixed teams on these seeds: {_pct(mean_std(s for _, s in mixed))} % over "
                      f"{len(mixed)} teams" + (" (= off-diagonal cells)" if len(matrix.agent_names) == 2 else
@@ -245,8 +326,13 @@ def write_cross_play(
     if command:
         text += ["", "Command:", "", f"    {command}"]
     written["report"] = write_text(out / "cross_play.md", "\n".join(text) + "\n")
+    if shows_groups(matrix):
+        written["groups"] = write_csv(
+            out / "cross_play_groups.csv", ["first", "second", "cells", "left_out_trained_together", "success_mean",
+                                            "success_std"],
+            [[g.first, g.second, g.cells, g.left_out, *g.success] for g in group_means(matrix)])
     if figure:
         png, csv = plot_cross_play(matrix.success, matrix.labels, matrix.agent_names, matrix.env_name,
-                                   out / "figures" / "cross_play_heatmap.png")
+                                   out / "figures" / "cross_play_heatmap.png", marked=matrix.together)
         written["figure"], written["figure_csv"] = png, csv
     return written

@@ -107,6 +107,14 @@ def write_records(run_dir: Path, records: Sequence[PartnerRecord]) -> Path:
     return atomic_write_text(Path(run_dir) / PARTNERS_FILE, text)
 
 
+def recorded_partners(run_dir: str | Path) -> list[PartnerRecord]:
+    """The partners a run folder's ``partners.json`` records; empty for a run trained without partners."""
+    path = Path(run_dir) / PARTNERS_FILE
+    if not path.is_file():
+        return []
+    return [PartnerRecord(**r) for r in json.loads(path.read_text(encoding="utf-8"))["partners"]]
+
+
 def check_recorded(run_dir: Path, records: Sequence[PartnerRecord]) -> None:
     """On resume: the partners loaded now must be the recorded ones (same folders, same model bytes);
     a :class:`RunError` naming the partner otherwise. Writes the file if it is missing."""
@@ -114,7 +122,7 @@ def check_recorded(run_dir: Path, records: Sequence[PartnerRecord]) -> None:
     if not path.is_file():
         write_records(run_dir, records)
         return
-    stored = [PartnerRecord(**r) for r in json.loads(path.read_text(encoding="utf-8"))["partners"]]
+    stored = recorded_partners(run_dir)
     if [r.path for r in stored] != [r.path for r in records]:
         raise RunError(f"{path} records the partners {[r.path for r in stored]}, the config now names "
                        f"{[r.path for r in records]}; a resumed run keeps its partners")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -10,10 +11,11 @@ import numpy as np
 import pytest
 from evaluation_fakes import GoalSeeker, Scripted, fake_runs
 
-from evaluation.cross_play import cross_play, paper_mixed, write_cross_play
+from evaluation.cross_play import cross_play, group_means, paper_mixed, trained_together, write_cross_play
 from evaluation.mixed import evaluate_mixed
 from evaluation.rollout import run_episodes
 from simcore.registry import make_scenario
+from trainers.partners import PartnerRecord, model_sha256, write_records
 
 
 class Recording(GoalSeeker):
@@ -116,3 +118,62 @@ def test_bad_input_is_named(tmp_path: Path) -> None:
     r2[1].env_config = {"solo_goals": "own"}  # only the solo stage differs: allowed
     matrix, _ = cross_play(r2, 2)
     assert matrix.success.shape == (2, 2)
+
+
+def _partner_trained(tmp_path: Path) -> list:
+    """Runs 0 and 1 plain IATRPO (each with a final model file), run 2 trained with run 0 as its partner."""
+    runs = fake_runs(tmp_path, "R2", ("left", "right"), "iatrpo", range(3))
+    for k, run in enumerate(runs):
+        final = Path(run.run_dir) / "final" / "model.pt"
+        final.parent.mkdir(parents=True)
+        final.write_bytes(f"model {k}".encode())
+    sha = model_sha256(Path(runs[0].run_dir) / "final" / "model.pt")
+    record = PartnerRecord(str(runs[0].run_dir), "R2", "iatrpo", 0, sha)
+    write_records(Path(runs[2].run_dir), [record])
+    return runs
+
+
+def test_cells_of_runs_that_trained_together_are_marked_and_left_out_of_the_group_means(tmp_path: Path) -> None:
+    runs = _partner_trained(tmp_path)
+    together = trained_together(runs)
+    assert together.tolist() == [[False, False, True], [False, False, False], [True, False, False]]
+    matrix, _ = cross_play(runs, 10, seed=4, algos=["iatrpo", "iatrpo", "iatrpo+partners"])
+    assert np.array_equal(matrix.together, together)
+    groups = {(g.first, g.second): g for g in group_means(matrix)}
+    assert set(groups) == {("iatrpo", "iatrpo"), ("iatrpo", "iatrpo+partners"), ("iatrpo+partners", "iatrpo+partners")}
+    held = groups[("iatrpo", "iatrpo+partners")]
+    success = matrix.success
+    assert (held.cells, held.left_out) == (2, 2)  # run 2 with run 1 in both slots; with run 0 left out
+    assert held.success[0] == pytest.approx((success[1, 2] + success[2, 1]) / 2)
+    plain = groups[("iatrpo", "iatrpo")]
+    assert (plain.cells, plain.left_out) == (2, 0)
+    assert plain.success[0] == pytest.approx((success[0, 1] + success[1, 0]) / 2)
+    alone = groups[("iatrpo+partners", "iatrpo+partners")]
+    assert alone.cells == 0 and np.isnan(alone.success[0])  # one partner-trained run: no pair of its own
+
+
+def test_a_moved_partner_is_recognised_by_its_model_bytes_and_the_files_say_so(tmp_path: Path) -> None:
+    runs = _partner_trained(tmp_path)
+    moved = tmp_path / "elsewhere" / Path(runs[0].run_dir).name
+    shutil.copytree(runs[0].run_dir, moved)
+    runs[0].run_dir = moved  # the partners.json of run 2 still names the old folder
+    matrix, _ = cross_play(runs, 4, seed=0, algos=["iatrpo", "iatrpo", "iatrpo+partners"])
+    assert matrix.together[0, 2] and matrix.together[2, 0]
+    paths = write_cross_play(matrix, tmp_path / "out")
+    with paths["csv"].open(newline="") as f:
+        marked = {(r["row_run"], r["col_run"]) for r in csv.DictReader(f) if r["trained_together"] == "True"}
+    assert marked == {(matrix.labels[0], matrix.labels[2]), (matrix.labels[2], matrix.labels[0])}
+    with paths["groups"].open(newline="") as f:
+        rows = {(r["first"], r["second"]): r for r in csv.DictReader(f)}
+    assert rows[("iatrpo", "iatrpo+partners")]["left_out_trained_together"] == "2"
+    text = paths["report"].read_text()
+    assert "iatrpo with iatrpo+partners (held out, both slots)" in text
+    assert "2 cells of runs that trained together" in text
+
+
+def test_without_partners_nothing_is_marked_and_no_groups_are_written(tmp_path: Path) -> None:
+    runs = fake_runs(tmp_path, "R2", ("left", "right"), "iatrpo", range(2))
+    matrix, _ = cross_play(runs, 4, seed=0)
+    assert not matrix.together.any()
+    paths = write_cross_play(matrix, tmp_path / "out", figure=False)
+    assert "groups" not in paths and "held out" not in paths["report"].read_text()
