@@ -30,15 +30,26 @@ def default_config_file(env_name: str, algo: str) -> Path | None:
     return path if path.is_file() else None
 
 
-def traffic_config_file(env_name: str, algo: str) -> Path:
-    """``trainers/configs/<env>-traffic-<algo>.toml``, the tuned config for training in traffic
-    (a :class:`ConfigError` naming the tuned ones if the env x algo has none)."""
-    path = CONFIG_DIR / f"{env_name}-traffic-{algo}.toml"
+def variant_config_file(env_name: str, algo: str, variant: str) -> Path:
+    """``trainers/configs/<env>-<variant>-<algo>.toml``, a tuned config of a training variant
+    (``traffic``, ``partners``); a :class:`ConfigError` naming the tuned ones of that variant if the
+    env x algo has none."""
+    path = CONFIG_DIR / f"{env_name}-{variant}-{algo}.toml"
     if not path.is_file():
-        have = sorted(p.name for p in CONFIG_DIR.glob("*-traffic-*.toml"))
-        raise ConfigError(f"no tuned traffic config for {env_name} x {algo} ({str(path)!r}); tuned ones: {have}; "
+        have = sorted(p.name for p in CONFIG_DIR.glob(f"*-{variant}-*.toml"))
+        raise ConfigError(f"no tuned {variant} config for {env_name} x {algo} ({str(path)!r}); tuned ones: {have}; "
                           "give --config FILE")
     return path
+
+
+def traffic_config_file(env_name: str, algo: str) -> Path:
+    """``trainers/configs/<env>-traffic-<algo>.toml``, the tuned config for training in traffic."""
+    return variant_config_file(env_name, algo, "traffic")
+
+
+def partners_config_file(env_name: str, algo: str) -> Path:
+    """``trainers/configs/<env>-partners-<algo>.toml``, the tuned partner-robust stage 2 (its population)."""
+    return variant_config_file(env_name, algo, "partners")
 
 
 def resolve_config(

@@ -32,6 +32,9 @@ Without --config the tuned file trainers/configs/<env>-<algo>.toml is used when 
 --traffic LEVEL (C2, C2-fixed) trains in the batched background traffic of that level of the
 env's scenario file, with the tuned file trainers/configs/<env>-traffic-<algo>.toml (cars that
 see the traffic); it sets env_config.traffic = LEVEL.
+--partners (IATRPO) trains the partner-robust stage 2 of trainers/configs/<env>-partners-iatrpo.toml:
+the multi-agent module learns with frozen partners drawn from a population of finished runs
+(docs/cross-play.md); run it from the repository root, where the population's folders are.
 --set key=value (repeatable) overrides single fields, by their flat name (max_kl=0.02)
 or their section (trpo.max_kl=0.02); dotted keys reach into tables, e.g.
 env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
@@ -40,6 +43,7 @@ examples:
   iamarl train --env C2-fixed --algo iatrpo --seed 0
   iamarl train --env R2 --algo matrpo --seed 1 --config trainers/configs/R2-matrpo.toml --set iterations=50
   iamarl train --env C2 --algo iatrpo --traffic medium        # -> runs/C2-traffic-iatrpo-s0
+  iamarl train --env C2-fixed --algo iatrpo --partners --seed 10  # -> runs/C2-fixed-iatrpo+partners-s10
   iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 """
 
@@ -57,8 +61,12 @@ def register(subparsers: Any) -> None:
     p.add_argument("--traffic", metavar="LEVEL",
                    help="train in background traffic of this level (C2, C2-fixed: none, light, medium, heavy) "
                         "with trainers/configs/<env>-traffic-<algo>.toml")
+    p.add_argument("--partners", action="store_true",
+                   help="IATRPO's partner-robust stage 2 with trainers/configs/<env>-partners-iatrpo.toml "
+                        "(its population of partners; docs/cross-play.md)")
     p.add_argument("--run-dir", type=Path,
-                   help="run folder (default: runs/<env>-<algo>-s<seed>, or runs/<env>-traffic-<algo>-s<seed>)")
+                   help="run folder (default: runs/<env>-<algo>-s<seed>, runs/<env>-traffic-<algo>-s<seed> or "
+                        "runs/<env>-iatrpo+partners-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
     p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
     p.add_argument("--no-progress", action="store_true",
@@ -67,7 +75,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trainers.api import traffic_config_file, train
+    from trainers.api import partners_config_file, traffic_config_file, train
     from trainers.config import parse_overrides
     from trainers.runfolder import RunError, config_path, is_run_folder, read_config
 
@@ -99,7 +107,21 @@ def run(args: argparse.Namespace) -> int:
             overrides.setdefault("env_config", {})["traffic"] = args.traffic
             if config_file is None:
                 config_file = traffic_config_file(env, algo)
-        name = f"{env}-traffic-{algo}-s{seed}" if args.traffic is not None else f"{env}-{algo}-s{seed}"
+        if args.partners:
+            if args.resume:
+                raise RunError("--partners cannot change on --resume (the run folder's config has its partners)")
+            if args.traffic is not None:
+                raise RunError("--partners and --traffic are separate tuned configs; combine them with --config FILE")
+            if algo != "iatrpo":
+                raise RunError(f"--partners trains IATRPO's stage 2; --algo {algo} has no stage 2")
+            if config_file is None:
+                config_file = partners_config_file(env, algo)
+        if args.traffic is not None:
+            name = f"{env}-traffic-{algo}-s{seed}"
+        elif args.partners:
+            name = f"{env}-{algo}+partners-s{seed}"
+        else:
+            name = f"{env}-{algo}-s{seed}"
         run_dir = args.run_dir if args.run_dir is not None else Path("runs") / name
         print(f"training {algo} on {env} (seed {seed}) into {run_dir}", file=sys.stderr)
         train(env, algo, seed, run_dir, overrides or None, progress=not args.no_progress, config_file=config_file,

@@ -1,0 +1,75 @@
+"""The tuned partner-robust configs (``trainers/configs/<env>-partners-iatrpo.toml``) and
+``iamarl train --partners``: the population follows its documented rule, the flag picks the
+config and names the run folder, and its misuse is a named error."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from simcore.config import ConfigError
+from trainers.api import CONFIG_DIR, partners_config_file, resolve_config
+from trainers.runfolder import is_done, read_config
+
+ROOT = CONFIG_DIR.parent.parent
+REPRODUCTION = ROOT / "results" / "paper-reproduction"
+HELD_OUT = {("iatrpo", 3), ("iatrpo", 4)}
+TINY = ["--set", "stage1_iterations=1", "--set", "stage2_iterations=1", "--set", "num_envs=4",
+        "--set", "rollout_steps=8", "--set", "tensorboard=false", "--no-progress"]
+
+
+def _self_play_success(env: str) -> dict[tuple[str, int], float]:
+    with (REPRODUCTION / "per_run.csv").open(newline="") as f:
+        return {(r["algo"], int(r["seed"])): float(r["value"]) for r in csv.DictReader(f)
+                if r["env"] == env and r["metric"] == "success"}
+
+
+@pytest.mark.parametrize("env", ["C2-fixed", "R2"])
+def test_the_population_is_every_run_of_at_least_99_percent_but_the_held_out_seeds(env: str) -> None:
+    cfg = resolve_config(env, "iatrpo", 10, None, partners_config_file(env, "iatrpo"))
+    assert cfg.stage2_partner_share == 0.75 and cfg.stage2_iterations == 800
+    named = set()
+    for given in cfg.stage2_partners:
+        folder = ROOT / given
+        assert not Path(given).is_absolute() and is_done(folder), given
+        partner = read_config(folder)
+        assert partner.env == env
+        named.add((partner.algo, partner.seed))
+    success = _self_play_success(env)
+    assert named == {run for run, value in success.items() if value >= 0.99} - HELD_OUT
+    assert not named & HELD_OUT
+
+
+def test_the_partners_flag_trains_with_the_config_into_its_own_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from iamarl.cli import main
+
+    monkeypatch.chdir(ROOT)  # the config's partner paths are relative to the repository root
+    run_dir = tmp_path / "robust"
+    assert main(["train", "--env", "C2-fixed", "--algo", "iatrpo", "--partners", "--seed", "3",
+                 "--run-dir", str(run_dir), *TINY]) == 0
+    recorded = json.loads((run_dir / "partners.json").read_text())["partners"]
+    assert tuple(p["path"] for p in recorded) == read_config(run_dir).stage2_partners
+    assert len(recorded) == 9 and read_config(run_dir).stage2_partner_share == 0.75
+
+    monkeypatch.chdir(tmp_path)  # the default folder name, with one partner given by its absolute path
+    partner = str(REPRODUCTION / "runs" / "C2-fixed-iatrpo-s0")
+    assert main(["train", "--env", "C2-fixed", "--algo", "iatrpo", "--partners", *TINY,
+                 "--set", f"stage2_partners=[{json.dumps(partner)}]"]) == 0
+    assert is_done(tmp_path / "runs" / "C2-fixed-iatrpo+partners-s0")
+
+
+def test_misuse_of_the_partners_flag_is_named(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from iamarl.cli import main
+
+    base = ["train", "--env", "C2-fixed", "--partners", "--run-dir", str(tmp_path / "r"), *TINY]
+    assert main([*base, "--algo", "matrpo"]) == 2
+    assert "--partners trains IATRPO's stage 2; --algo matrpo has no stage 2" in capsys.readouterr().err
+    assert main([*base, "--algo", "iatrpo", "--traffic", "light"]) == 2
+    assert "--partners and --traffic are separate tuned configs" in capsys.readouterr().err
+    with pytest.raises(ConfigError, match=r"no tuned partners config for R3 x iatrpo .* tuned ones: "
+                                          r"\['C2-fixed-partners-iatrpo.toml', 'R2-partners-iatrpo.toml'\]"):
+        partners_config_file("R3", "iatrpo")
