@@ -5,6 +5,7 @@ config and names the run folder, and its misuse is a named error."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -43,6 +44,19 @@ def test_the_population_is_every_run_of_at_least_99_percent_but_the_held_out_see
     assert not named & HELD_OUT
 
 
+def test_the_second_generation_adds_the_first_generation_runs_to_the_population() -> None:
+    first = resolve_config("C2-fixed", "iatrpo", 20, None, partners_config_file("C2-fixed", "iatrpo"))
+    second = resolve_config("C2-fixed", "iatrpo", 20, None, CONFIG_DIR / "C2-fixed-partners-gen2-iatrpo.toml")
+    gen1 = tuple(f"results/cross-play/runs/C2-fixed-iatrpo+partners-s{s}" for s in range(10, 15))
+    assert second.stage2_partners == first.stage2_partners + gen1
+    assert dataclasses.replace(second, stage2_partners=first.stage2_partners) == first
+    for given in gen1:
+        partner = read_config(ROOT / given)
+        assert is_done(ROOT / given) and partner.stage2_partners  # partner-trained runs themselves
+        held_out = [p for p in partner.stage2_partners if p.endswith(("iatrpo-s3", "iatrpo-s4"))]
+        assert not held_out, held_out
+
+
 def test_the_partners_flag_trains_with_the_config_into_its_own_folder(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from iamarl.cli import main
@@ -71,5 +85,6 @@ def test_misuse_of_the_partners_flag_is_named(tmp_path: Path, capsys: pytest.Cap
     assert main([*base, "--algo", "iatrpo", "--traffic", "light"]) == 2
     assert "--partners and --traffic are separate tuned configs" in capsys.readouterr().err
     with pytest.raises(ConfigError, match=r"no tuned partners config for R3 x iatrpo .* tuned ones: "
-                                          r"\['C2-fixed-partners-iatrpo.toml', 'R2-partners-iatrpo.toml'\]"):
+                                          r"\['C2-fixed-partners-gen2-iatrpo.toml', 'C2-fixed-partners-iatrpo.toml', "
+                                          r"'R2-partners-iatrpo.toml'\]"):
         partners_config_file("R3", "iatrpo")
