@@ -1,6 +1,7 @@
 #!/bin/bash
 # The cross-play evaluation of results/cross-play/ for one env, from the repository root:
 #   bash results/cross-play/evaluate.sh C2-fixed
+#   bash results/cross-play/evaluate.sh C2-fixed gen2    # the second generation (seeds 20-24): gen2/, gen2-vs-held-out/
 # Four matrices of 1000 episodes per cell (evaluation seed 0), each in results/cross-play/<ENV>/:
 #   partners-vs-held-out  the partner-robust seeds 10-14 with the held-out IATRPO seeds 3, 4 (population B)
 #   partners              the partner-robust seeds alone (the paper's 20 mixed teams)
@@ -10,8 +11,14 @@ env=$1
 P=results/paper-reproduction/runs
 X=results/cross-play/runs
 out=results/cross-play/$env
-robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
 run() { iamarl evaluate "$@" --cross-play --episodes 1000 --seed 0 --no-progress --threads 1; }
+if [ "${2:-}" = gen2 ]; then
+  gen2=("$X/$env-iatrpo+partners-gen2-s"2{0,1,2,3,4})
+  run "${gen2[@]}" "$P/$env-iatrpo-s3" "$P/$env-iatrpo-s4" --out "$out/gen2-vs-held-out"
+  run "${gen2[@]}" --out "$out/gen2"
+  exit 0
+fi
+robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
 run "${robust[@]}" "$P/$env-iatrpo-s3" "$P/$env-iatrpo-s4" --out "$out/partners-vs-held-out"
 run "${robust[@]}" --out "$out/partners"
 run "$P/$env-iatrpo-s"{0,1,2,3,4} --out "$out/iatrpo"
