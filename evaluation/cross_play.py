@@ -18,7 +18,7 @@ so cells differ only by who plays. When the runs are one algorithm's seeds,
 are played with :func:`evaluation.mixed.evaluate_mixed`.
 
 Held out or not: a partner-robust IATRPO run's ``partners.json`` records the SHA-256 of each
-partner's final model (:mod:`trainers.partners`). A cell whose two runs trained together
+partner's final model (:mod:`trainers.partner_records`). A cell whose two runs trained together
 (one run's final model is among the other's partners) is marked in
 :attr:`CrossPlay.trained_together`, starred in the heatmap, and left out of
 :func:`group_means`: the success of each pair of training labels (``iatrpo+partners`` with
@@ -49,7 +49,7 @@ from evaluation.mixed import DEFAULT_TEAMS, evaluate_mixed, mixed_teams
 from evaluation.protocols import Run, scenario_of
 from evaluation.rollout import DEFAULT_BATCH_SIZE, run_episodes
 from simcore.scenario import Scenario
-from trainers.partners import model_sha256, recorded_partners
+from trainers.partner_records import model_sha256, recorded_partners
 from trainers.runfolder import final_model_path
 
 SOLO_ONLY_FIELDS = ("solo_goals",)

@@ -16,7 +16,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("simcore", "lanechange", "robotnav", "sumo_scenarios", "trainers", "evaluation", "iamarl")
-TORCH_FREE_TRAINER_MODULES = ("trainers.algorithms", "trainers.runfolder", "trainers.config", "trainers.model_spec")
+TORCH_FREE_TRAINER_MODULES = ("trainers.algorithms", "trainers.runfolder", "trainers.config", "trainers.model_spec",
+                              "trainers.partner_records")
 HOSTS = ("lanechange", "robotnav", "sumo_scenarios")
 
 
@@ -127,3 +128,10 @@ def test_the_evaluation_reads_only_the_trainers_torch_free_modules() -> None:
 def test_nothing_imports_the_application() -> None:
     importers = [node for node, edges in GRAPH.items() if "iamarl" in edges]
     assert importers == []
+
+
+def test_the_torch_free_trainer_modules_import_no_torch() -> None:
+    for module in TORCH_FREE_TRAINER_MODULES:
+        path = ROOT.joinpath(*module.split(".")).with_suffix(".py")
+        names = imported_modules(ast.parse(path.read_text(encoding="utf-8")), module)
+        assert not {n for n in names if n == "torch" or n.startswith("torch.")}, (module, names)

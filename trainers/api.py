@@ -30,6 +30,20 @@ def default_config_file(env_name: str, algo: str) -> Path | None:
     return path if path.is_file() else None
 
 
+CONFIG_VARIANTS = ("traffic", "partners", "partners-gen2")
+"""The training variants with tuned configs of their own, ``trainers/configs/<env>-<variant>-<algo>.toml``."""
+
+
+def config_file_parts(path: str | Path) -> tuple[str, str | None, str]:
+    """``(env, variant, algo)`` of a tuned config's file name ``<env>[-<variant>]-<algo>.toml``
+    (``variant`` None for the env x algo defaults)."""
+    rest, _, algo = Path(path).stem.rpartition("-")
+    for variant in sorted(CONFIG_VARIANTS, key=len, reverse=True):
+        if rest.endswith(f"-{variant}"):
+            return rest.removesuffix(f"-{variant}"), variant, algo
+    return rest, None, algo
+
+
 def variant_config_file(env_name: str, algo: str, variant: str) -> Path:
     """``trainers/configs/<env>-<variant>-<algo>.toml``, a tuned config of a training variant
     (``traffic``, ``partners``); a :class:`ConfigError` naming the tuned ones of that variant if the

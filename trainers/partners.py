@@ -25,17 +25,14 @@ measured this against one pass per partner over the envs that drew it (rows grou
 partner): see ``docs/cross-play.md``.
 
 The run folder records the partners (``partners.json``: each folder, its env, algorithm,
-seed and the SHA-256 of its ``final/model.pt``); a resumed run re-reads them and refuses
-when a partner is missing or its model changed (:func:`check_recorded`).
+seed and the SHA-256 of its ``final/model.pt``; :mod:`trainers.partner_records`, torch-free);
+a resumed run re-reads them and refuses when a partner is missing or its model changed.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,33 +40,16 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from simcore.atomic import atomic_write_text
 from simcore.config import ConfigError
 from trainers.checkpoints import load_model_file
 from trainers.config import TrainConfig
 from trainers.model_spec import ModelSpec
 from trainers.models import ActorCritic
+from trainers.partner_records import PartnerRecord, model_sha256
 from trainers.runfolder import RunError, complete_run
 
-PARTNERS_FILE = "partners.json"
 PARTNER_STREAM = 0x9A27  # the third word of the partner draws' seed sequence (not the trainer's four seeds)
 FIELD = "schedule.stage2_partners"
-
-
-@dataclass(frozen=True)
-class PartnerRecord:
-    """One partner as the run folder records it."""
-
-    path: str  # as given in the config
-    env: str
-    algo: str
-    seed: int
-    model_sha256: str
-
-
-def model_sha256(path: Path) -> str:
-    """SHA-256 of a model file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def load_partners(
@@ -99,38 +79,6 @@ def load_partners(
         records.append(PartnerRecord(given, partner_cfg.env, partner_cfg.algo, partner_cfg.seed,
                                      model_sha256(final)))
     return models, records
-
-
-def write_records(run_dir: Path, records: Sequence[PartnerRecord]) -> Path:
-    """Write ``partners.json`` (atomically)."""
-    text = json.dumps({"partners": [asdict(r) for r in records]}, indent=2) + "\n"
-    return atomic_write_text(Path(run_dir) / PARTNERS_FILE, text)
-
-
-def recorded_partners(run_dir: str | Path) -> list[PartnerRecord]:
-    """The partners a run folder's ``partners.json`` records; empty for a run trained without partners."""
-    path = Path(run_dir) / PARTNERS_FILE
-    if not path.is_file():
-        return []
-    return [PartnerRecord(**r) for r in json.loads(path.read_text(encoding="utf-8"))["partners"]]
-
-
-def check_recorded(run_dir: Path, records: Sequence[PartnerRecord]) -> None:
-    """On resume: the partners loaded now must be the recorded ones (same folders, same model bytes);
-    a :class:`RunError` naming the partner otherwise. Writes the file if it is missing."""
-    path = Path(run_dir) / PARTNERS_FILE
-    if not path.is_file():
-        write_records(run_dir, records)
-        return
-    stored = recorded_partners(run_dir)
-    if [r.path for r in stored] != [r.path for r in records]:
-        raise RunError(f"{path} records the partners {[r.path for r in stored]}, the config now names "
-                       f"{[r.path for r in records]}; a resumed run keeps its partners")
-    for old, new in zip(stored, records, strict=True):
-        if old != new:
-            raise RunError(f"partner {new.path!r} changed since this run started (its final/model.pt has "
-                           f"SHA-256 {new.model_sha256[:12]}..., {path} recorded {old.model_sha256[:12]}...; "
-                           f"or its env/algo/seed differ): resuming would not be the same run")
 
 
 class PartnerPool:

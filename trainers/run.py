@@ -49,7 +49,8 @@ from trainers.config import TrainConfig
 from trainers.curves import CurveWriter
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
-from trainers.partners import PartnerPool, check_recorded, load_partners, partner_rng, write_records
+from trainers.partner_records import check_recorded, write_records
+from trainers.partners import PartnerPool, load_partners, partner_rng
 from trainers.rollout import Collector
 from trainers.runfolder import (
     DONE_FILE,

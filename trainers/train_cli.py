@@ -112,8 +112,6 @@ def run(args: argparse.Namespace) -> int:
                 raise RunError("--partners cannot change on --resume (the run folder's config has its partners)")
             if args.traffic is not None:
                 raise RunError("--partners and --traffic are separate tuned configs; combine them with --config FILE")
-            if algo != "iatrpo":
-                raise RunError(f"--partners trains IATRPO's stage 2; --algo {algo} has no stage 2")
             if config_file is None:
                 config_file = partners_config_file(env, algo)
         if args.traffic is not None:

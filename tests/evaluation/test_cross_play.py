@@ -15,7 +15,7 @@ from evaluation.cross_play import cross_play, group_means, paper_mixed, trained_
 from evaluation.mixed import evaluate_mixed
 from evaluation.rollout import run_episodes
 from simcore.registry import make_scenario
-from trainers.partners import PartnerRecord, model_sha256, write_records
+from trainers.partner_records import PartnerRecord, model_sha256, write_records
 
 
 class Recording(GoalSeeker):

@@ -9,15 +9,14 @@ from pathlib import Path
 import pytest
 
 from simcore.config import ConfigError, tomllib
-from trainers.api import CONFIG_DIR, resolve_config
+from trainers.api import CONFIG_DIR, config_file_parts, resolve_config
 from trainers.config import SECTIONS, TrainConfig, build_config, config_to_toml
 from trainers.runfolder import read_config, write_config
 
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.name)
 def test_every_tuned_config_round_trips_through_config_toml(tmp_path: Path, path: Path) -> None:
-    env, _, algo = path.stem.rpartition("-")
-    env = env.removesuffix("-traffic")  # <env>-traffic-<algo>.toml: the config for training in traffic
+    env, _, algo = config_file_parts(path)  # <env>[-<variant>]-<algo>.toml, e.g. C2-fixed-traffic-iatrpo.toml
     cfg = resolve_config(env, algo, 3, None, path)
     write_config(tmp_path, cfg)
     loaded = read_config(tmp_path)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from simcore.config import ConfigError
-from trainers.api import CONFIG_DIR, partners_config_file, resolve_config
+from trainers.api import CONFIG_DIR, config_file_parts, partners_config_file, resolve_config, variant_config_file
 from trainers.runfolder import is_done, read_config
 
 ROOT = CONFIG_DIR.parent.parent
@@ -80,11 +80,20 @@ def test_misuse_of_the_partners_flag_is_named(tmp_path: Path, capsys: pytest.Cap
     from iamarl.cli import main
 
     base = ["train", "--env", "C2-fixed", "--partners", "--run-dir", str(tmp_path / "r"), *TINY]
-    assert main([*base, "--algo", "matrpo"]) == 2
-    assert "--partners trains IATRPO's stage 2; --algo matrpo has no stage 2" in capsys.readouterr().err
+    assert main([*base, "--algo", "matrpo"]) == 2  # only IATRPO has a stage 2 to train with partners
+    assert "no tuned partners config for C2-fixed x matrpo" in capsys.readouterr().err
     assert main([*base, "--algo", "iatrpo", "--traffic", "light"]) == 2
     assert "--partners and --traffic are separate tuned configs" in capsys.readouterr().err
     with pytest.raises(ConfigError, match=r"no tuned partners config for R3 x iatrpo .* tuned ones: "
                                           r"\['C2-fixed-partners-gen2-iatrpo.toml', 'C2-fixed-partners-iatrpo.toml', "
                                           r"'R2-partners-iatrpo.toml'\]"):
         partners_config_file("R3", "iatrpo")
+
+
+def test_config_file_names_say_their_env_variant_and_algorithm() -> None:
+    assert config_file_parts("C2-fixed-iatrpo.toml") == ("C2-fixed", None, "iatrpo")
+    assert config_file_parts("C2-fixed-traffic-matrpo.toml") == ("C2-fixed", "traffic", "matrpo")
+    assert config_file_parts("R2-partners-iatrpo.toml") == ("R2", "partners", "iatrpo")
+    gen2 = CONFIG_DIR / "C2-fixed-partners-gen2-iatrpo.toml"
+    assert config_file_parts(gen2) == ("C2-fixed", "partners-gen2", "iatrpo")
+    assert variant_config_file("C2-fixed", "iatrpo", "partners-gen2").name == "C2-fixed-partners-gen2-iatrpo.toml"

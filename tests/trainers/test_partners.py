@@ -19,7 +19,8 @@ from trainers.checkpoints import load_model_file
 from trainers.config import build_config
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
-from trainers.partners import PARTNERS_FILE, PartnerPool, partner_rng
+from trainers.partner_records import PARTNERS_FILE
+from trainers.partners import PartnerPool, partner_rng
 from trainers.policy import load_run
 from trainers.rollout import Collector
 from trainers.runfolder import TIMING_COLUMNS, RunError, final_model_path

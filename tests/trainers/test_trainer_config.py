@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from simcore.config import ConfigError, tomllib
-from trainers.api import CONFIG_DIR, resolve_config
+from trainers.api import CONFIG_DIR, config_file_parts, resolve_config
 from trainers.config import (
     RUNTIME_FIELDS,
     SECTIONS,
@@ -50,8 +50,7 @@ def test_resolved_config_round_trips_through_toml(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.toml")), ids=lambda p: p.name)
 def test_shipped_configs_are_valid(path: Path) -> None:
-    env, _, algo = path.stem.rpartition("-")
-    env = env.removesuffix("-traffic")  # <env>-traffic-<algo>.toml: the config for training in traffic
+    env, _, algo = config_file_parts(path)  # <env>[-<variant>]-<algo>.toml, e.g. C2-fixed-traffic-iatrpo.toml
     cfg = resolve_config(env, algo, 0, None, path)
     assert (cfg.env, cfg.algo) == (env, algo)
 
