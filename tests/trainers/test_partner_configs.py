@@ -28,10 +28,15 @@ def _self_play_success(env: str) -> dict[tuple[str, int], float]:
                 if r["env"] == env and r["metric"] == "success"}
 
 
-@pytest.mark.parametrize("env", ["C2-fixed", "R2"])
-def test_the_population_is_every_run_of_at_least_99_percent_but_the_held_out_seeds(env: str) -> None:
+@pytest.mark.parametrize(("env", "bar", "stage2"), [("C2-fixed", 0.99, 800), ("R2", 0.99, 800), ("R3", 0.95, 800),
+                                                    ("C2", 0.95, 2000)])
+def test_the_population_is_every_run_above_the_bar_but_the_held_out_seeds(env: str, bar: float, stage2: int) -> None:
     cfg = resolve_config(env, "iatrpo", 10, None, partners_config_file(env, "iatrpo"))
-    assert cfg.stage2_partner_share == 0.75 and cfg.stage2_iterations == 800
+    plain = resolve_config(env, "iatrpo", 10)
+    assert cfg.stage2_partner_share == 0.75 and cfg.stage2_iterations == stage2 == 2 * plain.stage2_iterations
+    assert dataclasses.replace(cfg, stage2_partners=(), stage2_partner_share=plain.stage2_partner_share,
+                               stage2_iterations=plain.stage2_iterations) == plain  # the rest is the tuned config
+    assert f">= {round(100 * bar)} %" in partners_config_file(env, "iatrpo").read_text()
     named = set()
     for given in cfg.stage2_partners:
         folder = ROOT / given
@@ -40,7 +45,7 @@ def test_the_population_is_every_run_of_at_least_99_percent_but_the_held_out_see
         assert partner.env == env
         named.add((partner.algo, partner.seed))
     success = _self_play_success(env)
-    assert named == {run for run, value in success.items() if value >= 0.99} - HELD_OUT
+    assert named == {run for run, value in success.items() if value >= bar} - HELD_OUT
     assert not named & HELD_OUT
 
 
@@ -84,10 +89,11 @@ def test_misuse_of_the_partners_flag_is_named(tmp_path: Path, capsys: pytest.Cap
     assert "no tuned partners config for C2-fixed x matrpo" in capsys.readouterr().err
     assert main([*base, "--algo", "iatrpo", "--traffic", "light"]) == 2
     assert "--partners and --traffic are separate tuned configs" in capsys.readouterr().err
-    with pytest.raises(ConfigError, match=r"no tuned partners config for R3 x iatrpo .* tuned ones: "
+    with pytest.raises(ConfigError, match=r"no tuned partners config for R4 x iatrpo .* tuned ones: "
                                           r"\['C2-fixed-partners-gen2-iatrpo.toml', 'C2-fixed-partners-iatrpo.toml', "
-                                          r"'R2-partners-iatrpo.toml'\]"):
-        partners_config_file("R3", "iatrpo")
+                                          r"'C2-partners-iatrpo.toml', 'R2-partners-iatrpo.toml', "
+                                          r"'R3-partners-iatrpo.toml'\]"):
+        partners_config_file("R4", "iatrpo")
 
 
 def test_config_file_names_say_their_env_variant_and_algorithm() -> None:
