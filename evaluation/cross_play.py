@@ -138,18 +138,13 @@ def trained_together(runs: Sequence[Run]) -> np.ndarray:
     stage-2 partner: the other's ``final/model.pt`` SHA-256 is in its ``partners.json``. Such a cell is
     not a held-out team. Hashing compares the model bytes, so a run copied elsewhere is still recognised."""
     k = len(runs)
-    together = np.zeros((k, k), dtype=bool)
     partners = [{p.model_sha256 for p in recorded_partners(r.run_dir)} for r in runs]
     if not any(partners):
-        return together
+        return np.zeros((k, k), dtype=bool)
     finals = [final_model_path(r.run_dir) for r in runs]
     hashes = [model_sha256(f) if f.is_file() else None for f in finals]
-    for i in range(k):
-        for j in range(k):
-            if i != j and ((hashes[j] is not None and hashes[j] in partners[i])
-                           or (hashes[i] is not None and hashes[i] in partners[j])):
-                together[i, j] = True
-    return together
+    trained_with = np.array([[h is not None and h in mine for h in hashes] for mine in partners])  # i had j
+    return (trained_with | trained_with.T) & ~np.eye(k, dtype=bool)
 
 
 @dataclass(frozen=True)
