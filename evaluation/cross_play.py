@@ -55,6 +55,9 @@ from trainers.runfolder import final_model_path
 SOLO_ONLY_FIELDS = ("solo_goals",)
 """Env-config fields that only change the solo stage, so runs that differ in them may cross-play."""
 CELL_METRICS = ("success", "collision_agent_any", "collision_course_any", "timeout_any", "episode_length")
+AGENT_METRICS = ("reached", "collision_course", "collision_agent", "timeout")
+"""Per-agent columns of ``cross_play.csv`` (``<metric>/<agent>``): who failed in a cell, the row's
+slot-0 agent or the column's."""
 """The per-cell numbers of ``cross_play.csv`` (keys of :func:`evaluation.metrics.run_metrics`)."""
 
 
@@ -248,9 +251,10 @@ def paper_mixed(
 
 # ---------------------------------------------------------------------- outputs
 def long_rows(matrix: CrossPlay) -> tuple[list[str], list[list[Any]]]:
-    """``cross_play.csv``: one row per cell (header, rows)."""
+    """``cross_play.csv``: one row per cell (header, rows), with each agent's outcome columns."""
+    per_agent = [f"{m}/{a}" for a in matrix.agent_names for m in AGENT_METRICS]
     header = ["row_run", "col_run", "row_algo", "col_algo", "row_seed", "col_seed", "self_play",
-              "trained_together", "episodes", *CELL_METRICS]
+              "trained_together", "episodes", *CELL_METRICS, *per_agent]
     rows = []
     k = len(matrix.labels)
     together = matrix.together
@@ -259,7 +263,7 @@ def long_rows(matrix: CrossPlay) -> tuple[list[str], list[list[Any]]]:
             cell = matrix.cells[i][j]
             rows.append([matrix.labels[i], matrix.labels[j], matrix.algos[i], matrix.algos[j], matrix.seeds[i],
                          matrix.seeds[j], i == j, bool(together[i, j]), matrix.episodes,
-                         *(cell[m] for m in CELL_METRICS)])
+                         *(cell[m] for m in CELL_METRICS), *(cell[m] for m in per_agent)])
     return header, rows
 
 

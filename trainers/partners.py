@@ -17,6 +17,13 @@ slots a partner plays are masked out of the rollout's ``active`` mask
 (:meth:`PartnerPool.learner_mask`): no sample of a partner's slot reaches the learner's
 update (advantages, actor step, critic fit, normalisers all mask with ``active``).
 
+Reward (``stage2_partner_reward``): ``own`` keeps the paper's per-agent reward. With
+``team`` the learner's reward in a partner env is its own plus the partners' rewards of the
+same step (:meth:`PartnerPool.learner_rewards`). Measured on C2-fixed: with its own reward the
+learner learned to reach its goal while the frozen partner, whose convention it broke,
+left the road (the learner still active when that happened in 97-100 % of those
+episodes), which cost the learner nothing; the team reward charges it for that.
+
 Batching: partners of one model spec (a population of one algorithm's seeds) are stacked
 into one frozen model along the agent axis (:func:`stack_partners`), and one forward pass
 of it gives every partner's action on every partner env, from which each env's drawn
@@ -85,7 +92,7 @@ class PartnerPool:
     """Which slots of which envs the partners play, and their actions (see the module docstring)."""
 
     def __init__(self, models: Sequence[ActorCritic], num_envs: int, num_agents: int, share: float,
-                 rng: np.random.Generator) -> None:
+                 rng: np.random.Generator, *, team_reward: bool = False) -> None:
         if not models:
             raise ValueError("PartnerPool needs at least one partner model")
         if not 0.0 <= share <= 1.0:
@@ -94,6 +101,7 @@ class PartnerPool:
         self.num_envs, self.num_agents = num_envs, num_agents
         self.count = round(share * num_envs)  # partner envs: 0 .. count - 1
         self.rng = rng
+        self.team_reward = team_reward
         learner_slot = np.arange(self.count) % num_agents
         plays = np.zeros((num_envs, num_agents), dtype=bool)
         plays[: self.count] = True
@@ -118,6 +126,18 @@ class PartnerPool:
     def learner_mask(self, active: Tensor) -> Tensor:
         """``active [E, N]`` without the slots the partners play (what the learner learns from)."""
         return active & ~self.partner_slots
+
+    def learner_rewards(self, rewards: np.ndarray) -> np.ndarray:
+        """``rewards [E, N]`` as the learner learns from them: unchanged, or with ``team_reward``
+        the learner's slot of each partner env given the sum of that env's rewards (its own and
+        the partners' of this step; done agents' rewards are 0). Partner slots are masked anyway."""
+        if not (self.team_reward and self.count):
+            return rewards
+        out = rewards.copy()
+        c = self.count
+        team = rewards[:c].sum(axis=1, keepdims=True)
+        out[:c] = np.where(self.partner_slots[:c].numpy(), rewards[:c], team)
+        return out
 
     def overlay(self, obs: Tensor, learner_actions: Tensor) -> Tensor:
         """``learner_actions [E, N, 2]`` with the partners' deterministic actions in their slots."""

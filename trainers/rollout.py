@@ -141,7 +141,8 @@ class Collector:
                 obs, rewards, terminated, truncated, info = env.step(action.clamp(-1.0, 1.0).numpy())
                 active = info["active"]
                 self.agent_steps += active
-                buf.rewards[t] = torch.from_numpy(rewards)
+                learned = rewards if self.partners is None else self.partners.learner_rewards(rewards)
+                buf.rewards[t] = torch.from_numpy(learned)
                 buf.terminated[t] = torch.from_numpy(terminated)
                 buf.truncated[t] = torch.from_numpy(truncated)
                 done = info["done"]

@@ -98,6 +98,9 @@ def test_the_files_hold_every_cell(tmp_path: Path) -> None:
     assert {"row_run", "col_run", "success", "episodes", "collision_agent_any", "collision_course_any"} <= set(rows[0])
     cell = next(r for r in rows if r["row_run"].endswith("-0") and r["col_run"].endswith("-2"))
     assert float(cell["success"]) == pytest.approx(matrix.cells[0][2]["success"])
+    for agent in ("left", "right"):  # who failed: each slot's outcome
+        for metric in ("reached", "collision_course", "collision_agent", "timeout"):
+            assert float(cell[f"{metric}/{agent}"]) == pytest.approx(matrix.cells[0][2][f"{metric}/{agent}"])
     assert paths["figure"].stat().st_size > 0 and paths["figure_csv"].is_file()
     text = paths["report"].read_text()
     assert "self-play (diagonal)" in text and "77.05 ± 9.46" in text and "over 6 teams" in text

@@ -156,6 +156,44 @@ def test_data_of_the_partners_slots_does_not_change_the_update(population: list[
     assert not torch.equal(model.state_dict()["actor.out.weight"], results[0]["actor.out.weight"])
 
 
+def test_team_reward_gives_the_learner_its_partners_rewards_in_partner_envs_only(population: list[Path]) -> None:
+    _, partners = _learner_and_partners(population)
+    rewards = np.arange(16, dtype=np.float64).reshape(8, 2)  # [E, N]
+    own = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2))
+    assert own.learner_rewards(rewards) is rewards  # the default: the paper's per-agent reward
+    team = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), team_reward=True)
+    got = team.learner_rewards(rewards)
+    # envs 0-3 are partner envs: the learner's slot (0, 1, 0, 1) gets the env's sum, the partner's keeps its own
+    want = rewards.copy()
+    for env, slot in enumerate((0, 1, 0, 1)):
+        want[env, slot] = rewards[env].sum()
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(got[4:], rewards[4:])  # self-play envs keep the own rewards
+    assert np.array_equal(rewards, np.arange(16).reshape(8, 2))  # the env's array is left as it was
+
+
+def test_a_team_reward_run_learns_from_the_summed_rewards(tmp_path: Path, population: list[Path]) -> None:
+    learner, partners = _learner_and_partners(population)
+    bufs = []
+    for team_reward in (False, True):  # the same seeded steps, so the same env rewards
+        pool = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), team_reward=team_reward)
+        collector = Collector(make_batched(ENV, 8, seed=5), 30, torch.Generator().manual_seed(3), pool)
+        bufs.append(collector.collect(learner))
+    own, team = (b.rewards.numpy() for b in bufs)  # [T, E, N]
+    np.testing.assert_array_equal(bufs[0].actions.numpy(), bufs[1].actions.numpy())
+    plays = pool.partner_slots.numpy()
+    learner_slot = ~plays[:4]
+    np.testing.assert_allclose(team[:, :4][:, learner_slot], own[:, :4].sum(axis=2), rtol=0, atol=1e-6)
+    assert not np.allclose(team[:, :4][:, learner_slot], own[:, :4][:, learner_slot])  # the partners' share counts
+    np.testing.assert_array_equal(team[:, :4][:, plays[:4]], own[:, :4][:, plays[:4]])
+    np.testing.assert_array_equal(team[:, 4:], own[:, 4:])  # self-play envs: own rewards
+    cfg = _with(population, stage2_partner_reward="team")
+    train(ENV, "iatrpo", 3, tmp_path / "team", cfg, progress=False)
+    assert build_config(cfg).stage2_partner_reward == "team"
+    assert (tmp_path / "team" / "DONE").is_file()
+    assert 'stage2_partner_reward = "team"' in (tmp_path / "team" / "config.toml").read_text()
+
+
 def test_partners_are_drawn_per_episode_and_seeded(population: list[Path]) -> None:
     _, partners = _learner_and_partners(population)
     a = PartnerPool(partners, 64, 2, 0.25, partner_rng(3, 2))
@@ -175,6 +213,10 @@ def test_partners_are_drawn_per_episode_and_seeded(population: list[Path]) -> No
 def test_bad_partners_are_named_errors(tmp_path: Path, population: list[Path]) -> None:
     with pytest.raises(ConfigError, match=r"stage2_partner_share' = 1.5 is out of range"):
         build_config({"stage2_partners": [str(population[0])], "stage2_partner_share": 1.5})
+    with pytest.raises(ConfigError, match=r"stage2_partner_reward' = 'mine' is not allowed"):
+        build_config({"stage2_partners": [str(population[0])], "stage2_partner_reward": "mine"})
+    with pytest.raises(ConfigError, match=r"stage2_partner_reward' = 'team' needs 'schedule.stage2_partners'"):
+        build_config({"stage2_partner_reward": "team"})
     with pytest.raises(ConfigError, match="names a run twice"):
         build_config({"stage2_partners": [str(population[0])] * 2})
     with pytest.raises(ConfigError, match=r"'stage2_partners' is for a curriculum's stage 2; matrpo"):
