@@ -159,12 +159,14 @@ class GroupCells:
     cells: int  # held-out cells counted
     left_out: int  # cells of runs that trained together, not counted
     success: tuple[float, float]  # mean, std (ddof 0) over the counted cells; nan when none
+    together_success: tuple[float, float] = (float("nan"), float("nan"))  # the same over the left-out cells
 
 
 def group_means(matrix: CrossPlay) -> list[GroupCells]:
     """Per pair of training labels (in the order the labels first appear, each with itself and the later
     ones): the success over the off-diagonal cells with one run of each label, both slots, leaving out
-    the cells whose runs trained together."""
+    the cells whose runs trained together (their success is kept apart, in ``together_success``: how a
+    partner-robust run does with its own training partners)."""
     labels = list(dict.fromkeys(matrix.algos))
     algos = np.array(matrix.algos)
     k = len(algos)
@@ -177,9 +179,14 @@ def group_means(matrix: CrossPlay) -> list[GroupCells]:
             row_a, row_b = algos[:, None] == first, algos[:, None] == second
             pair = off & ((row_a & row_b.T) | (row_b & row_a.T))
             held = pair & ~together
-            value = mean_std(success[held]) if held.any() else (float("nan"), float("nan"))
-            groups.append(GroupCells(first, second, int(held.sum()), int((pair & together).sum()), value))
+            left = pair & together
+            groups.append(GroupCells(first, second, int(held.sum()), int(left.sum()), _mean_std_or_nan(success[held]),
+                                     _mean_std_or_nan(success[left])))
     return groups
+
+
+def _mean_std_or_nan(values: np.ndarray) -> tuple[float, float]:
+    return mean_std(values) if values.size else (float("nan"), float("nan"))
 
 
 def team(row: Run, col: Run) -> list[Any]:
@@ -288,7 +295,8 @@ def summary_lines(matrix: CrossPlay, mixed: list[tuple[tuple[int, ...], float]] 
               "cells"]
     if shows_groups(matrix):
         for g in group_means(matrix):
-            left = f"; {g.left_out} cells of runs that trained together left out" if g.left_out else ""
+            left = (f"; {g.left_out} cells of runs that trained together left out (their success: "
+                    f"{_pct(g.together_success)} %)" if g.left_out else "")
             lines.append(f"- {g.first} with {g.second} (held out, both slots): "
                          + (f"{_pct(g.success)} % over {g.cells} cells{left}" if g.cells else f"no cells{left}"))
     if mixed:
@@ -328,8 +336,9 @@ def write_cross_play(
     if shows_groups(matrix):
         written["groups"] = write_csv(
             out / "cross_play_groups.csv", ["first", "second", "cells", "left_out_trained_together", "success_mean",
-                                            "success_std"],
-            [[g.first, g.second, g.cells, g.left_out, *g.success] for g in group_means(matrix)])
+                                            "success_std", "trained_together_success_mean",
+                                            "trained_together_success_std"],
+            [[g.first, g.second, g.cells, g.left_out, *g.success, *g.together_success] for g in group_means(matrix)])
     if figure:
         png, csv = plot_cross_play(matrix.success, matrix.labels, matrix.agent_names, matrix.env_name,
                                    out / "figures" / "cross_play_heatmap.png", marked=matrix.together)

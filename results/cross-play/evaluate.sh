@@ -2,6 +2,8 @@
 # The cross-play evaluation of results/cross-play/ for one env, from the repository root:
 #   bash results/cross-play/evaluate.sh C2-fixed
 #   bash results/cross-play/evaluate.sh C2-fixed gen2    # the second generation (seeds 20-24): gen2/, gen2-vs-held-out/
+#   bash results/cross-play/evaluate.sh C2-fixed population  # seeds 10-14 with their own training partners
+#                                                    (population A of the tuned config): partners-vs-population/
 # Four matrices of 1000 episodes per cell (evaluation seed 0), each in results/cross-play/<ENV>/:
 #   partners-vs-held-out  the partner-robust seeds 10-14 with the held-out IATRPO seeds 3, 4 (population B)
 #   partners              the partner-robust seeds alone (the paper's 20 mixed teams)
@@ -19,6 +21,12 @@ if [ "${2:-}" = gen2 ]; then
   exit 0
 fi
 robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
+if [ "${2:-}" = population ]; then
+  mapfile -t population < <(python -c "import sys, tomllib; from trainers.api import partners_config_file
+print('\n'.join(tomllib.load(partners_config_file(sys.argv[1], 'iatrpo').open('rb'))['schedule']['stage2_partners']))" "$env")
+  run "${robust[@]}" "${population[@]}" --out "$out/partners-vs-population"
+  exit 0
+fi
 run "${robust[@]}" "$P/$env-iatrpo-s3" "$P/$env-iatrpo-s4" --out "$out/partners-vs-held-out"
 run "${robust[@]}" --out "$out/partners"
 run "$P/$env-iatrpo-s"{0,1,2,3,4} --out "$out/iatrpo"

@@ -148,9 +148,11 @@ def test_cells_of_runs_that_trained_together_are_marked_and_left_out_of_the_grou
     success = matrix.success
     assert (held.cells, held.left_out) == (2, 2)  # run 2 with run 1 in both slots; with run 0 left out
     assert held.success[0] == pytest.approx((success[1, 2] + success[2, 1]) / 2)
+    assert held.together_success[0] == pytest.approx((success[0, 2] + success[2, 0]) / 2)  # with its own partner
     plain = groups[("iatrpo", "iatrpo")]
     assert (plain.cells, plain.left_out) == (2, 0)
     assert plain.success[0] == pytest.approx((success[0, 1] + success[1, 0]) / 2)
+    assert np.isnan(plain.together_success[0])
     alone = groups[("iatrpo+partners", "iatrpo+partners")]
     assert alone.cells == 0 and np.isnan(alone.success[0])  # one partner-trained run: no pair of its own
 
@@ -169,9 +171,11 @@ def test_a_moved_partner_is_recognised_by_its_model_bytes_and_the_files_say_so(t
     with paths["groups"].open(newline="") as f:
         rows = {(r["first"], r["second"]): r for r in csv.DictReader(f)}
     assert rows[("iatrpo", "iatrpo+partners")]["left_out_trained_together"] == "2"
+    together = (matrix.success[0, 2] + matrix.success[2, 0]) / 2
+    assert float(rows[("iatrpo", "iatrpo+partners")]["trained_together_success_mean"]) == pytest.approx(together)
     text = paths["report"].read_text()
     assert "iatrpo with iatrpo+partners (held out, both slots)" in text
-    assert "2 cells of runs that trained together" in text
+    assert f"2 cells of runs that trained together left out (their success: {100 * together:.2f} ±" in text
 
 
 def test_without_partners_nothing_is_marked_and_no_groups_are_written(tmp_path: Path) -> None:
