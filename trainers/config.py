@@ -50,7 +50,7 @@ from simcore.registry import ENVIRONMENTS, make_scenario
 from trainers.algorithms import ALGORITHMS
 from trainers.model_spec import MA_MODULES, SET_POOLS
 
-PARTNER_REWARDS = ("own", "team")  # schedule.stage2_partner_reward: the learner's reward in a partner env
+PARTNER_REWARDS = ("own", "team", "partner-gains")  # schedule.stage2_partner_reward (the learner in a partner env)
 TOP = ""  # the section of the top-level keys (algo, seed)
 SECTION_ORDER = (TOP, "env", "schedule", "trpo", "model", "runtime")  # as config_to_toml writes them
 
@@ -92,7 +92,9 @@ class TrainConfig:
     stage2_partner_reward: str = _in("schedule", choice("own", PARTNER_REWARDS, doc=(
         "iatrpo with stage2_partners: the learner's reward in a partner env; own: its own (the paper's "
         "per-agent reward, as in self-play); team: its own plus the partners' rewards of that step, so a "
-        "partner it pushes off the road or blocks costs it too (self-play envs keep their own rewards)")))
+        "partner it pushes off the road or blocks costs it too; partner-gains: its own plus the partners' "
+        "positive rewards only (with the paper's reward: +goal when a partner arrives; their penalties are "
+        "not passed on). Self-play envs keep their own rewards")))
     traffic_curriculum: tuple[str, ...] = _in("schedule", field(default=(), metadata={
         "doc": "traffic levels to train through, in order, before the run's own env.config.traffic level "
                "(those from that level on are skipped): each a phase that continues the model of the one "

@@ -17,12 +17,15 @@ slots a partner plays are masked out of the rollout's ``active`` mask
 (:meth:`PartnerPool.learner_mask`): no sample of a partner's slot reaches the learner's
 update (advantages, actor step, critic fit, normalisers all mask with ``active``).
 
-Reward (``stage2_partner_reward``): ``own`` keeps the paper's per-agent reward. With
-``team`` the learner's reward in a partner env is its own plus the partners' rewards of the
-same step (:meth:`PartnerPool.learner_rewards`). Measured on C2-fixed: with its own reward the
-learner learned to reach its goal while the frozen partner, whose convention it broke,
-left the road (the learner still active when that happened in 97-100 % of those
-episodes), which cost the learner nothing; the team reward charges it for that.
+Reward (``stage2_partner_reward``, :meth:`PartnerPool.learner_rewards`): ``own`` keeps the
+paper's per-agent reward. ``team`` gives the learner in a partner env its own reward plus the
+partners' rewards of the same step; ``partner-gains`` its own plus only the positive part of
+theirs (with the paper's reward: the goal reward when a partner arrives). Why: with its own
+reward the learner on C2-fixed learned to reach its goal while the frozen partner, whose
+convention it broke, left the road (the learner still active when that happened in
+97-100 % of those episodes), which cost the learner nothing. ``team`` charges it for that,
+but then giving way by leaving the road itself (-1 for it, +1 for the partner) pays as well
+as driving on (+1, -1); ``partner-gains`` pays for both cars arriving and for nothing else.
 
 Batching: partners of one model spec (a population of one algorithm's seeds) are stacked
 into one frozen model along the agent axis (:func:`stack_partners`), and one forward pass
@@ -49,7 +52,7 @@ from torch import Tensor
 
 from simcore.config import ConfigError
 from trainers.checkpoints import load_model_file
-from trainers.config import TrainConfig
+from trainers.config import PARTNER_REWARDS, TrainConfig
 from trainers.model_spec import ModelSpec
 from trainers.models import ActorCritic
 from trainers.partner_records import PartnerRecord, model_sha256
@@ -92,16 +95,18 @@ class PartnerPool:
     """Which slots of which envs the partners play, and their actions (see the module docstring)."""
 
     def __init__(self, models: Sequence[ActorCritic], num_envs: int, num_agents: int, share: float,
-                 rng: np.random.Generator, *, team_reward: bool = False) -> None:
+                 rng: np.random.Generator, *, reward: str = "own") -> None:
         if not models:
             raise ValueError("PartnerPool needs at least one partner model")
         if not 0.0 <= share <= 1.0:
             raise ValueError(f"stage2_partner_share must be in [0, 1], got {share}")
+        if reward not in PARTNER_REWARDS:
+            raise ValueError(f"stage2_partner_reward must be one of {list(PARTNER_REWARDS)}, got {reward!r}")
         self.models = list(models)
         self.num_envs, self.num_agents = num_envs, num_agents
         self.count = round(share * num_envs)  # partner envs: 0 .. count - 1
         self.rng = rng
-        self.team_reward = team_reward
+        self.reward = reward
         learner_slot = np.arange(self.count) % num_agents
         plays = np.zeros((num_envs, num_agents), dtype=bool)
         plays[: self.count] = True
@@ -128,15 +133,18 @@ class PartnerPool:
         return active & ~self.partner_slots
 
     def learner_rewards(self, rewards: np.ndarray) -> np.ndarray:
-        """``rewards [E, N]`` as the learner learns from them: unchanged, or with ``team_reward``
-        the learner's slot of each partner env given the sum of that env's rewards (its own and
-        the partners' of this step; done agents' rewards are 0). Partner slots are masked anyway."""
-        if not (self.team_reward and self.count):
+        """``rewards [E, N]`` as the learner learns from them (``stage2_partner_reward``): unchanged
+        (``own``), or the learner's slot of each partner env given its own reward plus the partners'
+        rewards of this step (``team``) or plus their positive parts only (``partner-gains``).
+        Done agents' rewards are 0; the partners' slots are masked out of the update anyway."""
+        if self.reward == "own" or not self.count:
             return rewards
         out = rewards.copy()
         c = self.count
-        team = rewards[:c].sum(axis=1, keepdims=True)
-        out[:c] = np.where(self.partner_slots[:c].numpy(), rewards[:c], team)
+        plays = self.partner_slots[:c].numpy()
+        theirs = rewards[:c] if self.reward == "team" else np.maximum(rewards[:c], 0.0)
+        bonus = np.where(plays, theirs, 0.0).sum(axis=1, keepdims=True)
+        out[:c] = np.where(plays, rewards[:c], rewards[:c] + bonus)
         return out
 
     def overlay(self, obs: Tensor, learner_actions: Tensor) -> Tensor:

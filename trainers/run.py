@@ -182,7 +182,7 @@ def train_phase(
         if not partners:
             raise RunError(f"phase {phase.stage} of {cfg.algo} trains with partners, but none were loaded")
         pool = PartnerPool(partners, cfg.num_envs, env.num_agents, cfg.stage2_partner_share,
-                           partner_rng(cfg.seed, phase.stream), team_reward=cfg.stage2_partner_reward == "team")
+                           partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward)
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)

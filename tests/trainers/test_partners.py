@@ -161,7 +161,7 @@ def test_team_reward_gives_the_learner_its_partners_rewards_in_partner_envs_only
     rewards = np.arange(16, dtype=np.float64).reshape(8, 2)  # [E, N]
     own = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2))
     assert own.learner_rewards(rewards) is rewards  # the default: the paper's per-agent reward
-    team = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), team_reward=True)
+    team = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), reward="team")
     got = team.learner_rewards(rewards)
     # envs 0-3 are partner envs: the learner's slot (0, 1, 0, 1) gets the env's sum, the partner's keeps its own
     want = rewards.copy()
@@ -170,13 +170,21 @@ def test_team_reward_gives_the_learner_its_partners_rewards_in_partner_envs_only
     np.testing.assert_array_equal(got, want)
     assert np.array_equal(got[4:], rewards[4:])  # self-play envs keep the own rewards
     assert np.array_equal(rewards, np.arange(16).reshape(8, 2))  # the env's array is left as it was
+    signed = rewards - 7.5  # partners' losses (negative) are not passed on with partner-gains, their gains are
+    gains = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), reward="partner-gains").learner_rewards(signed)
+    want = signed.copy()
+    for env, slot in enumerate((0, 1, 0, 1)):
+        want[env, slot] = signed[env, slot] + max(signed[env, 1 - slot], 0.0)
+    np.testing.assert_array_equal(gains, want)
+    with pytest.raises(ValueError, match=r"stage2_partner_reward must be one of \['own', 'team', 'partner-gains'\]"):
+        PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), reward="mine")
 
 
 def test_a_team_reward_run_learns_from_the_summed_rewards(tmp_path: Path, population: list[Path]) -> None:
     learner, partners = _learner_and_partners(population)
     bufs = []
-    for team_reward in (False, True):  # the same seeded steps, so the same env rewards
-        pool = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), team_reward=team_reward)
+    for reward in ("own", "team"):  # the same seeded steps, so the same env rewards
+        pool = PartnerPool(partners, 8, 2, 0.5, partner_rng(0, 2), reward=reward)
         collector = Collector(make_batched(ENV, 8, seed=5), 30, torch.Generator().manual_seed(3), pool)
         bufs.append(collector.collect(learner))
     own, team = (b.rewards.numpy() for b in bufs)  # [T, E, N]
