@@ -51,8 +51,9 @@ the ``main`` car, which moves up from lane 1 to lane 2: the lane drop forces the
 over early, and the swap of their lateral order makes them interact (goal seekers that
 ignore each other collide in 82 % of 200 episodes, and each arrives alone:
 ``tests/lanechange/test_lanechange_merge.py``). The solo stage's goals are the lanes open at
-the goal. The batched background traffic drives on roads of one lane count and refuses a
-lane drop by name; the SUMO host has traffic on it (SUMO's vehicles merge at the drop).
+the goal. The batched background traffic drives the lane drop too (its ``narrowings``,
+:func:`lanechange.segments.narrowings`: the end of a lane is a standing obstacle its vehicles
+merge ahead of, :mod:`simcore.traffic`); the SUMO host's vehicles merge by SUMO's own model.
 
 Curvature (:mod:`lanechange.road_shape`, the config field ``curvature``, any variant): the
 road bent into an arc of constant curvature (1 / radius of its bottom edge; > 0 bends left).
@@ -93,6 +94,7 @@ the entity slots per env.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -101,7 +103,7 @@ from pathlib import Path
 import numpy as np
 
 from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_to_world
-from lanechange.segments import RoadSegment, check_segments, lanes_between, off_road_areas
+from lanechange.segments import RoadSegment, check_segments, lanes_between, narrowings, off_road_areas
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
 from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
@@ -280,12 +282,6 @@ class LaneChangeConfig:
             )
         if self.variant in FIXED_START_VARIANTS:
             check_segments(self.road_segments, self.lanes, self.road_length, "LaneChangeConfig.segments")
-            if self.traffic is not None and self.has_lane_drop:
-                raise TrafficConfigError(
-                    f"config field 'LaneChangeConfig.traffic' = {self.traffic!r}: the batched traffic drives on "
-                    "roads of one lane count, and this road's segments drop lanes (the SUMO host has traffic "
-                    "on such roads: its own vehicles merge at the drop)"
-                )
             self._check_cars(self.car_list)
 
     def _check_cars(self, cars: tuple[CarSpec, ...]) -> None:
@@ -489,7 +485,10 @@ def level_traffic_config(config: LaneChangeConfig, spec: TrafficSpec | None = No
     if config.traffic is None:
         return None
     spec = shipped_traffic(config.variant, config.lanes) if spec is None else spec
-    return spec.model_config(
+    model = spec.model_config(
         config.traffic, lane_width=config.lane_width, course_length=config.road_length, dt=config.kinematics.dt,
         capacity=config.traffic_capacity, observed=config.observe_traffic,
     )  # fmt: skip
+    if not config.has_lane_drop:
+        return model
+    return dataclasses.replace(model, narrowings=narrowings(config.road_segments, config.lanes))

@@ -81,6 +81,20 @@ def lanes_between(segments: Sequence[RoadSegment], x0: float, x1: float) -> int:
     return fewest
 
 
+def narrowings(segments: Sequence[RoadSegment], lanes: int) -> tuple[tuple[float, float, int], ...]:
+    """The batched traffic's lane drops (:attr:`simcore.traffic.TrafficConfig.narrowings`):
+    ``(x_from, x_to, open_lanes)`` of every segment with fewer than ``lanes`` lanes. The first
+    segment reaches back over the upstream road (``-inf``), the last on over the downstream road
+    (``inf``), as the SUMO network's first and last edges do."""
+    starts = segment_starts(segments)
+    last = len(segments) - 1
+    return tuple(
+        (-math.inf if k == 0 else start, math.inf if k == last else start + float(segment.length), segment.lanes)
+        for k, (start, segment) in enumerate(zip(starts, segments, strict=True))
+        if segment.lanes < lanes
+    )
+
+
 def off_road_areas(
     segments: Sequence[RoadSegment], lanes: int, lane_width: float
 ) -> tuple[tuple[float, float, float, float], ...]:

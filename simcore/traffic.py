@@ -40,6 +40,15 @@ or vehicles:
   neighbours (uniform order statistics over the free length), at their desired speed;
   then the vehicles within ``start_clearance`` of a learned car, or ``start_clearance_behind``
   behind it, are removed (as the SUMO host does).
+* **lane drops** (``narrowings``): stretches ``[x_from, x_to)`` of the road where only the
+  lanes below ``open_lanes`` exist (the top ones end, as a road segment of fewer lanes). The
+  start of a closed stretch ahead is a standing obstacle in the IDM of a vehicle in that lane
+  (the usual way to drive a lane drop with IDM and MOBIL, as in Treiber's on-ramp): it
+  brakes towards it, and the obstacle's growing braking term is MOBIL's incentive to merge.
+  A change into a lane closed beside the vehicle's footprint is not allowed, a lane closed
+  at the road's start gets no inflow, and the start population leaves out the vehicles
+  placed on a closed stretch. A lane's ``density`` is per length of the whole road, so a
+  lane closed over part of it starts with proportionally fewer vehicles.
 * **vehicle types**: drawn by ``share``; each vehicle's desired speed is
   ``min(max_speed, speed_limit * f)`` with a speed factor ``f ~ N(speed_factor, speed_dev)``
   clipped to ``[0.2, 2]`` (SUMO's default ``speedFactor`` bounds).
@@ -156,6 +165,9 @@ class TrafficConfig:
         "centre", ("centre", "footprint"),
         doc="lanes where a learned car leads: every lane its footprint overlaps, or its centre's lane only",
     )
+    narrowings: tuple[tuple[float, float, int], ...] = ()
+    """Lane drops: ``(x_from, x_to, open_lanes)``, over ``[x_from, x_to)`` only lanes ``0 ..
+    open_lanes - 1`` exist (``x_from`` may be ``-inf``, ``x_to`` ``inf``: to the road's ends)."""
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -169,6 +181,17 @@ class TrafficConfig:
             if len(values) not in (1, self.lanes):
                 raise TrafficConfigError(
                     f"config field 'TrafficConfig.{name}' = {list(values)} must have 1 or {self.lanes} (lanes) values"
+                )
+        for k, item in enumerate(self.narrowings):
+            ok = isinstance(item, tuple) and len(item) == 3
+            if ok:
+                x_from, x_to, open_lanes = item
+                ok = (not isinstance(open_lanes, bool) and isinstance(open_lanes, int) and 1 <= open_lanes < self.lanes
+                      and not math.isnan(x_from) and not math.isnan(x_to) and x_from < x_to)
+            if not ok:
+                raise TrafficConfigError(
+                    f"config field 'TrafficConfig.narrowings[{k}]' = {item!r} must be (x_from, x_to, open_lanes) with "
+                    f"x_from < x_to and open_lanes an integer in [1, {self.lanes - 1}] (lanes - 1)"
                 )
         if not self.vehicle_types:
             if any(self.lane_density) or any(self.lane_inflow):
@@ -290,9 +313,49 @@ class BatchedTraffic(EntityProvider):
         self._table["inv_two_sqrt_ab"] = 1.0 / (2.0 * np.sqrt(self._table["accel"] * self._table["decel"]))
         self._lane_counts = np.array(config.lane_counts, dtype=np.int64)
         self._inflow = np.array(config.lane_inflow, dtype=np.float64)
+        self._narrow = bool(config.narrowings)
+        self._wall_from, self._wall_to = self._closed_stretches(config)
+        if self._narrow:  # a lane closed at the road's start has no inflow
+            lanes = np.arange(config.lanes)
+            self._inflow[self._closed_at(lanes, np.full(config.lanes, config.road_start),
+                                         np.full(config.lanes, config.road_start))] = 0.0
         self._check_every = max(1, round(config.lane_change_interval / config.dt))
         self._num_envs = 0
         self.stats = self._new_stats()
+
+    @staticmethod
+    def _closed_stretches(config: TrafficConfig) -> tuple[np.ndarray, np.ndarray]:
+        """``[lanes + 1, J]`` starts and ends of each lane's closed stretches (padded with empty
+        ones, ``(inf, -inf)``; the last row, the lane of an empty slot, has none)."""
+        per_lane: list[list[tuple[float, float]]] = [[] for _ in range(config.lanes + 1)]
+        for x_from, x_to, open_lanes in config.narrowings:
+            for lane in range(open_lanes, config.lanes):
+                per_lane[lane].append((max(float(x_from), config.road_start - 1.0e6),
+                                       min(float(x_to), config.road_end + 1.0e6)))
+        width = max(1, *(len(stretches) for stretches in per_lane))
+        starts, ends = np.full((config.lanes + 1, width), np.inf), np.full((config.lanes + 1, width), -np.inf)
+        for lane, stretches in enumerate(per_lane):
+            for j, (x_from, x_to) in enumerate(sorted(stretches)):
+                starts[lane, j], ends[lane, j] = x_from, x_to
+        return starts, ends
+
+    def _wall_ahead(self, lane: np.ndarray, front: np.ndarray) -> np.ndarray:
+        """Where ``lane`` closes next ahead of a front at ``front``: the start of its first closed
+        stretch not yet passed (inf: none). A front already inside one gets that stretch's start
+        behind it (a negative gap: the IDM brakes at its floor). The loop runs over the road's
+        few stretches, not over vehicles."""
+        wall = np.full(np.shape(front), np.inf)
+        for j in range(self._wall_from.shape[1]):
+            start, end = self._wall_from[lane, j], self._wall_to[lane, j]
+            np.minimum(wall, np.where(end > front, start, np.inf), out=wall)
+        return wall
+
+    def _closed_at(self, lane: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+        """``lane`` is closed somewhere over ``[low, high]``."""
+        closed = np.zeros(np.shape(low), dtype=bool)
+        for j in range(self._wall_from.shape[1]):
+            closed |= (self._wall_from[lane, j] <= high) & (self._wall_to[lane, j] > low)
+        return closed
 
     @staticmethod
     def _new_stats() -> dict[str, int]:
@@ -441,6 +504,11 @@ class BatchedTraffic(EntityProvider):
             raise EntityError(
                 f"lane must be in [0, {self.config.lanes - 1}] and kind in [0, {len(self._cum_share) - 1}]"
             )
+        if self._narrow:
+            half = 0.5 * self._table["length"][kind]
+            closed = self._closed_at(lane, x - half, x + half)
+            if closed.any():
+                raise EntityError(f"lane {int(lane[closed][0])} is closed at x = {float(x[closed][0]):g} (a lane drop)")
         free = np.flatnonzero(~out.mask[env])
         if len(free) < len(x):
             raise EntityError(f"{len(x)} vehicles do not fit the {len(free)} free slots of env {env}")
@@ -498,9 +566,15 @@ class BatchedTraffic(EntityProvider):
         x = rear + 0.5 * length
         y = (lane_of + 0.5) * c.lane_width
         hit = self._clear_hits(starts, x, y, length, t["width"][kind])
+        if self._narrow:
+            hit |= self._closed_at(np.broadcast_to(lane_of, x.shape), rear, rear + length)
         env = np.repeat(np.asarray(rows), count).reshape(r, count)
         slot = np.broadcast_to(np.arange(count), (r, count))
         v0 = self._set_vehicles(env, slot, kind, factor)
+        if self._narrow:  # before a lane drop, no faster than it can stop at the lane's end braking at b
+            room = self._wall_ahead(np.broadcast_to(lane_of, x.shape), rear + length) - (rear + length)
+            room -= t["min_gap"][kind]
+            v0 = np.minimum(v0, np.sqrt(2.0 * t["decel"][kind] * np.maximum(room, 0.0)))
         self.lane[env, slot] = np.where(hit, c.lanes, lane_of)
         self.x[env, slot] = x
         self.v[env, slot] = v0
@@ -581,9 +655,17 @@ class BatchedTraffic(EntityProvider):
         gap -= x
         gap -= hl
         dv = v - self._pv_flat[li]
+        wall_led = None
+        if self._narrow:  # the start of a closed stretch ahead: a standing leader
+            front = x + hl
+            wall_gap = self._wall_ahead(self.lane, front)
+            wall_gap -= front
+            wall_led = wall_gap < gap
+            np.copyto(gap, wall_gap, where=wall_led)
+            np.copyto(dv, v, where=wall_led)
         acc = _idm(v, gap, dv, self.params, self._delta4)
         if c.lane_change and lanes > 1:
-            self._lane_changes(order, sg, gap, li, acc, mask, m, out)
+            self._lane_changes(order, sg, gap, li, acc, mask, m, out, wall_led)
         # ---- integrate (Euler, as SUMO's default)
         acc *= c.dt
         v += acc
@@ -624,10 +706,13 @@ class BatchedTraffic(EntityProvider):
 
     def _lane_changes(
         self, order: np.ndarray, sg: np.ndarray, gap: np.ndarray, li: np.ndarray, acc: np.ndarray,
-        mask: np.ndarray, m: int, out: EntityBatch,
+        mask: np.ndarray, m: int, out: EntityBatch, wall_led: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         """MOBIL for this step's candidates (a staggered 1 / interval of the slots); at most
-        one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place."""
+        one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place.
+        ``wall_led`` (lane drops): the vehicles whose leader is the start of a closed stretch
+        (standing); the target lane's closed stretch leads the same way there. The new
+        follower's present acceleration leaves the walls out (MOBIL's politeness term)."""
         c = self.config
         lanes = c.lanes
         cand = mask & (self._phase == self.steps % self._check_every)
@@ -680,7 +765,8 @@ class BatchedTraffic(EntityProvider):
         leader = li.ravel()[ci]
         gap_after = 2.0 * hl + lead_gap + (x - hl - fx[fo] - fhl[fo])
         f_speed = fv[fo]
-        acc_fo_after = _idm(f_speed, gap_after, f_speed - fv[leader], self._gather_params(fi), self._delta4)
+        leader_speed = fv[leader] if wall_led is None else np.where(wall_led.ravel()[ci], 0.0, fv[leader])
+        acc_fo_after = _idm(f_speed, gap_after, f_speed - leader_speed, self._gather_params(fi), self._delta4)
         old_term = np.where(fo_traffic, acc_fo_after - flat_acc[fi], 0.0)
         # both neighbour lanes in one pass: the first C entries look right (lane - 1), the next C left
         count = len(ce)
@@ -700,7 +786,15 @@ class BatchedTraffic(EntityProvider):
         nf = flat_order[behind]
         gap_front = fx[nl] - fhl[nl] - x2 - hl2
         gap_back = np.where(has_nf, x2 - hl2 - fx[nf] - fhl[nf], _NO_GAP)
-        acc_self = _idm(v2, gap_front, v2 - fv[nl], params2, self._delta4)
+        new_leader_speed = fv[nl]
+        if self._narrow:  # the target lane's closed stretch: no change into it, and it leads when nearer
+            in_range = np.clip(target, 0, lanes - 1)
+            valid &= ~self._closed_at(in_range, x2 - hl2, x2 + hl2)
+            wall_gap = self._wall_ahead(in_range, x2 + hl2) - (x2 + hl2)
+            walled = wall_gap < gap_front
+            gap_front = np.where(walled, wall_gap, gap_front)
+            new_leader_speed = np.where(walled, 0.0, new_leader_speed)
+        acc_self = _idm(v2, gap_front, v2 - new_leader_speed, params2, self._delta4)
         nf_traffic = has_nf & (nf - ce2 * p < m)
         nparams = self._gather_params(np.where(nf_traffic, ce2 * m + (nf - ce2 * p), ci2))
         nf_speed = fv[nf]

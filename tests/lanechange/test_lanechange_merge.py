@@ -142,13 +142,27 @@ def test_segments_are_helpers_of_one_list() -> None:
         ({"segments": [{"length": 1, "lanes": 3}, {"length": 11, "lanes": 4}],
           "cars": [{"name": "a", "start_lane": 3, "goal_lane": 0}, {"name": "b", "start_lane": 0, "goal_lane": 3}]},
          "'LaneChangeConfig.cars[0].start_lane' = 3 ('a') is out of range; allowed [0, 2]"),
-        ({"traffic": "medium"}, "drives on roads of one lane count"),
     ],
 )
 def test_bad_segments_are_named_errors(overrides: dict[str, object], message: str) -> None:
     with pytest.raises((ValueError, ConfigError, TrafficConfigError), match=None) as caught:
         from_dict(LaneChangeConfig, {"variant": "merge", **overrides})
     assert message in str(caught.value)
+
+
+@pytest.mark.parametrize("level", ["medium", "heavy"])
+def test_the_batched_traffic_merges_at_the_drop(level: str) -> None:
+    env = lanechange.batched_env("merge", 32, seed=2, traffic=level)
+    env.reset(seed=2)
+    traffic = env.provider
+    assert traffic.config.narrowings == ((6.0, np.inf, 3),)  # the top lane ends at x = 6, to the road's end
+    ended = 0
+    for _ in range(400):
+        env.step(np.zeros((32, env.num_agents, 2)))
+        on_closed = env.entities.mask & (traffic.lane == 3) & (traffic.x + traffic.hl > 6.0)
+        assert not on_closed.any()
+        ended += np.count_nonzero(env.entities.mask & (traffic.lane == 3))
+    assert ended > 0 and traffic.stats["lane_changes"] > 0 and traffic.stats["exited"] > 0
 
 
 def test_the_highway_env_road_has_a_lane_per_segment_and_open_lane() -> None:

@@ -5,12 +5,13 @@ within the visibility radius."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from simcore.batched_env import BatchedMultiAgentEnv
-from simcore.entities import EntityBatch
+from simcore.entities import EntityBatch, EntityError
 from simcore.kinematics import STATE_DIM, V, X, Y
 from simcore.observation import OTHER_DIM, ObservationLayout
 from simcore.rules import NoiseConfig
@@ -130,6 +131,74 @@ def test_mobil_changes_lane_past_a_slow_leader_but_not_into_an_occupied_gap() ->
         provider.step(state, moving, out)
         assert provider.lane[0, follower] == 0
     assert out.state[0, follower, V] < 1e-2
+
+
+def test_a_vehicle_on_an_ending_lane_stops_before_its_end_when_it_cannot_merge() -> None:
+    # lane 1 ends at x = 30; lane 0 beside it is a parked column with no room: it waits at the end
+    config = one_lane(lanes=2, capacity=20, lane_change_interval=0.1, narrowings=((30.0, 1000.0, 1),))
+    provider, out = standalone(config)
+    provider.place(out, 0, np.arange(0.0, 45.0, 2.5), 0, speed=0.0, kind=1)
+    (car,) = provider.place(out, 0, [10.0], [1], speed=[1.5])
+    state, moving = cars_away()
+    front = []
+    for _ in range(600):
+        provider.step(state, moving, out)
+        front.append(out.state[0, car, X] + out.half_length[0, car])
+        assert provider.lane[0, car] == 1
+    assert max(front) < 30.0 and out.state[0, car, V] < 1e-3
+    assert 30.0 - front[-1] < 2.0 * CAR.min_gap  # it drove up to the end, as behind a standing leader
+
+
+def test_a_vehicle_on_an_ending_lane_merges_before_its_end() -> None:
+    config = one_lane(lanes=2, capacity=4, lane_change_interval=0.1, narrowings=((30.0, 1000.0, 1),))
+    provider, out = standalone(config)
+    (car,) = provider.place(out, 0, [10.0], [1], speed=[1.5])
+    state, moving = cars_away()
+    lanes, xs = [], []
+    for _ in range(600):
+        provider.step(state, moving, out)
+        lanes.append(int(provider.lane[0, car]))
+        xs.append(float(out.state[0, car, X]))
+    merged = lanes.index(0)
+    assert xs[merged] + out.half_length[0, car] < 30.0  # over before the end
+    assert set(lanes[merged:]) == {0} and xs[-1] > 100.0  # and on, past the drop
+    assert provider.stats["lane_changes"] == 1
+
+
+def test_nothing_changes_into_nor_starts_on_nor_enters_a_closed_lane() -> None:
+    # lane 1 is closed over [20, 60): a vehicle behind a parked one in lane 0 beside it does not change
+    config = one_lane(lanes=2, capacity=6, lane_change_interval=0.1, narrowings=((20.0, 60.0, 1),))
+    provider, out = standalone(config)
+    provider.place(out, 0, [40.0], [0], speed=[0.0], kind=1)
+    (follower,) = provider.place(out, 0, [30.0], [0], speed=[1.0])
+    state, moving = cars_away()
+    for _ in range(300):
+        provider.step(state, moving, out)
+        assert provider.lane[0, follower] == 0
+    with pytest.raises(EntityError, match="lane 1 is closed at x = 25"):
+        provider.place(out, 0, [25.0], [1])
+    # a start population and an inflow: the closed stretch stays empty, a lane closed at the start gets no inflow
+    busy = TrafficConfig(lanes=3, road_start=-20.0, road_end=40.0, density=(0.2,), inflow=(0.4,),
+                         narrowings=((-math.inf, 10.0, 1), (25.0, math.inf, 2)))
+    provider, out = standalone(busy, envs=16, seed=3)
+    state, moving = cars_away(16)
+    counts = np.zeros(3)
+    for _ in range(400):
+        present = out.mask
+        x, hl, lane = provider.x, provider.hl, provider.lane
+        assert not (present & (lane >= 1) & (x - hl < 10.0)).any()  # lanes 1, 2 closed up to x = 10
+        assert not (present & (lane == 2) & (x + hl > 25.0)).any()  # lane 2 closed from x = 25
+        counts += [np.count_nonzero(present & (lane == k)) for k in range(3)]
+        provider.step(state, moving, out)
+    assert counts.min() > 0  # every lane has traffic where it is open
+    assert provider.stats["exited"] > 0
+
+
+@pytest.mark.parametrize("bad", [((10.0, 5.0, 1),), ((0.0, 10.0, 2),), ((0.0, 10.0, 0),), ((0.0, 10.0),)])
+def test_bad_narrowings_are_named_errors(bad: tuple) -> None:
+    message = r"'TrafficConfig.narrowings\[0\]' = .* open_lanes an integer in \[1, 1\]"
+    with pytest.raises(TrafficConfigError, match=message):
+        TrafficConfig(lanes=2, narrowings=bad)
 
 
 def test_vehicles_enter_and_leave_and_the_density_stays_near_the_levels() -> None:
