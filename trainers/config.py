@@ -13,7 +13,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [env]                 # name (the field env), config (the field env_config: the env's own overrides)
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
-                          #   stage2_partners, stage2_partner_share, stage2_partner_reward
+                          #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -89,6 +89,10 @@ class TrainConfig:
     stage2_partner_share: float = _in("schedule", bounded(
         0.5, 0.0, 1.0, doc="iatrpo with stage2_partners: fraction of the stage-2 envs (rounded to whole envs) "
                            "whose other slot(s) a partner plays; the rest is self-play"))
+    stage2_partner_noise: float = _in("schedule", bounded(
+        0.0, 0.0, 2.0, doc="iatrpo with stage2_partners: the partners act with their mean plus this times their "
+                           "own policy's std of Gaussian noise (0: deterministic, as in the evaluation; 1: their "
+                           "trained policy's sampling), a wider population of behaviours"))
     stage2_partner_reward: str = _in("schedule", choice("own", PARTNER_REWARDS, doc=(
         "iatrpo with stage2_partners: the learner's reward in a partner env; own: its own (the paper's "
         "per-agent reward, as in self-play); team: its own plus the partners' rewards of that step, so a "
@@ -175,6 +179,9 @@ class TrainConfig:
             raise ConfigError(f"config field 'model.set_hidden' = {self.set_hidden} must be a multiple of "
                               f"'model.set_heads' = {self.set_heads} (each attention head gets set_hidden / set_heads "
                               "columns)")
+        if self.stage2_partner_noise and not self.stage2_partners:
+            raise ConfigError(f"config field 'schedule.stage2_partner_noise' = {self.stage2_partner_noise} needs "
+                              "'schedule.stage2_partners' (it is the partners' action noise)")
         if self.stage2_partner_reward != "own" and not self.stage2_partners:
             raise ConfigError(f"config field 'schedule.stage2_partner_reward' = {self.stage2_partner_reward!r} needs "
                               "'schedule.stage2_partners' (it is the learner's reward in a partner env)")

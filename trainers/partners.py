@@ -9,9 +9,12 @@ its own, seeded from ``SeedSequence([seed, 2, PARTNER_STREAM])`` and checkpointe
 draws do not touch the learner's sampling generator.
 
 Partners act with their full frozen final policy (the SA + MA modules of an IATRPO run,
-or any run's actor), **deterministically** (the Gaussian mean, clipped to the action box):
-the mixed teams of the evaluation meet deterministic partners, and this keeps the
-partners' behaviour a function of the observation alone. The learner samples every slot as
+or any run's actor), by default **deterministically** (the Gaussian mean, clipped to the
+action box): the mixed teams of the evaluation meet deterministic partners, and this keeps
+the partners' behaviour a function of the observation alone. ``stage2_partner_noise`` > 0
+adds that multiple of each partner's own policy std of Gaussian noise (a torch generator of
+its own, :func:`partner_noise_generator`, checkpointed), so the learner meets a wider spread
+of each partner's behaviour. The learner samples every slot as
 before (same draws from its generator), its sample goes to the env where it plays, and the
 slots a partner plays are masked out of the rollout's ``active`` mask
 (:meth:`PartnerPool.learner_mask`): no sample of a partner's slot reaches the learner's
@@ -95,7 +98,8 @@ class PartnerPool:
     """Which slots of which envs the partners play, and their actions (see the module docstring)."""
 
     def __init__(self, models: Sequence[ActorCritic], num_envs: int, num_agents: int, share: float,
-                 rng: np.random.Generator, *, reward: str = "own") -> None:
+                 rng: np.random.Generator, *, reward: str = "own", noise: float = 0.0,
+                 noise_generator: torch.Generator | None = None) -> None:
         if not models:
             raise ValueError("PartnerPool needs at least one partner model")
         if not 0.0 <= share <= 1.0:
@@ -107,6 +111,9 @@ class PartnerPool:
         self.count = round(share * num_envs)  # partner envs: 0 .. count - 1
         self.rng = rng
         self.reward = reward
+        if noise < 0.0 or (noise > 0.0 and noise_generator is None):
+            raise ValueError(f"stage2_partner_noise must be >= 0 (and > 0 needs a noise_generator), got {noise}")
+        self.noise, self.noise_generator = noise, noise_generator
         learner_slot = np.arange(self.count) % num_agents
         plays = np.zeros((num_envs, num_agents), dtype=bool)
         plays[: self.count] = True
@@ -157,7 +164,10 @@ class PartnerPool:
         envs = torch.arange(c)
         with torch.no_grad():
             for ids, stacked in self._stacks:  # one forward pass per stack of partners, every partner env
-                mean, _ = stacked.mean_log_std(x.repeat(len(ids), 1, 1))  # [G * N, C, 2], partner-major
+                mean, log_std = stacked.mean_log_std(x.repeat(len(ids), 1, 1))  # [G * N, C, 2], partner-major
+                if self.noise:  # every stacked partner draws, so the draws do not depend on who was drawn
+                    noise = torch.randn(mean.shape, generator=self.noise_generator)
+                    mean = mean + self.noise * torch.exp(log_std) * noise
                 mean = mean.reshape(len(ids), n, c, -1).permute(2, 0, 1, 3)  # [C, G, N, 2]
                 slot = torch.from_numpy(self._slot_in_stack[ids[0]][self.current])  # [C] (-1: not this stack)
                 drawn = mean[envs, slot.clamp(min=0)].clamp(-1.0, 1.0)  # [C, N, 2]
@@ -167,11 +177,19 @@ class PartnerPool:
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        return {"current": torch.from_numpy(self.current.copy()), "rng": self.rng.bit_generator.state}
+        state = {"current": torch.from_numpy(self.current.copy()), "rng": self.rng.bit_generator.state}
+        if self.noise_generator is not None:
+            state["noise"] = self.noise_generator.get_state()
+        return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.current[...] = np.asarray(state["current"])
         self.rng.bit_generator.state = state["rng"]
+        if self.noise_generator is not None:
+            if "noise" not in state:
+                raise ValueError("this checkpoint has no partner noise state, but the run trains with "
+                                 "stage2_partner_noise > 0")
+            self.noise_generator.set_state(state["noise"])
 
 
 def _with_agents(spec: ModelSpec, num_agents: int) -> ModelSpec:
@@ -201,3 +219,9 @@ def stack_partners(models: Sequence[ActorCritic]) -> list[tuple[list[int], Actor
 def partner_rng(seed: int, stage: int) -> np.random.Generator:
     """The partner draws' generator of phase ``stage`` of seed ``seed``."""
     return np.random.default_rng(np.random.SeedSequence([seed, stage, PARTNER_STREAM]))
+
+
+def partner_noise_generator(seed: int, stage: int) -> torch.Generator:
+    """The partners' action noise generator of phase ``stage`` of seed ``seed`` (its own stream)."""
+    (word,) = np.random.SeedSequence([seed, stage, PARTNER_STREAM, 1]).generate_state(1, dtype=np.uint64)
+    return torch.Generator().manual_seed(int(word))

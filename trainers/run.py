@@ -50,7 +50,7 @@ from trainers.curves import CurveWriter
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
 from trainers.partner_records import check_recorded, write_records
-from trainers.partners import PartnerPool, load_partners, partner_rng
+from trainers.partners import PartnerPool, load_partners, partner_noise_generator, partner_rng
 from trainers.rollout import Collector
 from trainers.runfolder import (
     DONE_FILE,
@@ -182,7 +182,10 @@ def train_phase(
         if not partners:
             raise RunError(f"phase {phase.stage} of {cfg.algo} trains with partners, but none were loaded")
         pool = PartnerPool(partners, cfg.num_envs, env.num_agents, cfg.stage2_partner_share,
-                           partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward)
+                           partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward,
+                           noise=cfg.stage2_partner_noise,
+                           noise_generator=partner_noise_generator(cfg.seed, phase.stream)
+                           if cfg.stage2_partner_noise else None)
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)

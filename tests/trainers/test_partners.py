@@ -20,7 +20,7 @@ from trainers.config import build_config
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
 from trainers.partner_records import PARTNERS_FILE
-from trainers.partners import PartnerPool, partner_rng
+from trainers.partners import PartnerPool, partner_noise_generator, partner_rng
 from trainers.policy import load_run
 from trainers.rollout import Collector
 from trainers.runfolder import TIMING_COLUMNS, RunError, final_model_path
@@ -200,6 +200,49 @@ def test_a_team_reward_run_learns_from_the_summed_rewards(tmp_path: Path, popula
     assert build_config(cfg).stage2_partner_reward == "team"
     assert (tmp_path / "team" / "DONE").is_file()
     assert 'stage2_partner_reward = "team"' in (tmp_path / "team" / "config.toml").read_text()
+
+
+def test_partner_noise_spreads_the_partners_actions_around_their_mean_and_is_seeded(population: list[Path]) -> None:
+    _, partners = _learner_and_partners(population)
+    env = make_batched(ENV, 8, seed=6)
+    obs = torch.from_numpy(env.reset()[0].astype(np.float32))
+    learner_actions = torch.zeros((8, 2, 2))
+    plain = PartnerPool(partners, 8, 2, 1.0, partner_rng(0, 2))
+    want = plain.overlay(obs, learner_actions)
+    draws = []
+    for _ in range(2):
+        noisy = PartnerPool(partners, 8, 2, 1.0, partner_rng(0, 2), noise=1.0,
+                            noise_generator=partner_noise_generator(0, 2))
+        draws.append([noisy.overlay(obs, learner_actions) for _ in range(200)])
+    for a, b in zip(*draws, strict=True):
+        assert torch.equal(a, b)  # same seed, same noise
+    got = torch.stack(draws[0])  # [200, E, N, 2]
+    plays = noisy.partner_slots
+    assert torch.equal(got[:, ~plays], torch.zeros_like(got[:, ~plays]))  # the learner's slots untouched
+    spread = (got[:, plays] - want[plays]).std(dim=0)
+    std = float(torch.exp(partners[0].log_std).mean())
+    assert 0.3 * std < float(spread.mean()) < 1.5 * std  # about the partners' own std (clipped at the box)
+    state = noisy.state_dict()
+    after = noisy.overlay(obs, learner_actions)
+    noisy.load_state_dict(state)
+    assert torch.equal(noisy.overlay(obs, learner_actions), after)  # the noise resumes exactly
+    with pytest.raises(ValueError, match="no partner noise state"):
+        noisy.load_state_dict(plain.state_dict())
+
+
+def test_a_run_with_partner_noise_resumes_bit_identically(tmp_path: Path, population: list[Path]) -> None:
+    cfg = _with(population, checkpoint_every=2, stage2_partner_noise=0.5)
+    train(ENV, "iatrpo", 8, tmp_path / "full", cfg, progress=False)
+    train(ENV, "iatrpo", 8, tmp_path / "part", cfg, progress=False, stop_after=3)
+    train(ENV, "iatrpo", 8, tmp_path / "part", cfg, progress=False)
+    assert _metrics(tmp_path / "full" / "metrics.csv") == _metrics(tmp_path / "part" / "metrics.csv")
+    quiet = _with(population, checkpoint_every=2)
+    train(ENV, "iatrpo", 8, tmp_path / "quiet", quiet, progress=False)
+    assert _metrics(tmp_path / "quiet" / "metrics.csv") != _metrics(tmp_path / "full" / "metrics.csv")
+    with pytest.raises(ConfigError, match=r"stage2_partner_noise' = 0.5 needs 'schedule.stage2_partners'"):
+        build_config({"stage2_partner_noise": 0.5})
+    with pytest.raises(ConfigError, match=r"stage2_partner_noise' = 3.0 is out of range"):
+        build_config(_with(population, stage2_partner_noise=3.0))
 
 
 def test_partners_are_drawn_per_episode_and_seeded(population: list[Path]) -> None:
