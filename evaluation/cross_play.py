@@ -55,10 +55,10 @@ from trainers.runfolder import final_model_path
 SOLO_ONLY_FIELDS = ("solo_goals",)
 """Env-config fields that only change the solo stage, so runs that differ in them may cross-play."""
 CELL_METRICS = ("success", "collision_agent_any", "collision_course_any", "timeout_any", "episode_length")
+"""The per-cell numbers of ``cross_play.csv`` (keys of :func:`evaluation.metrics.run_metrics`)."""
 AGENT_METRICS = ("reached", "collision_course", "collision_agent", "timeout")
 """Per-agent columns of ``cross_play.csv`` (``<metric>/<agent>``): who failed in a cell, the row's
 slot-0 agent or the column's."""
-"""The per-cell numbers of ``cross_play.csv`` (keys of :func:`evaluation.metrics.run_metrics`)."""
 
 
 @dataclass(frozen=True)

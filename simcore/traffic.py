@@ -330,8 +330,7 @@ class BatchedTraffic(EntityProvider):
         per_lane: list[list[tuple[float, float]]] = [[] for _ in range(config.lanes + 1)]
         for x_from, x_to, open_lanes in config.narrowings:
             for lane in range(open_lanes, config.lanes):
-                per_lane[lane].append((max(float(x_from), config.road_start - 1.0e6),
-                                       min(float(x_to), config.road_end + 1.0e6)))
+                per_lane[lane].append((float(x_from), float(x_to)))
         width = max(1, *(len(stretches) for stretches in per_lane))
         starts, ends = np.full((config.lanes + 1, width), np.inf), np.full((config.lanes + 1, width), -np.inf)
         for lane, stretches in enumerate(per_lane):

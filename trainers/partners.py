@@ -155,7 +155,8 @@ class PartnerPool:
         return out
 
     def overlay(self, obs: Tensor, learner_actions: Tensor) -> Tensor:
-        """``learner_actions [E, N, 2]`` with the partners' deterministic actions in their slots."""
+        """``learner_actions [E, N, 2]`` with the partners' actions in their slots (their means, plus
+        ``noise`` times their std of Gaussian noise when that is > 0)."""
         if not self.count:
             return learner_actions
         c, n = self.count, self.num_agents
@@ -178,14 +179,14 @@ class PartnerPool:
 
     def state_dict(self) -> dict[str, Any]:
         state = {"current": torch.from_numpy(self.current.copy()), "rng": self.rng.bit_generator.state}
-        if self.noise_generator is not None:
+        if self.noise and self.noise_generator is not None:  # (the constructor ensures the generator)
             state["noise"] = self.noise_generator.get_state()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         self.current[...] = np.asarray(state["current"])
         self.rng.bit_generator.state = state["rng"]
-        if self.noise_generator is not None:
+        if self.noise and self.noise_generator is not None:
             if "noise" not in state:
                 raise ValueError("this checkpoint has no partner noise state, but the run trains with "
                                  "stage2_partner_noise > 0")

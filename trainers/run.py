@@ -184,8 +184,7 @@ def train_phase(
         pool = PartnerPool(partners, cfg.num_envs, env.num_agents, cfg.stage2_partner_share,
                            partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward,
                            noise=cfg.stage2_partner_noise,
-                           noise_generator=partner_noise_generator(cfg.seed, phase.stream)
-                           if cfg.stage2_partner_noise else None)
+                           noise_generator=partner_noise_generator(cfg.seed, phase.stream))
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)

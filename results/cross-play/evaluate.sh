@@ -22,8 +22,9 @@ if [ "${2:-}" = gen2 ]; then
 fi
 robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
 if [ "${2:-}" = population ]; then
-  mapfile -t population < <(python -c "import sys, tomllib; from trainers.api import partners_config_file
-print('\n'.join(tomllib.load(partners_config_file(sys.argv[1], 'iatrpo').open('rb'))['schedule']['stage2_partners']))" "$env")
+  mapfile -t population < <(python -c "import sys; from trainers.api import partners_config_file
+from trainers.config import build_config, load_toml
+print('\n'.join(build_config(load_toml(partners_config_file(sys.argv[1], 'iatrpo'))).stage2_partners))" "$env")
   run "${robust[@]}" "${population[@]}" --out "$out/partners-vs-population"
   exit 0
 fi
