@@ -95,13 +95,14 @@ def segment_nodes(index: int) -> tuple[str, str]:
 
 
 def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
-    """A straight highway-env road: per road segment (:mod:`lanechange.segments`) an edge
+    """A highway-env road: per road segment (:mod:`lanechange.segments`) an edge
     ``(str(i), str(i + 1))`` with one lane per open lane, spanning the segment's x.
 
     Lanes are listed from the top of the screen (highway-env's convention), a segment's top
     lane being its highest open one; the outer lines are continuous (leaving the road is a
     collision), the others striped. A dropped lane simply has no highway-env lane there,
-    so the viewer shows the road narrowing.
+    so the viewer shows the road narrowing. On a curved road each lane of a segment is a
+    ``CircularLane`` over the segment's stretch (:func:`curved_lane`).
     """
     net = RoadNetwork()
     s = frame.metres_per_unit
@@ -113,7 +114,7 @@ def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
             top = LineType.CONTINUOUS_LINE if paper_lane == segment.lanes - 1 else LineType.STRIPED
             bottom = LineType.CONTINUOUS_LINE if paper_lane == 0 else LineType.NONE
             if config.curvature != 0.0:
-                lane = curved_lane(config, frame, paper_lane, (top, bottom))
+                lane = curved_lane(config, frame, paper_lane, (top, bottom), (start, start + segment.length))
             else:
                 y = (config.lanes - paper_lane - 0.5) * width
                 lane = StraightLane([x0, y], [x1, y], width=width, line_types=(top, bottom))
@@ -121,11 +122,16 @@ def make_road(config: LaneChangeConfig, frame: MetreFrame) -> Road:
     return Road(network=net, np_random=np.random.RandomState(0), record_history=False)
 
 
-def curved_lane(config: LaneChangeConfig, frame: MetreFrame, paper_lane: int, line_types: tuple[Any, Any]) -> Any:
+def curved_lane(
+    config: LaneChangeConfig, frame: MetreFrame, paper_lane: int, line_types: tuple[Any, Any],
+    span: tuple[float, float],
+) -> Any:
     """highway-env's ``CircularLane`` of paper lane ``paper_lane`` on a curved road
-    (:mod:`lanechange.road_shape`): the arc of its centre line, in highway-env metres (the
-    screen's mirror image turns a left bend clockwise-looking, which highway-env calls
-    ``clockwise=False`` as its phase then falls)."""
+    (:mod:`lanechange.road_shape`): the arc of its centre line over the road coordinates
+    ``span = (s_from, s_to)`` (a road segment's stretch), in
+    highway-env metres (the screen's mirror image turns a left bend clockwise-looking, which
+    highway-env calls ``clockwise=False`` as its phase then falls)."""
+    s_from, s_to = span
     s = frame.metres_per_unit
     radius = 1.0 / config.curvature
     d = float(config.lane_centre(paper_lane))
@@ -134,7 +140,7 @@ def curved_lane(config: LaneChangeConfig, frame: MetreFrame, paper_lane: int, li
     # highway-env draws a CONTINUOUS_LINE as one straight stripe; CONTINUOUS follows the arc
     line_types = tuple(LineType.CONTINUOUS if t == LineType.CONTINUOUS_LINE else t for t in line_types)
     return CircularLane(
-        centre, abs(radius - d) * s, start, start - config.road_length * config.curvature,
+        centre, abs(radius - d) * s, start - s_from * config.curvature, start - s_to * config.curvature,
         clockwise=config.curvature < 0, width=config.lane_width * s, line_types=line_types,
     )
 

@@ -82,11 +82,21 @@ def course_arc(
     course is its bounds rectangle)."""
     if curvature == 0.0:
         return None
+    return road_sector(curvature, (0.0, road_length, 0.0, road_width))
+
+
+def road_sector(
+    curvature: float, area: tuple[float, float, float, float]
+) -> tuple[float, float, float, float, float, float]:
+    """The annular sector ``(cx, cy, r_min, r_max, angle_mid, half_span)`` that a rectangle
+    ``(s_min, s_max, d_min, d_max)`` of road coordinates becomes on a curved road (curvature != 0):
+    the whole course, or the stretch a lane drop leaves out (:func:`lanechange.segments.off_road_areas`)."""
+    s_min, s_max, d_min, d_max = area
     radius = 1.0 / curvature
-    inner, outer = sorted((abs(radius), abs(radius - road_width)))
+    inner, outer = sorted((abs(radius - d_min), abs(radius - d_max)))
     start = -math.pi / 2 if curvature > 0 else math.pi / 2  # the polar angle of the road's start
-    mid = start + 0.5 * road_length * curvature
-    return 0.0, radius, inner, outer, mid, 0.5 * abs(road_length * curvature)
+    mid = start + 0.5 * (s_min + s_max) * curvature
+    return 0.0, radius, inner, outer, mid, 0.5 * abs((s_max - s_min) * curvature)
 
 
 def course_bounds(curvature: float, road_length: float, road_width: float) -> tuple[float, float, float, float]:

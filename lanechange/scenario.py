@@ -63,9 +63,11 @@ the road; the world stays Cartesian, so the kinematics, the collisions between c
 observations are the straight road's, and the course is the annular sector between the
 edges and the two radial ends (:attr:`simcore.scenario.Scenario.course_arc`, an exact test).
 Rules (named errors): ``|curvature| * road_length <= pi`` (at most a half circle) and
-``|curvature| * lanes * lane_width <= 0.5``; a curved road does not yet take a lane drop or
-the batched traffic. highway-env draws it with ``CircularLane`` and SUMO with the arc as the
-edge's shape (straight approach and exit).
+``|curvature| * lanes * lane_width <= 0.5``. A lane drop bends with the road: each dropped
+stretch becomes an annular sector off the road (:attr:`simcore.scenario.Scenario.off_road_arcs`,
+:func:`lanechange.road_shape.road_sector`); a curved road does not yet take the batched
+traffic. highway-env draws it with ``CircularLane`` (one per segment and lane) and SUMO with
+the arc as the edges' shapes (straight approach and exit).
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
@@ -102,7 +104,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_to_world
+from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_sector, road_to_world
 from lanechange.segments import RoadSegment, check_segments, lanes_between, narrowings, off_road_areas
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
@@ -269,8 +271,8 @@ class LaneChangeConfig:
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
         check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
-        if self.curvature != 0.0 and (self.traffic is not None or self.has_lane_drop):
-            what = "the batched traffic" if self.traffic is not None else "a lane drop (segments)"
+        if self.curvature != 0.0 and self.traffic is not None:
+            what = "the batched traffic"
             raise ValueError(
                 f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take {what} "
                 "yet; curve a straight road of one lane count, without traffic"
@@ -403,12 +405,15 @@ class LaneChangeScenario(Scenario):
         lanes = np.arange(config.goal_lanes)  # the solo stage's goals: every lane open at the goal x
         goals_x, goals_y, _ = road_to_world(np.full(len(lanes), goal_x), config.lane_centre(lanes), config.curvature)
         goal_set = np.stack([goals_x, goals_y], axis=1)
+        dropped = off_road_areas(config.road_segments, config.lanes, config.lane_width)  # road coordinates
+        curved = config.curvature != 0.0
         return cls(
             name=config.variant,
             agent_names=config.agent_names,
             bounds=course_bounds(config.curvature, config.road_length, config.road_width),
-            off_road=off_road_areas(config.road_segments, config.lanes, config.lane_width),
+            off_road=() if curved else dropped,
             course_arc=course_arc(config.curvature, config.road_length, config.road_width),
+            off_road_arcs=tuple(road_sector(config.curvature, area) for area in dropped) if curved else (),
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,

@@ -7,7 +7,8 @@ bottom up, so a segment with fewer lanes than the road's widest drops the **top*
 bounds stay the rectangle of the widest segment; what a narrower segment leaves out is an
 **off-road area**, an axis-aligned rectangle (:func:`off_road_areas`) that the core treats
 as the course's edge (:attr:`simcore.scenario.Scenario.off_road`: touching it is a
-collision with the environment, as leaving the bounds is).
+collision with the environment, as leaving the bounds is; on a curved road the same
+rectangle of road coordinates, bent into an annular sector, :attr:`~simcore.scenario.Scenario.off_road_arcs`).
 
 The same list is the road of every host: the batched twin (the off-road areas), the
 highway-env host (one highway-env lane per segment and lane, :func:`lanechange.road.make_road`)

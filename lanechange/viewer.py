@@ -28,6 +28,7 @@ from highway_env.envs.common.graphics import EnvViewer
 from highway_env.road.graphics import RoadGraphics, RoadObjectGraphics
 
 from lanechange.road_shape import road_to_world
+from lanechange.segments import off_road_areas
 
 if TYPE_CHECKING:
     from lanechange.highway_host import LaneChangeEnv
@@ -88,6 +89,15 @@ class LaneChangeViewer(EnvViewer):  # type: ignore[misc]
     def _draw_off_road(self) -> None:
         surface = self.sim_surface
         frame = self.env.frame
+        c = self.env.lane_config
+        if c.curvature != 0.0:  # the dropped stretches bent with the road: a filled outline each
+            for s_min, s_max, d_min, d_max in off_road_areas(c.road_segments, c.lanes, c.lane_width):
+                s = np.linspace(s_min, s_max, 65)
+                x, y, _ = road_to_world(np.concatenate([s, s[::-1]]),
+                                        np.concatenate([np.full_like(s, d_max), np.full_like(s, d_min)]), c.curvature)
+                pixels = [surface.vec2pix(point) for point in frame.position(x, y)]
+                pygame.draw.polygon(surface, OFF_ROAD_COLOUR, pixels)
+            return
         for xmin, xmax, ymin, ymax in self.env.scenario.off_road:
             (left, top), (right, bottom) = frame.position(np.array([xmin, xmax]), np.array([ymax, ymin]))
             x0, y0 = surface.pos2pix(left, top)

@@ -88,6 +88,7 @@ from simcore.geometry import (
     outside_arc_course,
     outside_bounds,
     overlaps_rectangles,
+    overlaps_sectors,
 )
 from simcore.kinematics import HEADING, STATE_DIM, X, Y, advance
 from simcore.observation import (
@@ -469,6 +470,8 @@ class BatchedMultiAgentEnv:
             hit_course = outside_arc_course(x, y, heading, scenario.shape, scenario.course_arc)
         if scenario.off_road:
             hit_course |= overlaps_rectangles(x, y, heading, scenario.shape, scenario.off_road)
+        if scenario.off_road_arcs:
+            hit_course |= overlaps_sectors(x, y, heading, scenario.shape, scenario.off_road_arcs)
         hit_agent = work.no_hits if self.solo or self.num_agents == 1 else self._agent_collisions(moving)
         hit_env = hit_course
         if self.provider.capacity:

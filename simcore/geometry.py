@@ -9,6 +9,7 @@ Python loops (shapely, highway-env's ``utils.are_polygons_intersecting``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,6 +100,100 @@ def overlaps_rectangles(
         else:
             hit |= boxes_overlap(x, y, heading, cx, cy, upright, hl, hw, hx, hy)
     return hit
+
+
+def overlaps_sectors(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig,
+    sectors: tuple[tuple[float, float, float, float, float, float], ...],
+) -> np.ndarray:
+    """True where a footprint touches any annular sector ``(cx, cy, r_min, r_max, angle_mid,
+    half_span)`` (the format of :func:`outside_arc_course`, half_span <= pi / 2): the off-road
+    areas of a curved road (the stretch beyond a lane drop). The loop runs over the few sectors.
+
+    Exact. A box is clipped to the sector's wedge (two half planes through the centre, a
+    convex polygon of at most six corners); the distance from the centre takes every value
+    between its least (the polygon's nearest point) and its greatest (a corner) on that
+    connected polygon, so the box touches the sector iff the clipped polygon is not empty and
+    that range meets ``[r_min, r_max]``. A circle touches it iff its centre is nearer than its
+    radius to the sector (zero inside; else the nearest of the two arcs and two radial sides)."""
+    hit = np.zeros(np.shape(x), dtype=bool)
+    for cx, cy, r_min, r_max, mid, half_span in sectors:
+        first, last = mid - half_span, mid + half_span
+        if shape.kind == "circle":
+            hit |= _sector_distance(x - cx, y - cy, r_min, r_max, first, last) < shape.radius
+            continue
+        corners = _box_corners(x - cx, y - cy, heading, 0.5 * shape.length, 0.5 * shape.width)
+        # the wedge: left of the first radial line, right of the last one
+        polygon, valid = _clip(corners, np.ones(corners.shape[:-1], dtype=bool), (-math.sin(first), math.cos(first)))
+        polygon, valid = _clip(polygon, valid, (math.sin(last), -math.cos(last)))
+        far = np.where(valid, np.hypot(polygon[..., 0], polygon[..., 1]), -np.inf).max(axis=-1)
+        hit |= valid.any(axis=-1) & (far >= r_min) & (_polygon_distance(polygon, valid) <= r_max)
+    return hit
+
+
+def _box_corners(x: np.ndarray, y: np.ndarray, heading: np.ndarray, hl: float, hw: float) -> np.ndarray:
+    """``[..., 4, 2]`` the corners of oriented boxes, counter-clockwise."""
+    c, s = np.cos(heading)[..., None], np.sin(heading)[..., None]
+    u, v = np.array([hl, -hl, -hl, hl]), np.array([hw, hw, -hw, -hw])
+    return np.stack([x[..., None] + u * c - v * s, y[..., None] + u * s + v * c], axis=-1)
+
+
+def _clip(polygon: np.ndarray, valid: np.ndarray, normal: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """One Sutherland-Hodgman step, batched: the part of each convex polygon (``[..., V, 2]``
+    corners in order, ``valid`` marking the real ones, the invalid ones repeating a real
+    neighbour) where ``normal . p >= 0``; ``[..., 2V, 2]`` corners and their mask, the valid
+    ones first (in order) and the tail repeating the last of them."""
+    side = polygon[..., 0] * normal[0] + polygon[..., 1] * normal[1]
+    next_index = _next_corner(valid)
+    ahead = np.take_along_axis(polygon, next_index[..., None], axis=-2)
+    side_ahead = np.take_along_axis(side, next_index, axis=-1)
+    crosses = valid & (((side > 0) & (side_ahead < 0)) | ((side < 0) & (side_ahead > 0)))
+    t = np.where(crosses, side / np.where(crosses, side - side_ahead, 1.0), 0.0)[..., None]
+    crossing = polygon + t * (ahead - polygon)
+    # per edge: the crossing point (if the edge crosses), then its end corner (if inside)
+    points = np.stack([crossing, ahead], axis=-2).reshape(*polygon.shape[:-2], -1, 2)
+    keep = np.stack([crosses, valid & (side_ahead >= 0)], axis=-1).reshape(*valid.shape[:-1], -1)
+    order = np.argsort(~keep, axis=-1, kind="stable")
+    count = keep.sum(axis=-1, keepdims=True)
+    order = np.take_along_axis(order, np.minimum(np.arange(keep.shape[-1]), np.maximum(count - 1, 0)), axis=-1)
+    return np.take_along_axis(points, order[..., None], axis=-2), np.arange(keep.shape[-1]) < count
+
+
+def _next_corner(valid: np.ndarray) -> np.ndarray:
+    """The index of each corner's successor in polygons whose ``valid`` corners come first:
+    the next one, and the last real corner's is the first (the masked tail's, too)."""
+    index = np.arange(valid.shape[-1])
+    return np.where(index + 1 < valid.sum(axis=-1, keepdims=True), index + 1, 0)
+
+
+def _polygon_distance(polygon: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """The distance from the origin to each convex polygon (0 inside; the masked corners
+    repeat the last real one and close on the first, so they add only copies of real edges)."""
+    edge = np.take_along_axis(polygon, _next_corner(valid)[..., None], axis=-2) - polygon
+    length2 = (edge * edge).sum(axis=-1)
+    t = np.clip(-(polygon * edge).sum(axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    nearest = polygon + t[..., None] * edge
+    distance = np.hypot(nearest[..., 0], nearest[..., 1]).min(axis=-1)
+    cross = polygon[..., 0] * edge[..., 1] - polygon[..., 1] * edge[..., 0]  # the origin's side of each edge
+    inside = ((cross >= 0) | (length2 == 0)).all(axis=-1) | ((cross <= 0) | (length2 == 0)).all(axis=-1)
+    return np.where(inside, 0.0, distance)
+
+
+def _sector_distance(
+    px: np.ndarray, py: np.ndarray, r_min: float, r_max: float, first: float, last: float
+) -> np.ndarray:
+    """The distance from points (relative to the centre) to the annular sector between radii
+    ``r_min``, ``r_max`` and polar angles ``first`` .. ``last`` (``last - first <= pi``)."""
+    dist = np.hypot(px, py)
+    mid, half = 0.5 * (first + last), 0.5 * (last - first)
+    in_wedge = np.abs(wrap_angle(np.arctan2(py, px) - mid)) <= half
+    radial = np.where(dist < r_min, r_min - dist, np.maximum(dist - r_max, 0.0))
+    nearest = np.full(np.shape(px), np.inf)
+    for angle in (first, last):  # the radial sides, segments from r_min to r_max
+        ux, uy = math.cos(angle), math.sin(angle)
+        along = np.clip(px * ux + py * uy, r_min, r_max)
+        nearest = np.minimum(nearest, np.hypot(px - along * ux, py - along * uy))
+    return np.where(in_wedge, radial, nearest)
 
 
 def circles_overlap(

@@ -37,8 +37,8 @@ from simcore.scenario import Scenario
 
 PARK_GAP = 10.0
 """How far left of the course an absent slot is parked."""
-MATCHED_FIELDS = ("kinematics", "shape", "bounds", "off_road", "course_arc", "reward", "noise", "max_steps",
-                  "solo_goals", "observation_radius", "agent_slots")
+MATCHED_FIELDS = ("kinematics", "shape", "bounds", "off_road", "course_arc", "off_road_arcs", "reward", "noise",
+                  "max_steps", "solo_goals", "observation_radius", "agent_slots")
 """What every component of a mixture must share."""
 
 
@@ -83,8 +83,8 @@ def mixture(name: str, components: Sequence[Scenario], weights: Sequence[float] 
     first = components[0]
     return MixtureScenario(
         name=name, agent_names=names, kinematics=first.kinematics, shape=first.shape, bounds=first.bounds,
-        off_road=first.off_road, course_arc=first.course_arc, goal_set=unique_goals, reward=first.reward,
-        noise=first.noise, max_steps=first.max_steps,
+        off_road=first.off_road, course_arc=first.course_arc, off_road_arcs=first.off_road_arcs,
+        goal_set=unique_goals, reward=first.reward, noise=first.noise, max_steps=first.max_steps,
         num_observed_others=num_observed_others, solo_goals=first.solo_goals,
         observation_radius=first.observation_radius, agent_slots=first.agent_slots,
         components=tuple(components), probabilities=probabilities,

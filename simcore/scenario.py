@@ -42,6 +42,9 @@ class Scenario(ABC):
         off_road: rectangles ``(xmin, xmax, ymin, ymax)`` inside the bounds that are not
             course (e.g. the road beyond a lane drop); touching one is a collision with the
             environment, as leaving the bounds is (none: the whole rectangle is course).
+        off_road_arcs: the same for a curved course: annular sectors ``(cx, cy, r_min, r_max,
+            angle_mid, half_span)`` that are not course (a lane drop on a curved road,
+            :func:`simcore.geometry.overlaps_sectors`).
         course_arc: a curved course ``(cx, cy, r_min, r_max, angle_mid, half_span)``, an
             annular sector (:func:`simcore.geometry.outside_arc_course`) that replaces the
             bounds rectangle as the course (which then only frames it); None: the rectangle.
@@ -73,6 +76,7 @@ class Scenario(ABC):
     agent_slots: str = "shared"
     off_road: tuple[tuple[float, float, float, float], ...] = ()
     course_arc: tuple[float, float, float, float, float, float] | None = None
+    off_road_arcs: tuple[tuple[float, float, float, float, float, float], ...] = ()
 
     @property
     def num_agents(self) -> int:

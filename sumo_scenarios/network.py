@@ -4,7 +4,8 @@
 ``lanes`` lanes; a road of several segments, :mod:`lanechange.segments`, has one edge per
 segment, ``road.0``, ``road.1``, ..., each with its own lanes laid from the road's bottom
 edge up, joined lane k to lane k at nodes of zero radius, so a dropped lane leads nowhere
-and SUMO's vehicles leave it by their lane-change model) and runs ``netconvert`` from the
+and SUMO's vehicles leave it by their lane-change model; on a curved road every edge's shape
+is its stretch of the arc, :func:`road_path`) and runs ``netconvert`` from the
 ``eclipse-sumo`` package, then writes one routes file per traffic level. Everything goes into
 ``<cache>/<scenario name>-<hash>/``, where the hash covers exactly what the files depend
 on (units, road, learned-car footprint and limits, traffic, SUMO options, the SUMO
@@ -165,7 +166,6 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
     directory = Path(directory)
     m = scenario.units.metres_per_unit
     lane = scenario.lane_change
-    y_mid = 0.5 * lane.road_width * m
     segments = lane.road_segments
     bounds = segment_bounds(scenario)
     ids = edge_ids(scenario)
@@ -176,8 +176,10 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
         if node in ("in", "out"):
             nx, ny = centre[0] if node == "in" else centre[-1]
             ET.SubElement(nodes, "node", id=node, x=_num(nx * m), y=_num(ny * m), type="dead_end")
-        else:
-            ET.SubElement(nodes, "node", id=node, x=_num(x * m), y=_num(y_mid), type="priority", radius="0")
+        else:  # a junction between segments, on the road's centre line
+            jx, jy, _ = road_to_world(np.array(x), np.array(0.5 * lane.road_width), lane.curvature)
+            ET.SubElement(nodes, "node", id=node, x=_num(float(jx) * m), y=_num(float(jy) * m), type="priority",
+                          radius="0")
     edges = ET.Element("edges")
     for index, segment in enumerate(segments):
         attributes = {
@@ -189,11 +191,11 @@ def write_network(scenario: ScenarioFile, directory: Path) -> None:
             "width": _num(lane.lane_width * m),
             "spreadType": "center",
         }
-        if segment.lanes != lane.lanes:  # its lanes from the road's bottom edge up, as the core's
-            y = 0.5 * segment.lanes * lane.lane_width * m
-            attributes["shape"] = f"{_num(bounds[index] * m)},{_num(y)} {_num(bounds[index + 1] * m)},{_num(y)}"
-        elif len(centre) > 2:  # a curved road (one segment): the arc between straight approaches
-            attributes["shape"] = " ".join(f"{_num(x * m)},{_num(y * m)}" for x, y in centre)
+        if segment.lanes != lane.lanes or lane.curvature != 0.0:
+            # its lanes from the road's bottom edge up, as the core's; on a curved road its stretch of the arc
+            d = 0.5 * lane.road_width if segment.lanes == lane.lanes else 0.5 * segment.lanes * lane.lane_width
+            path = road_path(scenario, d, bounds[index], bounds[index + 1])
+            attributes["shape"] = " ".join(f"{_num(x * m)},{_num(y * m)}" for x, y in path)
         ET.SubElement(edges, "edge", attrib=attributes)
     _write_xml(nodes, directory / "road.nod.xml")
     _write_xml(edges, directory / "road.edg.xml")
@@ -241,19 +243,26 @@ gap from the arc is ``ARC_STEP**2 / (8 R)``: 0.001 units at a radius of 8)."""
 
 def centre_line(scenario: ScenarioFile) -> list[tuple[float, float]]:
     """The SUMO road's centre line (paper units, d = road width / 2), from its upstream to its
-    downstream end: two points on a straight road; on a curved one (:mod:`lanechange.road_shape`),
-    the straight upstream approach, the course's arc every :data:`ARC_STEP`, and the straight
-    downstream road along the arc's end tangent."""
+    downstream end (:func:`road_path`)."""
+    return road_path(scenario, 0.5 * scenario.lane_change.road_width, scenario.road_start, scenario.road_end)
+
+
+def road_path(scenario: ScenarioFile, d: float, s_from: float, s_to: float) -> list[tuple[float, float]]:
+    """The line at distance ``d`` from the road's bottom edge between road coordinates
+    ``s_from`` and ``s_to`` (paper units): two points on a straight road; on a curved one
+    (:mod:`lanechange.road_shape`), the straight upstream approach (when ``s_from`` < 0, the
+    road's upstream end), the course's arc every :data:`ARC_STEP`, and the straight downstream
+    road along the arc's end tangent (when ``s_to`` is past the course, the road's downstream end)."""
     lane = scenario.lane_change
-    half = 0.5 * lane.road_width
     if lane.curvature == 0.0:
-        return [(scenario.road_start, half), (scenario.road_end, half)]
-    s = np.linspace(0.0, lane.road_length, max(2, math.ceil(lane.road_length / ARC_STEP) + 1))
-    x, y, heading = road_to_world(s, np.full_like(s, half), lane.curvature)
-    approach = [(scenario.road_start, half)] if scenario.road_start < 0 else []
+        return [(s_from, d), (s_to, d)]
+    arc_from, arc_to = max(s_from, 0.0), min(s_to, lane.road_length)
+    s = np.linspace(arc_from, arc_to, max(2, math.ceil((arc_to - arc_from) / ARC_STEP) + 1))
+    x, y, heading = road_to_world(s, np.full_like(s, d), lane.curvature)
+    approach = [(s_from, d)] if s_from < 0 else []
     points = [*approach, *zip(x.tolist(), y.tolist(), strict=True)]
     down = scenario.road.downstream
-    if down > 0:
+    if s_to > lane.road_length and down > 0:
         points.append((x[-1] + down * math.cos(heading[-1]), y[-1] + down * math.sin(heading[-1])))
     return points
 

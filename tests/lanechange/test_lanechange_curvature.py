@@ -2,7 +2,8 @@
 exact collision test against a sampled reference), starts and goals on the arc, a lane
 keeper that follows the bend and a straight-ahead car that leaves it, the highway-env
 host's circular lanes and its steps like the twin's, SUMO's lanes on the same arc and the
-SUMO host's steps like the twin's, and the named errors."""
+SUMO host's steps like the twin's, a lane drop on the curve (its off-road sector against a
+sampled reference, in the twin and both hosts), and the named errors."""
 
 from __future__ import annotations
 
@@ -15,10 +16,11 @@ from pettingzoo.test import parallel_api_test
 
 import lanechange
 from lanechange.highway_host import LaneChangeEnv
-from lanechange.road_shape import course_arc, road_to_world, world_to_road
+from lanechange.road import segment_nodes
+from lanechange.road_shape import course_arc, road_sector, road_to_world, world_to_road
 from lanechange.scenario import LaneChangeConfig
 from simcore.config import from_dict
-from simcore.geometry import ShapeConfig, outside_arc_course
+from simcore.geometry import ShapeConfig, outside_arc_course, overlaps_sectors
 from simcore.kinematics import HEADING, W, X, Y
 
 BENDS = (0.1, -0.1)
@@ -179,6 +181,128 @@ def test_the_highway_env_host_lays_circular_lanes_and_steps_like_the_twin(curvat
         e.close()
 
 
+def _touches_reference(x: float, y: float, heading: float, curvature: float, area: tuple[float, ...]) -> bool:
+    """Whether a 0.6 x 0.3 box touches the road-coordinate rectangle ``area = (s_min, s_max,
+    d_min, d_max)`` of a curved road, from 400 points on its outline (at this size the box
+    cannot hold the whole area)."""
+    t = np.linspace(-1.0, 1.0, 101)
+    u = np.concatenate([t * 0.3, t * 0.3, np.full_like(t, 0.3), np.full_like(t, -0.3)])
+    v = np.concatenate([np.full_like(t, 0.15), np.full_like(t, -0.15), t * 0.15, t * 0.15])
+    s, d = world_to_road(x + u * np.cos(heading) - v * np.sin(heading), y + u * np.sin(heading) + v * np.cos(heading),
+                         curvature)
+    return bool(((s >= area[0]) & (s <= area[1]) & (d >= area[2]) & (d <= area[3])).any())
+
+
+@pytest.mark.parametrize("curvature", BENDS)
+def test_a_dropped_stretch_bends_with_the_road_and_its_test_agrees_with_a_sampled_reference(curvature: float) -> None:
+    area = (6.0, 12.0, 3.0, 4.0)  # the merge's: the top lane beyond x = 6
+    scenario = lanechange.make_scenario("merge", curvature=curvature)
+    assert scenario.off_road == () and scenario.off_road_arcs == (road_sector(curvature, area),)
+    box = ShapeConfig(kind="box", length=0.6, width=0.3)
+    rng = np.random.default_rng(2)
+    s, d, rel = rng.uniform(5.0, 12.5, 4000), rng.uniform(2.0, 4.5, 4000), rng.uniform(-np.pi, np.pi, 4000)
+    x, y, road_heading = road_to_world(s, d, curvature)
+    heading = road_heading + rel
+    got = overlaps_sectors(x, y, heading, box, scenario.off_road_arcs)
+    checked = 0
+    for i in range(len(s)):
+        # skip near-touching boxes (the sampled outline is 0.006 apart): either answer is right there
+        touches = _touches_reference(x[i], y[i], heading[i], curvature, area)
+        if touches == _touches_reference(x[i] + 0.004 * np.cos(rel[i]), y[i], heading[i], curvature, area):
+            assert got[i] == touches, (s[i], d[i], rel[i])
+            checked += 1
+    assert checked > 3900 and 0.2 < got.mean() < 0.8
+    circle = ShapeConfig(kind="circle", radius=0.2)
+    points = road_to_world(np.array([8.0, 8.0, 8.0, 5.5, 5.9]), np.array([3.5, 2.75, 2.85, 3.5, 3.5]), curvature)
+    np.testing.assert_array_equal(overlaps_sectors(*points, circle, scenario.off_road_arcs),
+                                  [True, False, True, False, True])
+
+
+def _drive_lane_keepers(env: object, curvature: float, steps: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """Lane keepers on each car's start lane until every car is out; each car's last s and
+    whether it left the course."""
+    lane_d = world_to_road(env.state[0, :, X], env.state[0, :, Y], curvature)[1]
+    last_s = np.zeros(env.num_agents)
+    for _ in range(steps):
+        env.step(_lane_keeper(env.state, lane_d, curvature))
+        live = env.active[0]
+        last_s = np.where(live, world_to_road(env.state[0, :, X], env.state[0, :, Y], curvature)[0], last_s)
+        if not live.any():
+            break
+    return last_s, env.broken_course[0].copy()
+
+
+@pytest.mark.parametrize("curvature", BENDS)
+def test_on_a_curved_merge_the_ending_lane_stops_at_the_drop_and_the_kept_lane_goes_round(curvature: float) -> None:
+    env = lanechange.batched_env("merge", 1, seed=0, curvature=curvature, max_steps=400)
+    env.autoreset = False
+    env.reset()
+    last_s, broken = _drive_lane_keepers(env, curvature)
+    ramp, main = env.agent_names.index("ramp"), env.agent_names.index("main")
+    assert broken.all()
+    gap = (6.0 - last_s[ramp]) * (1.0 - curvature * 3.5)  # along its lane to the drop at s = 6, while still in
+    assert 0.3 < gap < 0.45  # its front (half a car length ahead) met the dropped stretch within a step
+    assert last_s[main] > 11.5  # on lane 1 all the way to the road's end
+
+
+@pytest.mark.parametrize("curvature", BENDS)
+def test_the_hosts_lay_a_curved_lane_drop_and_step_like_the_twin(curvature: float, cache_dir_path: Path) -> None:
+    import sumolib
+
+    import sumo_scenarios
+    from sumo_scenarios.network import ensure_network
+
+    env = gymnasium.make("lanechange/merge-v0", config={"curvature": curvature}, render_mode="rgb_array")
+    host: LaneChangeEnv = env.unwrapped
+    env.reset(seed=3)
+    for index, (s_from, s_to, lanes) in enumerate(((0.0, 6.0, 4), (6.0, 12.0, 3))):
+        for paper_lane in range(lanes):
+            lane = host.road.network.get_lane((*segment_nodes(index), lanes - 1 - paper_lane))
+            along = np.linspace(0, lane.length, 5)
+            points = np.array([host.frame.paper_position(lane.position(a, 0.0)) for a in along])
+            s, d = world_to_road(points[:, 0], points[:, 1], curvature)
+            np.testing.assert_allclose(d, paper_lane + 0.5, atol=1e-9)
+            np.testing.assert_allclose(s[[0, -1]], [s_from, s_to], atol=1e-9)
+    assert env.render().shape[2] == 3
+    sf = sumo_scenarios.load_scenario("merge", {"road": {"curvature": curvature}})
+    net = sumolib.net.readNet(str(ensure_network(sf, cache_dir_path).net))
+    m = sf.units.metres_per_unit
+    for edge, (s_from, s_to) in (("road.0", (0.3, 5.7)), ("road.1", (6.3, 11.7))):
+        assert len(net.getEdge(edge).getLanes()) == (4 if edge == "road.0" else 3)
+        for lane in net.getEdge(edge).getLanes():
+            points = np.array(lane.getShape()) / m
+            s, d = world_to_road(points[:, 0], points[:, 1], curvature)
+            on_course = (s > s_from) & (s < s_to) & (points[:, 0] > 0)
+            assert on_course.sum() > 10
+            np.testing.assert_allclose(d[on_course], lane.getIndex() + 0.5, atol=0.005)
+    sumo = sumo_scenarios.parallel_env("merge", traffic="none", curvature=curvature, cache_dir=str(cache_dir_path))
+    twin = lanechange.batched_env("merge", 1, seed=3, curvature=curvature)
+    sumo_twin = sumo.scenario_file.batched_env(1)
+    for t in (twin, sumo_twin):
+        t.autoreset = False
+    try:
+        sumo.reset(seed=3)
+        sumo_twin.reset(seed=3)
+        twin.reset()
+        lane_d = world_to_road(twin.state[0, :, X], twin.state[0, :, Y], curvature)[1]
+        for _ in range(200):
+            action = np.where(twin.active[0][:, None], _lane_keeper(twin.state, lane_d, curvature)[0], 0.0)
+            env.step(tuple(action))
+            twin.step(action[None])
+            np.testing.assert_array_equal(host.world.state, twin.state)
+            keep = _lane_keeper(sumo_twin.state, lane_d, curvature)[0]
+            sumo_action = np.where(sumo_twin.active[0][:, None], keep, 0.0)
+            sumo.step({a: sumo_action[i] for i, a in enumerate(sumo.possible_agents) if a in sumo.agents})
+            sumo_twin.step(sumo_action[None])
+            np.testing.assert_array_equal(sumo.cars, sumo_twin.state)
+            if not (twin.active[0].any() or sumo_twin.active[0].any()):
+                break
+        assert host.world.broken_course[0].all() and sumo_twin.broken_course[0].all()
+    finally:
+        sumo.close()
+        env.close()
+
+
 @pytest.mark.parametrize(
     ("overrides", "message"),
     [
@@ -188,7 +312,6 @@ def test_the_highway_env_host_lays_circular_lanes_and_steps_like_the_twin(curvat
         ({"curvature": 0.1, "road_length": 40.0}, "through 4 rad; allowed |curvature| <= pi / road_length"),
         ({"curvature": float("nan")}, "must be a finite number"),
         ({"curvature": 0.1, "traffic": "medium"}, "a curved road does not take the batched traffic yet"),
-        ({"variant": "merge", "curvature": 0.1}, "a curved road does not take a lane drop (segments) yet"),
     ],
 )
 def test_bad_curvatures_are_named_errors(overrides: dict[str, object], message: str) -> None:

@@ -162,6 +162,36 @@ def test_overlaps_rectangles_is_a_reach_test_box_by_box() -> None:
     assert overlaps_rectangles(np.zeros(3), np.zeros(3), np.zeros(3), box, ()).shape == (3,)
 
 
+def test_overlaps_sectors_clips_boxes_to_the_wedge_and_measures_circles_to_the_sector() -> None:
+    from simcore.geometry import overlaps_sectors
+
+    # the sector of radii [5, 6] about the origin, polar angles within 0.25 of pi / 2 (straight up)
+    sector = ((0.0, 0.0, 5.0, 6.0, np.pi / 2, 0.25),)
+    box = ShapeConfig(kind="box", length=0.6, width=0.3)
+    edge_x = 5.5 * np.sin(0.25)  # the x where the radial end line crosses r = 5.5
+    x = np.array([0.0, 0.0, 0.0, 0.0, 0.0, edge_x + 0.15 / np.cos(0.25) + 0.01, edge_x + 0.15 / np.cos(0.25) - 0.01])
+    y = np.array([5.5, 4.84, 4.86, 6.16, 6.14, 5.5 * np.cos(0.25), 5.5 * np.cos(0.25)])
+    heading = np.full(7, np.pi / 2 - 0.25)  # the last two: along the end line, a side 0.01 beyond it, then 0.01 in
+    heading[:5] = np.pi / 2  # upright: the box reaches 0.3 up and down
+    heading[1:5] = 0.0  # flat: 0.15 up and down
+    got = overlaps_sectors(x, y, heading, box, sector)
+    np.testing.assert_array_equal(got, [True, False, True, False, True, False, True])
+    # a box that straddles the end line touches through its corner; one past the outer circle's reach does not
+    assert overlaps_sectors(np.array(edge_x + 0.2), np.array(5.4), np.array(0.3), box, sector)
+    assert not overlaps_sectors(np.array(1.4), np.array(6.4), np.array(0.0), box, sector)
+    circle = ShapeConfig(kind="circle", radius=0.2)
+    cx = np.array([0.0, 0.0, 0.0, 5.5 * np.sin(0.25) + 0.21 / np.cos(0.25), 5.5 * np.sin(0.25) + 0.19 / np.cos(0.25)])
+    cy = np.array([5.5, 4.81, 4.79, 5.5 * np.cos(0.25), 5.5 * np.cos(0.25)])
+    got = overlaps_sectors(cx, cy, np.zeros(5), circle, sector)
+    np.testing.assert_array_equal(got, [True, True, False, False, True])
+    # beyond a corner of the sector (outside the wedge and the outer circle) the distance is to that corner
+    corner = 6.0 * np.array([np.sin(0.25), np.cos(0.25)])
+    near, far = corner + 0.14, corner + 0.145  # 0.198 and 0.205 away
+    got = overlaps_sectors(np.array([near[0], far[0]]), np.array([near[1], far[1]]), np.zeros(2), circle, sector)
+    np.testing.assert_array_equal(got, [True, False])
+    assert overlaps_sectors(np.zeros(3), np.zeros(3), np.zeros(3), box, ()).shape == (3,)
+
+
 @settings(max_examples=200, deadline=None)
 @given(x=st.floats(4.0, 8.0), y=st.floats(2.0, 4.5), heading=angle)
 def test_overlaps_rectangles_agrees_with_polygon_reference(x: float, y: float, heading: float) -> None:
