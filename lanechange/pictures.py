@@ -99,10 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=10.0)
     parser.add_argument("--width", type=int, default=480, help="frame width (px)")
     parser.add_argument("--height", type=int, default=180, help="frame height (px)")
+    parser.add_argument("--curvature", type=float, default=0.0, help="1 / radius of the road bottom edge (0: straight)")
     args = parser.parse_args(argv)
     policy = scripted_policy if args.policy == "scripted" else random_policy(args.seed)
-    frames = record(args.variant, policy, seed=args.seed, screen_width=args.width, screen_height=args.height)
-    gif, strip = write_pictures(frames, args.out_dir, f"lanechange_{args.variant}", fps=args.fps)
+    bend = {"curvature": args.curvature} if args.curvature else {}
+    frames = record(args.variant, policy, seed=args.seed, screen_width=args.width, screen_height=args.height, **bend)
+    stem = f"lanechange_{args.variant}" + (f"_curved_{args.curvature:g}" if args.curvature else "")
+    gif, strip = write_pictures(frames, args.out_dir, stem, fps=args.fps)
     print(f"{len(frames)} frames -> {gif}, {strip}")
     return 0
 
