@@ -63,9 +63,13 @@ the road; the world stays Cartesian, so the kinematics, the collisions between c
 observations are the straight road's, and the course is the annular sector between the
 edges and the two radial ends (:attr:`simcore.scenario.Scenario.course_arc`, an exact test).
 Rules (named errors): ``|curvature| * road_length <= pi`` (at most a half circle) and
-``|curvature| * lanes * lane_width <= 0.5``; a curved road does not yet take a lane drop or
-the batched traffic. highway-env draws it with ``CircularLane`` and SUMO with the arc as the
-edge's shape (straight approach and exit).
+``|curvature| * lanes * lane_width <= 0.5``; a curved road does not yet take a lane drop.
+highway-env draws it with ``CircularLane`` and SUMO with the arc as the edge's shape
+(straight approach and exit). The batched background traffic drives the same road (the
+straight upstream approach, the course's arc, the straight exit along its end tangent;
+:mod:`simcore.road_frame`): each vehicle drives in its own lane's arc length, so gaps,
+speeds, the inflow, the exit and the start density are real distances along each lane
+(an inner lane, shorter, starts with fewer vehicles), and it heads along the road.
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
@@ -269,11 +273,10 @@ class LaneChangeConfig:
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
         check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
-        if self.curvature != 0.0 and (self.traffic is not None or self.has_lane_drop):
-            what = "the batched traffic" if self.traffic is not None else "a lane drop (segments)"
+        if self.curvature != 0.0 and self.has_lane_drop:
             raise ValueError(
-                f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take {what} "
-                "yet; curve a straight road of one lane count, without traffic"
+                f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take "
+                "a lane drop (segments) yet; curve a straight road of one lane count"
             )
         if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
             raise ValueError(
@@ -489,6 +492,8 @@ def level_traffic_config(config: LaneChangeConfig, spec: TrafficSpec | None = No
         config.traffic, lane_width=config.lane_width, course_length=config.road_length, dt=config.kinematics.dt,
         capacity=config.traffic_capacity, observed=config.observe_traffic,
     )  # fmt: skip
+    if config.curvature != 0.0:  # the course's arc, with the straight approach before it and exit after it
+        model = dataclasses.replace(model, curvature=config.curvature, arc_length=config.road_length)
     if not config.has_lane_drop:
         return model
     return dataclasses.replace(model, narrowings=narrowings(config.road_segments, config.lanes))

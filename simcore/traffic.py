@@ -76,6 +76,7 @@ from simcore.config import ConfigError, bounded, choice, validate
 from simcore.entities import EntityBatch, EntityError, EntityProvider
 from simcore.geometry import boxes_overlap
 from simcore.kinematics import HEADING, V, X, Y
+from simcore.road_frame import RoadFrame, RoadFrameError, check_curvature
 
 TRAFFIC_SEED_STREAM = 0x7AFF1C
 """Second word of the provider's seed (``default_rng([seed, TRAFFIC_SEED_STREAM])``)."""
@@ -167,7 +168,10 @@ class TrafficConfig:
     )
     narrowings: tuple[tuple[float, float, int], ...] = ()
     """Lane drops: ``(x_from, x_to, open_lanes)``, over ``[x_from, x_to)`` only lanes ``0 ..
-    open_lanes - 1`` exist (``x_from`` may be ``-inf``, ``x_to`` ``inf``: to the road's ends)."""
+    open_lanes - 1`` exist (``x_from`` may be ``-inf``, ``x_to`` ``inf``: to the road's ends;
+    in road ``s`` on a curved road)."""
+    curvature: float = bounded(0.0, None, None, doc="curvature of the road's arc (1 / radius of its bottom edge)")
+    arc_length: float = bounded(0.0, 0.0, None, doc="road s length of the arc, which starts at s = 0")
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -176,6 +180,10 @@ class TrafficConfig:
                 f"config field 'TrafficConfig.road_end' = {self.road_end} must be > road_start {self.road_start}; "
                 f"allowed ({self.road_start}, inf)"
             )
+        try:
+            check_curvature(self.curvature, self.arc_length, self.lanes * self.lane_width, "TrafficConfig.curvature")
+        except RoadFrameError as error:
+            raise TrafficConfigError(str(error)) from None
         for name in ("density", "inflow"):
             values = getattr(self, name)
             if len(values) not in (1, self.lanes):
@@ -199,11 +207,11 @@ class TrafficConfig:
         else:
             spacing = max(t.spacing for t in self.vehicle_types)
             limit = 1.0 / spacing
-            for lane, density in enumerate(self.lane_density):
-                if density * self.road_length > math.floor(self.road_length / spacing) + 1e-9:
+            for lane, (density, length) in enumerate(zip(self.lane_density, self.lane_lengths, strict=True)):
+                if density * length > math.floor(length / spacing) + 1e-9:
                     raise TrafficConfigError(
                         f"config field 'TrafficConfig.density' = {density:g} in lane {lane} is more vehicles than "
-                        f"the road holds at the minimum gap (vehicle length + min_gap = {spacing:g}); "
+                        f"the lane holds at the minimum gap (vehicle length + min_gap = {spacing:g}); "
                         f"allowed [0, {limit:g}] vehicles per length unit"
                     )
         if self.capacity is not None:
@@ -223,6 +231,18 @@ class TrafficConfig:
         return self.road_end - self.road_start
 
     @property
+    def frame(self) -> RoadFrame:
+        """The road's frame: lane lengths and world positions of road coordinates (:mod:`simcore.road_frame`)."""
+        return RoadFrame(self.curvature, self.arc_length, self.lane_width, self.lanes)
+
+    @property
+    def lane_lengths(self) -> tuple[float, ...]:
+        """Each lane's own length from ``road_start`` to ``road_end`` (the road length on a straight road)."""
+        if self.curvature == 0.0:
+            return (self.road_length,) * self.lanes
+        return tuple(float(v) for v in self.frame.lane_lengths(self.road_start, self.road_end))
+
+    @property
     def lane_density(self) -> tuple[float, ...]:
         return tuple(self.density) * self.lanes if len(self.density) == 1 else tuple(self.density)
 
@@ -232,10 +252,10 @@ class TrafficConfig:
 
     @property
     def lane_counts(self) -> tuple[int, ...]:
-        """Vehicles per lane at an episode start (``round(density * road length)``, 0 without populate)."""
+        """Vehicles per lane at an episode start (``round(density * lane length)``, 0 without populate)."""
         if not self.populate:
             return (0,) * self.lanes
-        return tuple(round(d * self.road_length) for d in self.lane_density)
+        return tuple(round(d * length) for d, length in zip(self.lane_density, self.lane_lengths, strict=True))
 
     @property
     def initial_count(self) -> int:
@@ -314,19 +334,28 @@ class BatchedTraffic(EntityProvider):
         self._lane_counts = np.array(config.lane_counts, dtype=np.int64)
         self._inflow = np.array(config.lane_inflow, dtype=np.float64)
         self._narrow = bool(config.narrowings)
+        # the road frame: positions along a lane are its own length (road s on a straight road)
+        self._frame = config.frame
+        self._curved = self._frame.curved
+        every_lane = np.arange(config.lanes + 1)  # the last: an empty slot's
+        self._lane_start = self._frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_start))
+        self._lane_end = self._frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_end))
         self._wall_from, self._wall_to = self._closed_stretches(config)
+        if self._curved:
+            self._wall_from = self._frame.lane_position(every_lane[:, None], self._wall_from)
+            self._wall_to = self._frame.lane_position(every_lane[:, None], self._wall_to)
         if self._narrow:  # a lane closed at the road's start has no inflow
             lanes = np.arange(config.lanes)
-            self._inflow[self._closed_at(lanes, np.full(config.lanes, config.road_start),
-                                         np.full(config.lanes, config.road_start))] = 0.0
+            start = self._lane_start[:-1]
+            self._inflow[self._closed_at(lanes, start, start)] = 0.0
         self._check_every = max(1, round(config.lane_change_interval / config.dt))
         self._num_envs = 0
         self.stats = self._new_stats()
 
     @staticmethod
     def _closed_stretches(config: TrafficConfig) -> tuple[np.ndarray, np.ndarray]:
-        """``[lanes + 1, J]`` starts and ends of each lane's closed stretches (padded with empty
-        ones, ``(inf, -inf)``; the last row, the lane of an empty slot, has none)."""
+        """``[lanes + 1, J]`` starts and ends (road s) of each lane's closed stretches (padded with
+        empty ones, ``(inf, -inf)``; the last row, the lane of an empty slot, has none)."""
         per_lane: list[list[tuple[float, float]]] = [[] for _ in range(config.lanes + 1)]
         for x_from, x_to, open_lanes in config.narrowings:
             for lane in range(open_lanes, config.lanes):
@@ -394,8 +423,9 @@ class BatchedTraffic(EntityProvider):
         self.lane, self.x, self.v, self.hl = (a[:, :m] for a in (self._plane, self._px, self._pv, self._phl))
         self.lane.fill(lanes)
         self._key = np.zeros((e, p))
-        self._width = self.config.road_length + 64.0
-        self._key_offset = self.config.road_start - 16.0
+        lowest = float(self._lane_start[:-1].min())
+        self._width = float(self._lane_end[:-1].max()) - lowest + 64.0
+        self._key_offset = lowest - 16.0
         self._group_base = (np.arange(e) * (lanes + 1))[:, None]
         self._row_base = (np.arange(e) * p)[:, None]
         self._positions = np.broadcast_to(np.arange(p), (e, p))
@@ -492,11 +522,12 @@ class BatchedTraffic(EntityProvider):
         kind: int = 0,
     ) -> np.ndarray:
         """Put vehicles of type index ``kind`` (speed factor 1) into free slots of env ``env``
-        at centres ``x`` in lanes ``lane`` with speeds ``speed`` (default: desired), e.g. for a
-        scripted scene after ``world.reset()``; returns their slots. No free slot raises
-        :class:`~simcore.entities.EntityError`."""
-        x = np.atleast_1d(np.asarray(x, dtype=np.float64))
-        lane = np.broadcast_to(np.asarray(lane, dtype=np.int64), x.shape)
+        at centres ``x`` (road s on a curved road) in lanes ``lane`` with speeds ``speed``
+        (default: desired), e.g. for a scripted scene after ``world.reset()``; returns their
+        slots. No free slot raises :class:`~simcore.entities.EntityError`."""
+        road_s = np.atleast_1d(np.asarray(x, dtype=np.float64))
+        lane = np.broadcast_to(np.asarray(lane, dtype=np.int64), road_s.shape)
+        x = self._frame.lane_position(lane, road_s) if self._curved else road_s
         if self._num_envs == 0:
             raise EntityError("place vehicles after the world's reset (the provider allocates there)")
         if np.any((lane < 0) | (lane >= self.config.lanes)) or not 0 <= kind < len(self._cum_share):
@@ -507,7 +538,9 @@ class BatchedTraffic(EntityProvider):
             half = 0.5 * self._table["length"][kind]
             closed = self._closed_at(lane, x - half, x + half)
             if closed.any():
-                raise EntityError(f"lane {int(lane[closed][0])} is closed at x = {float(x[closed][0]):g} (a lane drop)")
+                raise EntityError(
+                    f"lane {int(lane[closed][0])} is closed at x = {float(road_s[closed][0]):g} (a lane drop)"
+                )
         free = np.flatnonzero(~out.mask[env])
         if len(free) < len(x):
             raise EntityError(f"{len(x)} vehicles do not fit the {len(free)} free slots of env {env}")
@@ -523,6 +556,10 @@ class BatchedTraffic(EntityProvider):
         out.state[env, slots] = 0.0
         out.state[env, slots, X] = x
         out.state[env, slots, Y] = (lane + 0.5) * self.config.lane_width
+        if self._curved:
+            out.state[env, slots, X], out.state[env, slots, Y], out.state[env, slots, HEADING] = (
+                self._frame.lane_to_world(lane, x)
+            )
         out.state[env, slots, V] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
         out.half_length[env, slots] = 0.5 * t["length"][kinds]
         out.half_width[env, slots] = 0.5 * t["width"][kinds]
@@ -561,10 +598,16 @@ class BatchedTraffic(EntityProvider):
         lane_sum[:, self._lane_counts > 0] = block_sum
         before = np.concatenate((np.zeros((r, 1)), cum[:, :-1]), axis=1)
         start_cum = before[:, starts_of[lane_of]]
-        rear = c.road_start + u * (c.road_length - lane_sum[:, lane_of]) + (before - start_cum)
+        lane_start = self._lane_start[lane_of]
+        span = self._lane_end[lane_of] - lane_start
+        rear = lane_start + u * (span - lane_sum[:, lane_of]) + (before - start_cum)
         x = rear + 0.5 * length
-        y = (lane_of + 0.5) * c.lane_width
-        hit = self._clear_hits(starts, x, y, length, t["width"][kind])
+        y: np.ndarray = (lane_of + 0.5) * c.lane_width
+        heading: np.ndarray | float = 0.0
+        world_x = x
+        if self._curved:
+            world_x, y, heading = self._frame.lane_to_world(np.broadcast_to(lane_of, x.shape), x)
+        hit = self._clear_hits(starts, world_x, y, heading, length, t["width"][kind])
         if self._narrow:
             hit |= self._closed_at(np.broadcast_to(lane_of, x.shape), rear, rear + length)
         env = np.repeat(np.asarray(rows), count).reshape(r, count)
@@ -578,27 +621,30 @@ class BatchedTraffic(EntityProvider):
         self.x[env, slot] = x
         self.v[env, slot] = v0
         self.hl[env, slot] = 0.5 * length
-        out.state[:, :count, X] = x
+        out.state[:, :count, X] = world_x
         out.state[:, :count, Y] = y
         out.state[:, :count, V] = v0
         out.state[:, :count, 3] = 0.0
-        out.state[:, :count, HEADING] = 0.0
+        out.state[:, :count, HEADING] = heading
         out.half_length[:, :count] = 0.5 * length
         out.half_width[:, :count] = 0.5 * t["width"][kind]
         out.mask[:, :count] = ~hit
 
     def _clear_hits(
-        self, starts: np.ndarray, x: np.ndarray, y: np.ndarray, length: np.ndarray, width: np.ndarray
-    ) -> np.ndarray:
-        """``[R, n]`` vehicles inside a learned car's start clearance (the SUMO host's rule)."""
+        self, starts: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray | float, length: np.ndarray,
+        width: np.ndarray,
+    ) -> np.ndarray:  # fmt: skip
+        """``[R, n]`` vehicles (world centres ``x, y``, headings ``heading``) inside a learned
+        car's start clearance (the SUMO host's rule)."""
         c = self.config
         behind = c.start_clearance_behind
         h = starts[:, :, HEADING][:, :, None]
         cx = starts[:, :, X][:, :, None] - 0.5 * behind * np.cos(h)
         cy = starts[:, :, Y][:, :, None] - 0.5 * behind * np.sin(h)
         yy = np.broadcast_to(y, x.shape)
+        hb = np.broadcast_to(heading, x.shape)[:, None, :] if self._curved else np.zeros((1, 1, 1))
         hit = boxes_overlap(
-            cx, cy, h, x[:, None, :], yy[:, None, :], np.zeros((1, 1, 1)),
+            cx, cy, h, x[:, None, :], yy[:, None, :], hb,
             self.agent_half_length + c.start_clearance + 0.5 * behind, self.agent_half_width + c.start_clearance,
             0.5 * length[:, None, :], 0.5 * width[:, None, :],
         )  # fmt: skip
@@ -617,14 +663,19 @@ class BatchedTraffic(EntityProvider):
         px, pv, plane, key = self._px, self._pv, self._plane, self._key
         n = state.shape[1]
         cars = slice(m, m + n)
-        px[:, cars] = state[..., X]
-        np.multiply(state[..., V], np.cos(state[..., HEADING]), out=pv[:, cars])
-        car_lane = np.floor_divide(state[..., Y], c.lane_width)
+        if self._curved:  # road coordinates of the cars, their lane's length and the road's heading
+            road_s, across = self._frame.to_road(state[..., X], state[..., Y])
+            heading = state[..., HEADING] - self._frame.heading(road_s)
+        else:
+            road_s, across, heading = state[..., X], state[..., Y], state[..., HEADING]
+        np.multiply(state[..., V], np.cos(heading), out=pv[:, cars])
+        car_lane = np.floor_divide(across, c.lane_width)
         np.clip(car_lane, 0, lanes - 1, out=car_lane)
         np.copyto(car_lane, lanes, where=~moving)
         plane[:, cars] = car_lane
+        px[:, cars] = self._frame.lane_position(car_lane.astype(np.int64), road_s) if self._curved else road_s
         if self._footprint:
-            self._footprint_lanes(state, car_lane, m, n)
+            self._footprint_lanes(road_s, across, heading, car_lane, m, n)
         np.add(plane, self._group_base, out=key)
         key *= self._width
         key += px
@@ -673,9 +724,12 @@ class BatchedTraffic(EntityProvider):
         acc *= c.dt
         x += acc
         s[..., V] = v
-        s[..., X] = x
+        if self._curved:
+            s[..., X], s[..., Y], s[..., HEADING] = self._frame.lane_to_world(self.lane, x)
+        else:
+            s[..., X] = x
         # ---- exits
-        gone = x - hl > c.road_end
+        gone = x - hl > (self._lane_end[self.lane] if self._curved else c.road_end)
         gone &= mask
         if gone.any():
             self.stats["exited"] += int(np.count_nonzero(gone))
@@ -683,24 +737,28 @@ class BatchedTraffic(EntityProvider):
             self.lane[gone] = lanes
         self._arrivals(state, moving, out)
 
-    def _footprint_lanes(self, state: np.ndarray, car_lane: np.ndarray, m: int, n: int) -> None:
+    def _footprint_lanes(
+        self, road_s: np.ndarray, across: np.ndarray, heading: np.ndarray, car_lane: np.ndarray, m: int, n: int
+    ) -> None:
         """The learned cars' second pool entries: each car again, in the lane beside its
-        centre's that its footprint (a box of the world's car shape, at its heading) reaches
-        into, or absent (lane ``lanes``) when it lies in one lane."""
+        centre's that its footprint (a box of the world's car shape, at ``heading`` to the
+        road, centred at road ``road_s, across``) reaches into, or absent (lane ``lanes``)
+        when it lies in one lane."""
         c = self.config
-        heading = state[..., HEADING]
         reach = self.agent_half_length * np.abs(np.sin(heading))
         reach += self.agent_half_width * np.abs(np.cos(heading))
-        y = state[..., Y]
-        low = np.floor_divide(y - reach, c.lane_width)
-        high = np.floor_divide(y + reach, c.lane_width)
+        low = np.floor_divide(across - reach, c.lane_width)
+        high = np.floor_divide(across + reach, c.lane_width)
         np.clip(low, 0, c.lanes - 1, out=low)
         np.clip(high, 0, c.lanes - 1, out=high)
         other = np.where(low != car_lane, low, high)
         np.copyto(other, c.lanes, where=(other == car_lane) | (car_lane == c.lanes))
         second = slice(m + n, m + 2 * n)
         self._plane[:, second] = other
-        self._px[:, second] = self._px[:, m : m + n]
+        if self._curved:
+            self._px[:, second] = self._frame.lane_position(other.astype(np.int64), road_s)
+        else:
+            self._px[:, second] = self._px[:, m : m + n]
         self._pv[:, second] = self._pv[:, m : m + n]
 
     def _lane_changes(
@@ -775,6 +833,9 @@ class BatchedTraffic(EntityProvider):
         target = np.concatenate((lane, lane)) + d
         top = e * p - 1
         valid = (target >= 0) & (target < lanes)
+        if self._curved:  # the same road s (the same angle on the arc) in the target lane's length
+            frame = self._frame
+            x2 = frame.lane_position(np.clip(target, 0, lanes - 1), frame.road_position(target - d, x2))
         base = (ce2 * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
         idx = np.searchsorted(flat_key, base + (x2 - self._key_offset))
         ahead = np.minimum(idx, top)
@@ -822,7 +883,10 @@ class BatchedTraffic(EntityProvider):
         k = order_go[first]
         rows, slots = ce[k], cm[k]
         self.lane[rows, slots] = best_lane[k]
-        out.state[rows, slots, Y] = (best_lane[k] + 0.5) * c.lane_width
+        if self._curved:  # the world position is written after the integration
+            self.x[rows, slots] = x2[np.where(go_left[k], k + count, k)]
+        else:
+            out.state[rows, slots, Y] = (best_lane[k] + 0.5) * c.lane_width
         acc[rows, slots] = best_acc[k]
         # a changer behind the target lane's last road user becomes its last (for the arrivals)
         tail = self._tail[rows, best_lane[k]]
@@ -852,7 +916,8 @@ class BatchedTraffic(EntityProvider):
         tail = self._tail[due_e, due_l]
         last_rear = self._px_flat[tail] - self._phl_flat[tail]  # the phantom: far ahead
         last_v = self._pv_flat[tail]
-        gap = last_rear - (c.road_start + length)
+        start = self._lane_start[due_l]
+        gap = last_rear - (start + length)
         p = {name: t[name][kind] for name in ("accel", "time_headway", "min_gap", "delta", "inv_two_sqrt_ab",
                                                "emergency_decel")}  # fmt: skip
         p["inv_v0"] = 1.0 / v0
@@ -870,15 +935,18 @@ class BatchedTraffic(EntityProvider):
             ie, il, islot, ik = due_e[insert], due_l[insert], slot[insert], kind[insert]
             self._set_vehicles(ie, islot, ik, factor[insert])
             self.lane[ie, islot] = il
-            self.x[ie, islot] = c.road_start + 0.5 * length[insert]
+            centre = start[insert] + 0.5 * length[insert]
+            self.x[ie, islot] = centre
             self.v[ie, islot] = v0[insert]
             self.hl[ie, islot] = 0.5 * length[insert]
             new = out.state[ie, islot]
-            new[:, X] = c.road_start + 0.5 * length[insert]
+            new[:, X] = centre
             new[:, Y] = (il + 0.5) * c.lane_width
             new[:, V] = v0[insert]
             new[:, 3] = 0.0
             new[:, HEADING] = 0.0
+            if self._curved:
+                new[:, X], new[:, Y], new[:, HEADING] = self._frame.lane_to_world(il, centre)
             out.state[ie, islot] = new
             out.half_length[ie, islot] = 0.5 * length[insert]
             out.half_width[ie, islot] = 0.5 * t["width"][ik]
