@@ -161,7 +161,9 @@ def check_curvature(curvature: float, arc_length: float, road_width: float, wher
     """A curvature's rules, as a :class:`RoadFrameError` naming ``where``: finite,
     ``|curvature| * arc_length <= pi`` and ``|curvature| * road_width <= 0.5``."""
     if isinstance(curvature, bool) or not isinstance(curvature, (int, float)) or not math.isfinite(curvature):
-        raise RoadFrameError(f"config field '{where}' = {curvature!r} must be a finite number (1 / radius; 0: straight)")
+        raise RoadFrameError(
+            f"config field '{where}' = {curvature!r} must be a finite number (1 / radius; 0: straight)"
+        )
     if abs(curvature) * arc_length > MAX_BEND + 1e-12:
         raise RoadFrameError(
             f"config field '{where}' = {curvature:g} bends the road through {abs(curvature) * arc_length:.3g} rad; "
