@@ -14,9 +14,13 @@ Two conditions: ``alone`` (the learned cars are absent after the start clearance
 starts on both sides for the same seed, until they leave the course; statistics over the
 steps in which the episode runs). Density is vehicles on the whole road (upstream, course,
 downstream) per km and lane, averaged over steps; speed is the mean over vehicle-steps.
+``--curvature K`` bends the course into an arc on both sides (the scenario file's
+``road.curvature``: SUMO's edge shape, the batched traffic's road frame); the density's
+length stays the road's along its bottom edge (upstream + course + downstream) on both.
 
     .venv/bin/python benchmarks/traffic_match.py                    # the docs/traffic.md table
     .venv/bin/python benchmarks/traffic_match.py --episodes 5 --levels medium
+    .venv/bin/python benchmarks/traffic_match.py --scenario C2-fixed --curvature 0.08
 """
 
 from __future__ import annotations
@@ -113,10 +117,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=20, help="SUMO episodes per level")
     parser.add_argument("--envs", type=int, default=256, help="batched envs per level")
     parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--curvature", type=float, default=0.0, help="bend the course (1 / radius; 0: straight)")
     args = parser.parse_args(argv)
-    sf = load_scenario(args.scenario)
+    sf = load_scenario(args.scenario, {"curvature": args.curvature} if args.curvature else None)
     levels = args.levels or [name for name in sf.level_names if any(sf.per_lane(sf.level(name).density))]
     print(f"scenario {sf.name}: road {sf.road_end - sf.road_start:g} units x {sf.lane_change.lanes} lanes, "
+          f"curvature {sf.lane_change.curvature:g}, "
           f"{args.steps} steps; SUMO {args.episodes} episodes, batched {args.envs} envs")  # fmt: skip
     print("| level | nominal veh/km/lane | condition | SUMO veh/km/lane | batched veh/km/lane | "
           "SUMO mean speed m/s | batched mean speed m/s |")  # fmt: skip

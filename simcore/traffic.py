@@ -1,10 +1,19 @@
 """Batched background traffic: an entity provider that drives every vehicle of every env with numpy.
 
-:class:`BatchedTraffic` is an :class:`~simcore.entities.EntityProvider` for a straight road
-of ``lanes`` lanes along +x (lane ``l`` has its centre at ``y = (l + 0.5) * lane_width``),
-from ``road_start`` to ``road_end`` (paper units; the learned cars' course lies inside).
-Every step it advances all ``E x M`` vehicle slots at once, with no Python loop over envs
-or vehicles:
+:class:`BatchedTraffic` is an :class:`~simcore.entities.EntityProvider` for a multi-lane
+road of ``lanes`` lanes from ``road_start`` to ``road_end`` (paper units; the learned cars'
+course lies inside). On a straight road (``curvature = 0``) it runs along +x and lane ``l``
+has its centre at ``y = (l + 0.5) * lane_width``. A curved road (``curvature != 0``, the arc
+over road ``s`` in ``[0, arc_length]``) is SUMO's: a straight approach along +x, the arc,
+and a straight exit along its end tangent (:class:`simcore.road_frame.RoadFrame`); every
+position below ("x") is then the vehicle's lane's own arc length (``l = s`` before the arc,
+``g = 1 - curvature d`` of it per unit of ``s`` on it), so gaps, speeds, the inflow, the exit
+and the start density are real lengths along each lane, the learned cars enter at their
+lane's ``l`` of their road ``s`` with their speed along the road, MOBIL compares lanes at the
+same ``s`` (the same angle), the narrowings' ``x_from, x_to`` are road ``s``, and each step
+writes every vehicle's world ``x, y`` and the road's heading into the entity batch (the
+straight road skips all of it, bit for bit). Every step it advances all ``E x M`` vehicle
+slots at once, with no Python loop over envs or vehicles:
 
 * **car following**: the Intelligent Driver Model (Treiber, Hennecke and Helbing 2000),
   ``acc = a [1 - (v / v0)^delta - (s* / s)^2]``, ``s* = s0 + max(0, v T + v dv / (2 sqrt(a b)))``,
@@ -35,7 +44,7 @@ or vehicles:
   last road user of the lane (SUMO's ``departSpeed="desired"`` insertion check, in the
   IDM's terms); otherwise it waits, and is dropped after ``max_depart_delay``. A vehicle
   whose rear passes ``road_end`` leaves, and its slot is reused.
-* **episode start**: ``round(density * road length)`` vehicles per lane (as the SUMO routes
+* **episode start**: ``round(density * lane length)`` vehicles per lane (as the SUMO routes
   of the same level) at random positions with at least each vehicle's ``min_gap`` between
   neighbours (uniform order statistics over the free length), at their desired speed;
   then the vehicles within ``start_clearance`` of a learned car, or ``start_clearance_behind``
@@ -47,7 +56,7 @@ or vehicles:
   brakes towards it, and the obstacle's growing braking term is MOBIL's incentive to merge.
   A change into a lane closed beside the vehicle's footprint is not allowed, a lane closed
   at the road's start gets no inflow, and the start population leaves out the vehicles
-  placed on a closed stretch. A lane's ``density`` is per length of the whole road, so a
+  placed on a closed stretch. A lane's ``density`` is per length of the whole lane, so a
   lane closed over part of it starts with proportionally fewer vehicles.
 * **vehicle types**: drawn by ``share``; each vehicle's desired speed is
   ``min(max_speed, speed_limit * f)`` with a speed factor ``f ~ N(speed_factor, speed_dev)``
@@ -297,7 +306,7 @@ def _idm(
 
 
 class BatchedTraffic(EntityProvider):
-    """Background traffic of a straight multi-lane road for every env (module docstring).
+    """Background traffic of a straight or curved multi-lane road for every env (module docstring).
 
     Args:
         config: the validated parameters (world units).
