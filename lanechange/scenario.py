@@ -63,13 +63,16 @@ the road; the world stays Cartesian, so the kinematics, the collisions between c
 observations are the straight road's, and the course is the annular sector between the
 edges and the two radial ends (:attr:`simcore.scenario.Scenario.course_arc`, an exact test).
 Rules (named errors): ``|curvature| * road_length <= pi`` (at most a half circle) and
-``|curvature| * lanes * lane_width <= 0.5``; a curved road does not yet take a lane drop.
-highway-env draws it with ``CircularLane`` and SUMO with the arc as the edge's shape
-(straight approach and exit). The batched background traffic drives the same road (the
-straight upstream approach, the course's arc, the straight exit along its end tangent;
+``|curvature| * lanes * lane_width <= 0.5``. A lane drop bends with the road: each dropped
+stretch becomes an annular sector off the road (:attr:`simcore.scenario.Scenario.off_road_arcs`,
+:func:`lanechange.road_shape.road_sector`). highway-env draws it with ``CircularLane`` (one
+per segment and lane) and SUMO with the arc as the edges' shapes (straight approach and
+exit). The batched background traffic drives the same road (the straight upstream
+approach, the course's arc, the straight exit along its end tangent;
 :mod:`simcore.road_frame`): each vehicle drives in its own lane's arc length, so gaps,
 speeds, the inflow, the exit and the start density are real distances along each lane
-(an inner lane, shorter, starts with fewer vehicles), and it heads along the road.
+(an inner lane, shorter, starts with fewer vehicles), it heads along the road, and a lane
+drop's end is at its road s on every lane.
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
@@ -106,7 +109,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_to_world
+from lanechange.road_shape import check_curvature, course_arc, course_bounds, road_sector, road_to_world
 from lanechange.segments import RoadSegment, check_segments, lanes_between, narrowings, off_road_areas
 from simcore.config import bounded, choice, nested
 from simcore.geometry import ShapeConfig
@@ -273,11 +276,6 @@ class LaneChangeConfig:
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
         check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
-        if self.curvature != 0.0 and self.has_lane_drop:
-            raise ValueError(
-                f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take "
-                "a lane drop (segments) yet; curve a straight road of one lane count"
-            )
         if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
             raise ValueError(
                 "config field 'LaneChangeConfig.segments' applies to the fixed-start variants "
@@ -406,12 +404,15 @@ class LaneChangeScenario(Scenario):
         lanes = np.arange(config.goal_lanes)  # the solo stage's goals: every lane open at the goal x
         goals_x, goals_y, _ = road_to_world(np.full(len(lanes), goal_x), config.lane_centre(lanes), config.curvature)
         goal_set = np.stack([goals_x, goals_y], axis=1)
+        dropped = off_road_areas(config.road_segments, config.lanes, config.lane_width)  # road coordinates
+        curved = config.curvature != 0.0
         return cls(
             name=config.variant,
             agent_names=config.agent_names,
             bounds=course_bounds(config.curvature, config.road_length, config.road_width),
-            off_road=off_road_areas(config.road_segments, config.lanes, config.lane_width),
+            off_road=() if curved else dropped,
             course_arc=course_arc(config.curvature, config.road_length, config.road_width),
+            off_road_arcs=tuple(road_sector(config.curvature, area) for area in dropped) if curved else (),
             goal_set=goal_set,
             config=config,
             observation_radius=config.observation_radius,

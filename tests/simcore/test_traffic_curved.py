@@ -56,16 +56,16 @@ def check_on_lanes(provider: BatchedTraffic, out: EntityBatch) -> None:
     two vehicles of a lane overlapping (world boxes)."""
     c, frame = provider.config, provider._frame
     mask = out.mask
-    radius = 1.0 / c.curvature
+    radius, arc = 1.0 / c.curvature, c.arc_length
     s = road_s(provider)[mask]
     d = frame.lane_centre(provider.lane[mask])
     x, y, heading = out.state[..., X][mask], out.state[..., Y][mask], out.state[..., HEADING][mask]
-    on_arc, before, past = (s >= 0.0) & (s <= ARC), s < 0.0, s > ARC
+    on_arc, before, past = (s >= 0.0) & (s <= arc), s < 0.0, s > arc
     np.testing.assert_allclose(np.hypot(x, y - radius)[on_arc], np.abs(radius - d[on_arc]), rtol=0, atol=1e-9)
     np.testing.assert_allclose(heading[on_arc], s[on_arc] * c.curvature, rtol=0, atol=1e-12)
     np.testing.assert_allclose(y[before], d[before], rtol=0, atol=1e-9)
     assert np.all(heading[before] == 0.0)
-    end = c.curvature * ARC
+    end = c.curvature * arc
     ex, ey = radius * np.sin(end), radius * (1.0 - np.cos(end))  # the bottom edge's end
     across = (y[past] - ey) * np.cos(end) - (x[past] - ex) * np.sin(end)  # off the end tangent line
     np.testing.assert_allclose(across, d[past], rtol=0, atol=1e-9)
@@ -197,6 +197,23 @@ def test_a_lane_ending_on_the_arc_stops_its_vehicles_at_the_end_and_keeps_its_st
         assert not (out.mask & (provider.lane == 1) & (provider.x + provider.hl > end)).any()
         provider.step(state, moving, out)
     assert provider.stats["lane_changes"] > 0 and provider.stats["exited"] > 0
+
+
+@pytest.mark.parametrize("curvature", [0.1, -0.1])
+def test_the_curved_merge_keeps_its_traffic_off_the_ended_lane(curvature: float) -> None:
+    env = lanechange.batched_env("merge", 32, seed=2, traffic="medium", curvature=curvature)
+    env.reset(seed=2)
+    traffic = env.provider
+    assert isinstance(traffic, BatchedTraffic) and traffic.config.narrowings == ((6.0, np.inf, 3),)
+    end = traffic._frame.lane_position(np.array(3), np.array(6.0))  # the top lane's end, in its own length
+    ended = 0
+    for _ in range(400):
+        env.step(np.zeros((32, env.num_agents, 2)))
+        top = env.entities.mask & (traffic.lane == 3)
+        assert not (top & (traffic.x + traffic.hl > end)).any()
+        ended += np.count_nonzero(top)
+        check_on_lanes(traffic, env.entities)
+    assert ended > 0 and traffic.stats["lane_changes"] > 0 and traffic.stats["exited"] > 0
 
 
 @pytest.mark.parametrize(
