@@ -343,16 +343,17 @@ class BatchedTraffic(EntityProvider):
         self._lane_counts = np.array(config.lane_counts, dtype=np.int64)
         self._inflow = np.array(config.lane_inflow, dtype=np.float64)
         self._narrow = bool(config.narrowings)
-        # the road frame: positions along a lane are its own length (road s on a straight road)
-        self._frame = config.frame
-        self._curved = self._frame.curved
+        # the road frame (public, :mod:`simcore.road_frame`): positions along a lane are its own
+        # length (road s on a straight road)
+        self.frame = config.frame
+        self._curved = self.frame.curved
         every_lane = np.arange(config.lanes + 1)  # the last: an empty slot's
-        self._lane_start = self._frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_start))
-        self._lane_end = self._frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_end))
+        self._lane_start = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_start))
+        self._lane_end = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_end))
         self._wall_from, self._wall_to = self._closed_stretches(config)
         if self._curved:
-            self._wall_from = self._frame.lane_position(every_lane[:, None], self._wall_from)
-            self._wall_to = self._frame.lane_position(every_lane[:, None], self._wall_to)
+            self._wall_from = self.frame.lane_position(every_lane[:, None], self._wall_from)
+            self._wall_to = self.frame.lane_position(every_lane[:, None], self._wall_to)
         if self._narrow:  # a lane closed at the road's start has no inflow
             lanes = np.arange(config.lanes)
             start = self._lane_start[:-1]
@@ -536,7 +537,7 @@ class BatchedTraffic(EntityProvider):
         slots. No free slot raises :class:`~simcore.entities.EntityError`."""
         road_s = np.atleast_1d(np.asarray(x, dtype=np.float64))
         lane = np.broadcast_to(np.asarray(lane, dtype=np.int64), road_s.shape)
-        x = self._frame.lane_position(lane, road_s) if self._curved else road_s
+        x = self.frame.lane_position(lane, road_s) if self._curved else road_s
         if self._num_envs == 0:
             raise EntityError("place vehicles after the world's reset (the provider allocates there)")
         if np.any((lane < 0) | (lane >= self.config.lanes)) or not 0 <= kind < len(self._cum_share):
@@ -567,7 +568,7 @@ class BatchedTraffic(EntityProvider):
         out.state[env, slots, Y] = (lane + 0.5) * self.config.lane_width
         if self._curved:
             out.state[env, slots, X], out.state[env, slots, Y], out.state[env, slots, HEADING] = (
-                self._frame.lane_to_world(lane, x)
+                self.frame.lane_to_world(lane, x)
             )
         out.state[env, slots, V] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
         out.half_length[env, slots] = 0.5 * t["length"][kinds]
@@ -615,7 +616,7 @@ class BatchedTraffic(EntityProvider):
         heading: np.ndarray | float = 0.0
         world_x = x
         if self._curved:
-            world_x, y, heading = self._frame.lane_to_world(np.broadcast_to(lane_of, x.shape), x)
+            world_x, y, heading = self.frame.lane_to_world(np.broadcast_to(lane_of, x.shape), x)
         hit = self._clear_hits(starts, world_x, y, heading, length, t["width"][kind])
         if self._narrow:
             hit |= self._closed_at(np.broadcast_to(lane_of, x.shape), rear, rear + length)
@@ -673,8 +674,8 @@ class BatchedTraffic(EntityProvider):
         n = state.shape[1]
         cars = slice(m, m + n)
         if self._curved:  # road coordinates of the cars, their lane's length and the road's heading
-            road_s, across = self._frame.to_road(state[..., X], state[..., Y])
-            heading = state[..., HEADING] - self._frame.heading(road_s)
+            road_s, across = self.frame.to_road(state[..., X], state[..., Y])
+            heading = state[..., HEADING] - self.frame.heading(road_s)
         else:
             road_s, across, heading = state[..., X], state[..., Y], state[..., HEADING]
         np.multiply(state[..., V], np.cos(heading), out=pv[:, cars])
@@ -682,7 +683,7 @@ class BatchedTraffic(EntityProvider):
         np.clip(car_lane, 0, lanes - 1, out=car_lane)
         np.copyto(car_lane, lanes, where=~moving)
         plane[:, cars] = car_lane
-        px[:, cars] = self._frame.lane_position(car_lane.astype(np.int64), road_s) if self._curved else road_s
+        px[:, cars] = self.frame.lane_position(car_lane.astype(np.int64), road_s) if self._curved else road_s
         if self._footprint:
             self._footprint_lanes(road_s, across, heading, car_lane, m, n)
         np.add(plane, self._group_base, out=key)
@@ -734,7 +735,7 @@ class BatchedTraffic(EntityProvider):
         x += acc
         s[..., V] = v
         if self._curved:
-            s[..., X], s[..., Y], s[..., HEADING] = self._frame.lane_to_world(self.lane, x)
+            s[..., X], s[..., Y], s[..., HEADING] = self.frame.lane_to_world(self.lane, x)
         else:
             s[..., X] = x
         # ---- exits
@@ -765,7 +766,7 @@ class BatchedTraffic(EntityProvider):
         second = slice(m + n, m + 2 * n)
         self._plane[:, second] = other
         if self._curved:
-            self._px[:, second] = self._frame.lane_position(other.astype(np.int64), road_s)
+            self._px[:, second] = self.frame.lane_position(other.astype(np.int64), road_s)
         else:
             self._px[:, second] = self._px[:, m : m + n]
         self._pv[:, second] = self._pv[:, m : m + n]
@@ -843,7 +844,7 @@ class BatchedTraffic(EntityProvider):
         top = e * p - 1
         valid = (target >= 0) & (target < lanes)
         if self._curved:  # the same road s (the same angle on the arc) in the target lane's length
-            frame = self._frame
+            frame = self.frame
             x2 = frame.lane_position(np.clip(target, 0, lanes - 1), frame.road_position(target - d, x2))
         base = (ce2 * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
         idx = np.searchsorted(flat_key, base + (x2 - self._key_offset))
@@ -955,7 +956,7 @@ class BatchedTraffic(EntityProvider):
             new[:, 3] = 0.0
             new[:, HEADING] = 0.0
             if self._curved:
-                new[:, X], new[:, Y], new[:, HEADING] = self._frame.lane_to_world(il, centre)
+                new[:, X], new[:, Y], new[:, HEADING] = self.frame.lane_to_world(il, centre)
             out.state[ie, islot] = new
             out.half_length[ie, islot] = 0.5 * length[insert]
             out.half_width[ie, islot] = 0.5 * t["width"][ik]

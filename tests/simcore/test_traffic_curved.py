@@ -48,13 +48,13 @@ def cars_away(envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
 
 def road_s(provider: BatchedTraffic) -> np.ndarray:
     """Each slot's road s, from its lane length."""
-    return provider._frame.road_position(provider.lane, provider.x)
+    return provider.frame.road_position(provider.lane, provider.x)
 
 
 def check_on_lanes(provider: BatchedTraffic, out: EntityBatch) -> None:
     """Every vehicle's world centre on its lane's centre line, heading along the road, and no
     two vehicles of a lane overlapping (world boxes)."""
-    c, frame = provider.config, provider._frame
+    c, frame = provider.config, provider.frame
     mask = out.mask
     radius, arc = 1.0 / c.curvature, c.arc_length
     s = road_s(provider)[mask]
@@ -137,7 +137,7 @@ def test_lane_changes_keep_the_road_s() -> None:
         provider.step(state, moving, out)
         changed = before_mask & out.mask & (provider.lane != before_lane) & (before_s < config.road_end - 1.0)
         # where it was this step, in the new lane: back by this step's travel
-        back = provider._frame.road_position(provider.lane, provider.x - provider.v * config.dt)
+        back = provider.frame.road_position(provider.lane, provider.x - provider.v * config.dt)
         np.testing.assert_allclose(back[changed], before_s[changed], rtol=0, atol=1e-9)
         changes += int(changed.sum())
         on_arc += int((changed & (before_s > 0.0) & (before_s < ARC)).sum())
@@ -178,7 +178,7 @@ def test_a_lane_ending_on_the_arc_stops_its_vehicles_at_the_end_and_keeps_its_st
                            vehicle_types=(CAR, PARKED), capacity=20, lane_change_interval=0.1,
                            narrowings=((end_s, np.inf, 1),))  # fmt: skip
     provider, out = standalone(config)
-    frame = provider._frame
+    frame = provider.frame
     provider.place(out, 0, np.arange(-5.0, 20.0, 1.6), 0, speed=0.0, kind=1)  # lane 0: a parked column
     (car,) = provider.place(out, 0, [-10.0], [1], speed=[1.5])
     state, moving = cars_away()
@@ -199,13 +199,34 @@ def test_a_lane_ending_on_the_arc_stops_its_vehicles_at_the_end_and_keeps_its_st
     assert provider.stats["lane_changes"] > 0 and provider.stats["exited"] > 0
 
 
+@pytest.mark.parametrize("rule", ["footprint", "centre"])
+def test_a_car_across_a_lane_line_on_the_arc_leads_in_both_lanes_with_footprint_lanes(rule: str) -> None:
+    # centre in lane 1, 0.05 above the lane line, heading along the road: its half width 0.15
+    # reaches into lane 0, where a follower stops behind it only with footprint lanes
+    config = TrafficConfig(lanes=2, road_start=-20.0, road_end=60.0, curvature=0.2, arc_length=ARC,
+                           vehicle_types=(CAR,), capacity=2, lane_change=False, learned_car_lanes=rule)  # fmt: skip
+    provider, out = standalone(config)
+    provider.place(out, 0, [-15.0], [0], speed=[1.0])
+    state, moving = cars_away()
+    state[0, 0, X], state[0, 0, Y], state[0, 0, HEADING] = config.frame.to_world(np.array(8.0), np.array(1.05))
+    moving[0, 0] = True
+    for _ in range(1500):
+        provider.step(state, moving, out)
+    if rule == "footprint":  # stopped before the car's rear, in lane 0's own length
+        rear = provider.frame.lane_position(np.array(0), np.array(8.0)) - provider.agent_half_length
+        front = provider.x[0, 0] + provider.hl[0, 0]
+        assert provider.v[0, 0] < 1e-3 and 0.0 < rear - front < 2.0 * CAR.min_gap  # drove up to it
+    else:
+        assert road_s(provider)[0, 0] > 30.0  # drove on past it
+
+
 @pytest.mark.parametrize("curvature", [0.1, -0.1])
 def test_the_curved_merge_keeps_its_traffic_off_the_ended_lane(curvature: float) -> None:
     env = lanechange.batched_env("merge", 32, seed=2, traffic="medium", curvature=curvature)
     env.reset(seed=2)
     traffic = env.provider
     assert isinstance(traffic, BatchedTraffic) and traffic.config.narrowings == ((6.0, np.inf, 3),)
-    end = traffic._frame.lane_position(np.array(3), np.array(6.0))  # the top lane's end, in its own length
+    end = traffic.frame.lane_position(np.array(3), np.array(6.0))  # the top lane's end, in its own length
     ended = 0
     for _ in range(400):
         env.step(np.zeros((32, env.num_agents, 2)))
