@@ -564,12 +564,7 @@ class BatchedTraffic(EntityProvider):
         self.v[env, slots] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
         self.hl[env, slots] = 0.5 * t["length"][kinds]
         out.state[env, slots] = 0.0
-        out.state[env, slots, X] = x
-        out.state[env, slots, Y] = (lane + 0.5) * self.config.lane_width
-        if self._curved:
-            out.state[env, slots, X], out.state[env, slots, Y], out.state[env, slots, HEADING] = (
-                self.frame.lane_to_world(lane, x)
-            )
+        out.state[env, slots, X], out.state[env, slots, Y], out.state[env, slots, HEADING] = self._to_world(lane, x)
         out.state[env, slots, V] = v0 if speed is None else np.broadcast_to(np.asarray(speed, float), x.shape)
         out.half_length[env, slots] = 0.5 * t["length"][kinds]
         out.half_width[env, slots] = 0.5 * t["width"][kinds]
@@ -612,11 +607,7 @@ class BatchedTraffic(EntityProvider):
         span = self._lane_end[lane_of] - lane_start
         rear = lane_start + u * (span - lane_sum[:, lane_of]) + (before - start_cum)
         x = rear + 0.5 * length
-        y: np.ndarray = (lane_of + 0.5) * c.lane_width
-        heading: np.ndarray | float = 0.0
-        world_x = x
-        if self._curved:
-            world_x, y, heading = self.frame.lane_to_world(np.broadcast_to(lane_of, x.shape), x)
+        world_x, y, heading = self._to_world(np.broadcast_to(lane_of, x.shape), x)
         hit = self._clear_hits(starts, world_x, y, heading, length, t["width"][kind])
         if self._narrow:
             hit |= self._closed_at(np.broadcast_to(lane_of, x.shape), rear, rear + length)
@@ -640,6 +631,13 @@ class BatchedTraffic(EntityProvider):
         out.half_width[:, :count] = 0.5 * t["width"][kind]
         out.mask[:, :count] = ~hit
 
+    def _to_world(self, lane: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | float]:
+        """World ``x, y`` and heading of lane positions ``x`` in lanes ``lane`` (on a straight
+        road: ``x``, the lane's centre and 0)."""
+        if self._curved:
+            return self.frame.lane_to_world(lane, x)
+        return x, (lane + 0.5) * self.config.lane_width, 0.0
+
     def _clear_hits(
         self, starts: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray | float, length: np.ndarray,
         width: np.ndarray,
@@ -652,7 +650,7 @@ class BatchedTraffic(EntityProvider):
         cx = starts[:, :, X][:, :, None] - 0.5 * behind * np.cos(h)
         cy = starts[:, :, Y][:, :, None] - 0.5 * behind * np.sin(h)
         yy = np.broadcast_to(y, x.shape)
-        hb = np.broadcast_to(heading, x.shape)[:, None, :] if self._curved else np.zeros((1, 1, 1))
+        hb = np.broadcast_to(heading, x.shape)[:, None, :]
         hit = boxes_overlap(
             cx, cy, h, x[:, None, :], yy[:, None, :], hb,
             self.agent_half_length + c.start_clearance + 0.5 * behind, self.agent_half_width + c.start_clearance,
@@ -950,13 +948,9 @@ class BatchedTraffic(EntityProvider):
             self.v[ie, islot] = v0[insert]
             self.hl[ie, islot] = 0.5 * length[insert]
             new = out.state[ie, islot]
-            new[:, X] = centre
-            new[:, Y] = (il + 0.5) * c.lane_width
+            new[:, X], new[:, Y], new[:, HEADING] = self._to_world(il, centre)
             new[:, V] = v0[insert]
             new[:, 3] = 0.0
-            new[:, HEADING] = 0.0
-            if self._curved:
-                new[:, X], new[:, Y], new[:, HEADING] = self.frame.lane_to_world(il, centre)
             out.state[ie, islot] = new
             out.half_length[ie, islot] = 0.5 * length[insert]
             out.half_width[ie, islot] = 0.5 * t["width"][ik]
