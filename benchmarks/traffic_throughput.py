@@ -9,7 +9,9 @@ random actions from a pre-generated pool of 64 steps):
 * ``medium, observed K=4 r=4``: ``observe_traffic=True, num_observed_others=4,
   observation_radius=4.0`` (the cars see their 4 nearest road users within 4 units);
 * ``static 20 entities, observed K=4``: 20 scripted constant-velocity entities, the world's
-  own entity cost (collisions and the pooled observation) without a traffic model.
+  own entity cost (collisions and the pooled observation) without a traffic model;
+* with ``--curvature K``, also ``medium, unobserved, curvature K``: the medium traffic on the
+  course bent into an arc (the road frame's conversions, ``simcore/road_frame.py``).
 
 The configurations are stepped in alternating blocks of about ``--seconds`` CPU seconds
 each (so all see the same machine load), ``--repeats`` times; rates are env steps (one
@@ -18,6 +20,7 @@ with the ratio to the baseline of the same run. Threads are pinned to 1 before n
 
     .venv/bin/python benchmarks/traffic_throughput.py                 # docs/traffic.md
     .venv/bin/python benchmarks/traffic_throughput.py --num-envs 256 --repeats 3
+    .venv/bin/python benchmarks/traffic_throughput.py --curvature 0.08 --seconds 1 --repeats 3
 """
 
 from __future__ import annotations
@@ -67,9 +70,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=2.0)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--curvature", type=float, default=0.0, help="also the medium traffic on a curved road")
     args = parser.parse_args(argv)
     e = args.num_envs
     envs = {name: build(e, args.seed) for name, build in CONFIGS.items()}
+    if args.curvature:
+        envs[f"medium, unobserved, curvature {args.curvature:g}"] = lanechange.batched_env(
+            "C2", e, seed=args.seed, traffic="medium", curvature=args.curvature
+        )
     actions = np.random.default_rng(args.seed).uniform(-1.0, 1.0, (64, e, 2, 2))
     steps = {}
     for name, env in envs.items():
