@@ -56,6 +56,8 @@ class RoadFrame:
     lanes: int = 1
     _centre: np.ndarray = field(init=False, repr=False, compare=False)
     _scale: np.ndarray = field(init=False, repr=False, compare=False)
+    _radius: np.ndarray = field(init=False, repr=False, compare=False)  # signed, R g (R - d on the lanes)
+    _arc_end: np.ndarray = field(init=False, repr=False, compare=False)  # lane length at the arc's end
 
     def __post_init__(self) -> None:
         if isinstance(self.lanes, bool) or not isinstance(self.lanes, int) or self.lanes < 1:
@@ -74,6 +76,8 @@ class RoadFrame:
         scale[-1] = 1.0  # the empty slot's lane
         object.__setattr__(self, "_centre", centre)
         object.__setattr__(self, "_scale", scale)
+        object.__setattr__(self, "_radius", scale / self.curvature if self.curved else np.full_like(scale, np.inf))
+        object.__setattr__(self, "_arc_end", scale * self.arc_length)
 
     @property
     def curved(self) -> bool:
@@ -129,8 +133,22 @@ class RoadFrame:
         return x, y, heading
 
     def lane_to_world(self, lane: np.ndarray, ell: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World ``x, y, heading`` of the point at lane length ``ell`` on lane ``lane``'s centre."""
-        return self.to_world(self.road_position(lane, ell), self.lane_centre(lane))
+        """World ``x, y, heading`` of the point at lane length ``ell`` on lane ``lane``'s centre
+        (:meth:`to_world` of its road ``s`` and ``d``, in fewer operations: on the arc the
+        heading is ``l / (R - d)``, and off it the lane length runs on at 1 per unit of ``s``)."""
+        if not self.curved:
+            return self.to_world(self.road_position(lane, ell), self.lane_centre(lane))
+        on_arc = np.minimum(np.maximum(ell, 0.0), self._arc_end[lane])
+        radius = self._radius[lane]
+        heading = on_arc / radius
+        along = ell - on_arc
+        cos, sin = np.cos(heading), np.sin(heading)
+        x = radius * sin
+        x += along * cos
+        y = along * sin
+        y -= radius * cos
+        y += 1.0 / self.curvature
+        return x, y, heading
 
     def to_road(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Road ``s, d`` of world points ``x, y`` (the inverse of :meth:`to_world`)."""

@@ -37,6 +37,8 @@ def test_s_lane_length_and_world_round_trips_are_exact(curvature: float) -> None
     np.testing.assert_allclose(back_d, f.lane_centre(lane), rtol=0, atol=1e-12)
     np.testing.assert_allclose(f.lane_position(lane, back_s), ell, rtol=0, atol=1e-12)
     np.testing.assert_allclose(heading, f.heading(s), rtol=0, atol=1e-12)
+    direct = f.to_world(f.road_position(lane, ell), f.lane_centre(lane))  # lane_to_world's shortcut agrees
+    np.testing.assert_allclose(np.stack([x, y, heading]), np.stack(direct), rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("curvature", [0.08, -0.08])

@@ -69,7 +69,7 @@ def check_on_lanes(provider: BatchedTraffic, out: EntityBatch) -> None:
     ex, ey = radius * np.sin(end), radius * (1.0 - np.cos(end))  # the bottom edge's end
     across = (y[past] - ey) * np.cos(end) - (x[past] - ex) * np.sin(end)  # off the end tangent line
     np.testing.assert_allclose(across, d[past], rtol=0, atol=1e-9)
-    assert np.all(heading[past] == end)
+    np.testing.assert_allclose(heading[past], end, rtol=0, atol=1e-12)
     # no overlap between two vehicles of one lane (all pairs of slots of an env)
     st, hl, hw = out.state, out.half_length, out.half_width
     same = (provider.lane[:, :, None] == provider.lane[:, None, :]) & mask[:, :, None] & mask[:, None, :]
