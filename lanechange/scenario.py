@@ -65,9 +65,14 @@ edges and the two radial ends (:attr:`simcore.scenario.Scenario.course_arc`, an 
 Rules (named errors): ``|curvature| * road_length <= pi`` (at most a half circle) and
 ``|curvature| * lanes * lane_width <= 0.5``. A lane drop bends with the road: each dropped
 stretch becomes an annular sector off the road (:attr:`simcore.scenario.Scenario.off_road_arcs`,
-:func:`lanechange.road_shape.road_sector`); a curved road does not yet take the batched
-traffic. highway-env draws it with ``CircularLane`` (one per segment and lane) and SUMO with
-the arc as the edges' shapes (straight approach and exit).
+:func:`lanechange.road_shape.road_sector`). highway-env draws it with ``CircularLane`` (one
+per segment and lane) and SUMO with the arc as the edges' shapes (straight approach and
+exit). The batched background traffic drives the same road (the straight upstream
+approach, the course's arc, the straight exit along its end tangent;
+:mod:`simcore.road_frame`): each vehicle drives in its own lane's arc length, so gaps,
+speeds, the inflow, the exit and the start density are real distances along each lane
+(an inner lane, shorter, starts with fewer vehicles), it heads along the road, and a lane
+drop's end is at its road s on every lane.
 
 Why these goals: interaction is required when two cars must swap their lateral order
 (the one starting lower ends higher), since then their paths cross and, starting within
@@ -271,12 +276,6 @@ class LaneChangeConfig:
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
         check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
-        if self.curvature != 0.0 and self.traffic is not None:
-            what = "the batched traffic"
-            raise ValueError(
-                f"config field 'LaneChangeConfig.curvature' = {self.curvature:g}: a curved road does not take {what} "
-                "yet; curve a straight road of one lane count, without traffic"
-            )
         if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
             raise ValueError(
                 "config field 'LaneChangeConfig.segments' applies to the fixed-start variants "
@@ -494,6 +493,8 @@ def level_traffic_config(config: LaneChangeConfig, spec: TrafficSpec | None = No
         config.traffic, lane_width=config.lane_width, course_length=config.road_length, dt=config.kinematics.dt,
         capacity=config.traffic_capacity, observed=config.observe_traffic,
     )  # fmt: skip
+    if config.curvature != 0.0:  # the course's arc, with the straight approach before it and exit after it
+        model = dataclasses.replace(model, curvature=config.curvature, arc_length=config.road_length)
     if not config.has_lane_drop:
         return model
     return dataclasses.replace(model, narrowings=narrowings(config.road_segments, config.lanes))
