@@ -27,27 +27,14 @@ import math
 
 import numpy as np
 
-MAX_BEND = math.pi
-"""The largest angle a road may turn through over its length (a half circle)."""
-MAX_CURVATURE_WIDTH = 0.5
-"""The largest ``|curvature| * road width``: the inner edge's radius is at least the road's width."""
+from simcore.road_frame import check_curvature as check_road_frame_curvature
 
 
 def check_curvature(curvature: float, road_length: float, road_width: float, where: str) -> None:
     """The rules of a curvature, as named errors: finite, ``|curvature| * road_length <= pi``
-    and ``|curvature| * road_width <= 0.5``."""
-    if isinstance(curvature, bool) or not isinstance(curvature, (int, float)) or not math.isfinite(curvature):
-        raise ValueError(f"config field '{where}' = {curvature!r} must be a finite number (1 / radius; 0: straight)")
-    if abs(curvature) * road_length > MAX_BEND + 1e-12:
-        raise ValueError(
-            f"config field '{where}' = {curvature:g} bends the road through {abs(curvature) * road_length:.3g} rad; "
-            f"allowed |curvature| <= pi / road_length = {MAX_BEND / road_length:.4g} (at most a half circle)"
-        )
-    if abs(curvature) * road_width > MAX_CURVATURE_WIDTH + 1e-12:
-        raise ValueError(
-            f"config field '{where}' = {curvature:g} is too sharp for a road {road_width:g} wide; allowed "
-            f"|curvature| <= {MAX_CURVATURE_WIDTH} / road width = {MAX_CURVATURE_WIDTH / road_width:.4g}"
-        )
+    and ``|curvature| * road_width <= 0.5`` (:func:`simcore.road_frame.check_curvature`, the
+    traffic's road frame's own rules)."""
+    check_road_frame_curvature(curvature, road_length, road_width, where, length_name="road_length")
 
 
 def road_to_world(s: np.ndarray, d: np.ndarray, curvature: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

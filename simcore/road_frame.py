@@ -175,9 +175,12 @@ class RoadFrame:
         return s, d
 
 
-def check_curvature(curvature: float, arc_length: float, road_width: float, where: str) -> None:
+def check_curvature(
+    curvature: float, arc_length: float, road_width: float, where: str, length_name: str = "arc_length"
+) -> None:
     """A curvature's rules, as a :class:`RoadFrameError` naming ``where``: finite,
-    ``|curvature| * arc_length <= pi`` and ``|curvature| * road_width <= 0.5``."""
+    ``|curvature| * arc_length <= pi`` and ``|curvature| * road_width <= 0.5`` (the bend's
+    length named ``length_name`` in the message: the lane change's is ``road_length``)."""
     if isinstance(curvature, bool) or not isinstance(curvature, (int, float)) or not math.isfinite(curvature):
         raise RoadFrameError(
             f"config field '{where}' = {curvature!r} must be a finite number (1 / radius; 0: straight)"
@@ -185,7 +188,7 @@ def check_curvature(curvature: float, arc_length: float, road_width: float, wher
     if abs(curvature) * arc_length > MAX_BEND + 1e-12:
         raise RoadFrameError(
             f"config field '{where}' = {curvature:g} bends the road through {abs(curvature) * arc_length:.3g} rad; "
-            f"allowed |curvature| <= pi / arc_length = {MAX_BEND / arc_length:.4g} (at most a half circle)"
+            f"allowed |curvature| <= pi / {length_name} = {MAX_BEND / arc_length:.4g} (at most a half circle)"
         )
     if abs(curvature) * road_width > MAX_CURVATURE_WIDTH + 1e-12:
         raise RoadFrameError(
