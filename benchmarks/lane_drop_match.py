@@ -26,6 +26,7 @@ Both are sampled every step after ``--warmup`` steps, from the same snapshot ari
 
     .venv/bin/python benchmarks/lane_drop_match.py                       # the docs/traffic.md table
     .venv/bin/python benchmarks/lane_drop_match.py --levels medium --episodes 3
+    .venv/bin/python benchmarks/lane_drop_match.py --strategic-bias 0   # the lane end only an IDM obstacle
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402  (the thread settings must precede the numpy import)
+import dataclasses  # noqa: E402
 import tempfile  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
 
@@ -147,11 +149,14 @@ def sumo_side(sf: ScenarioFile, drop: Drop, level: str, episodes: int, steps: in
     return sums
 
 
-def batched_side(sf: ScenarioFile, drop: Drop, level: str, envs: int, steps: int, warmup: int) -> Sums:
+def batched_side(sf: ScenarioFile, drop: Drop, level: str, envs: int, steps: int, warmup: int,
+                 strategic_bias: float | None = None) -> Sums:  # fmt: skip
     world = sf.batched_env(envs, seed=0, traffic=level)
-    world.reset(seed=0)
     provider = world.provider
     assert isinstance(provider, BatchedTraffic)
+    if strategic_bias is not None:  # read at every step (validated by the config)
+        provider.config = dataclasses.replace(provider.config, strategic_bias=strategic_bias)
+    world.reset(seed=0)
     batch = world.entities
     nobody = np.zeros(world.active.shape, dtype=bool)
     sums = Sums(drop.lanes)
@@ -174,6 +179,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=400, help="steps per episode")
     parser.add_argument("--warmup", type=int, default=100, help="steps before sampling starts")
     parser.add_argument("--near", type=float, default=3.0, help="units before the lane's end that count as near")
+    parser.add_argument("--strategic-bias", type=float, default=None,
+                        help="the batched TrafficConfig.strategic_bias (default: its own; 0: no strategic changes)")
     args = parser.parse_args(argv)
     if not 0 <= args.warmup < args.steps:
         raise SystemExit(f"--warmup must be in [0, --steps) = [0, {args.steps}), got {args.warmup}")
@@ -188,7 +195,8 @@ def main(argv: list[str] | None = None) -> None:
     with tempfile.TemporaryDirectory() as cache:
         for level in levels:
             for side, sums in (("SUMO", sumo_side(sf, drop, level, args.episodes, args.steps, args.warmup, cache)),
-                               ("batched", batched_side(sf, drop, level, args.envs, args.steps, args.warmup))):
+                               ("batched", batched_side(sf, drop, level, args.envs, args.steps, args.warmup,
+                                                        args.strategic_bias))):
                 cells = figures(sums, drop, sf)
                 text = [f"{c:.1f}" for c in cells[:3]] + [f"{c:.2f}" for c in cells[3:8]] + [f"{cells[8]:.0f}"]
                 print(f"| {level} | {side} | " + " | ".join(text) + " |", flush=True)

@@ -175,6 +175,13 @@ class TrafficConfig:
         "centre", ("centre", "footprint"),
         doc="lanes where a learned car leads: every lane its footprint overlaps, or its centre's lane only",
     )
+    strategic_bias: float = bounded(
+        1.0, 0.0, None, doc="lane drops: MOBIL bias towards a lane that ends later (acceleration; 0: none)"
+    )
+    strategic_lookahead: float = bounded(
+        float("inf"), 0.0, None, lo_open=True, allow_inf=True,
+        doc="lane drops: how far ahead a lane's end makes its vehicles leave it (inf: anywhere on the road)",
+    )
     narrowings: tuple[tuple[float, float, int], ...] = ()
     """Lane drops: ``(x_from, x_to, open_lanes)``, over ``[x_from, x_to)`` only lanes ``0 ..
     open_lanes - 1`` exist (``x_from`` may be ``-inf``, ``x_to`` ``inf``: to the road's ends;
@@ -713,7 +720,7 @@ class BatchedTraffic(EntityProvider):
         gap -= x
         gap -= hl
         dv = v - self._pv_flat[li]
-        wall_led = None
+        walls = None
         if self._narrow:  # the start of a closed stretch ahead: a standing leader
             front = x + hl
             wall_gap = self._wall_ahead(self.lane, front)
@@ -721,9 +728,10 @@ class BatchedTraffic(EntityProvider):
             wall_led = wall_gap < gap
             np.copyto(gap, wall_gap, where=wall_led)
             np.copyto(dv, v, where=wall_led)
+            walls = wall_led, wall_gap
         acc = _idm(v, gap, dv, self.params, self._delta4)
         if c.lane_change and lanes > 1:
-            self._lane_changes(order, sg, gap, li, acc, mask, m, out, wall_led)
+            self._lane_changes(order, sg, gap, li, acc, mask, m, out, walls)
         # ---- integrate (Euler, as SUMO's default)
         acc *= c.dt
         v += acc
@@ -771,16 +779,26 @@ class BatchedTraffic(EntityProvider):
 
     def _lane_changes(
         self, order: np.ndarray, sg: np.ndarray, gap: np.ndarray, li: np.ndarray, acc: np.ndarray,
-        mask: np.ndarray, m: int, out: EntityBatch, wall_led: np.ndarray | None = None,
+        mask: np.ndarray, m: int, out: EntityBatch,
+        walls: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:  # fmt: skip
         """MOBIL for this step's candidates (a staggered 1 / interval of the slots); at most
         one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place.
-        ``wall_led`` (lane drops): the vehicles whose leader is the start of a closed stretch
-        (standing); the target lane's closed stretch leads the same way there. The new
-        follower's present acceleration leaves the walls out (MOBIL's politeness term)."""
+        ``walls`` (lane drops): the vehicles whose leader is the start of a closed stretch
+        (standing) and each vehicle's distance to its lane's next closed stretch; the target
+        lane's closed stretch leads the same way there. The new follower's present
+        acceleration leaves the walls out (MOBIL's politeness term). Strategic changes (as
+        SUMO's LC2013 leaves a lane that does not continue): a vehicle whose lane ends within
+        ``strategic_lookahead`` is a candidate every step, a change to a lane that ends later
+        gains ``strategic_bias`` (under MOBIL's safety criterion as every change), and no vehicle
+        changes to a lane that ends sooner than its own within the lookahead."""
         c = self.config
         lanes = c.lanes
         cand = mask & (self._phase == self.steps % self._check_every)
+        leaving = None
+        if walls is not None and c.strategic_bias > 0.0:
+            leaving = mask & (walls[1] < c.strategic_lookahead)
+            cand |= leaving
         ce, cm = np.nonzero(cand)
         if len(ce) == 0:
             return
@@ -819,6 +837,8 @@ class BatchedTraffic(EntityProvider):
         gain = held(ci) + rows[self.PARAMS.index("politeness"), ci] * np.where(fo_traffic, held(fi), 0.0)
         gain += rows[self.PARAMS.index("keep_right"), ci] * (lane > 0)
         keep = gain > rows[self.PARAMS.index("threshold"), ci]
+        if leaving is not None:
+            keep |= leaving[ce, cm]
         if not keep.any():
             return
         ce, cm = ce[keep], cm[keep]
@@ -830,7 +850,7 @@ class BatchedTraffic(EntityProvider):
         leader = li.ravel()[ci]
         gap_after = 2.0 * hl + lead_gap + (x - hl - fx[fo] - fhl[fo])
         f_speed = fv[fo]
-        leader_speed = fv[leader] if wall_led is None else np.where(wall_led.ravel()[ci], 0.0, fv[leader])
+        leader_speed = fv[leader] if walls is None else np.where(walls[0].ravel()[ci], 0.0, fv[leader])
         acc_fo_after = _idm(f_speed, gap_after, f_speed - leader_speed, self._gather_params(fi), self._delta4)
         old_term = np.where(fo_traffic, acc_fo_after - flat_acc[fi], 0.0)
         # both neighbour lanes in one pass: the first C entries look right (lane - 1), the next C left
@@ -855,6 +875,7 @@ class BatchedTraffic(EntityProvider):
         gap_front = fx[nl] - fhl[nl] - x2 - hl2
         gap_back = np.where(has_nf, x2 - hl2 - fx[nf] - fhl[nf], _NO_GAP)
         new_leader_speed = fv[nl]
+        incentive_bias = None
         if self._narrow:  # the target lane's closed stretch: no change into it, and it leads when nearer
             in_range = np.clip(target, 0, lanes - 1)
             valid &= ~self._closed_at(in_range, x2 - hl2, x2 + hl2)
@@ -862,6 +883,9 @@ class BatchedTraffic(EntityProvider):
             walled = wall_gap < gap_front
             gap_front = np.where(walled, wall_gap, gap_front)
             new_leader_speed = np.where(walled, 0.0, new_leader_speed)
+            if leaving is not None and walls is not None:
+                incentive_bias, sooner = self._strategic_terms(walls[1].ravel()[ci], wall_gap)
+                valid &= ~sooner
         acc_self = _idm(v2, gap_front, v2 - new_leader_speed, params2, self._delta4)
         nf_traffic = has_nf & (nf - ce2 * p < m)
         nparams = self._gather_params(np.where(nf_traffic, ce2 * m + (nf - ce2 * p), ci2))
@@ -875,6 +899,8 @@ class BatchedTraffic(EntityProvider):
         incentive = acc_self - np.concatenate((acc_now, acc_now))
         incentive += params2["politeness"] * (new_term + np.concatenate((old_term, old_term)))
         incentive -= params2["keep_right"] * d + params2["threshold"]
+        if incentive_bias is not None:
+            incentive += incentive_bias
         eligible = safe & (incentive > 0.0)
         incentive[~eligible] = -np.inf
         right, left = incentive[:count], incentive[count:]
@@ -902,6 +928,18 @@ class BatchedTraffic(EntityProvider):
         behind = (tail == self._phantom) | (rear < fx[tail] - fhl[tail])
         self._tail[rows[behind], best_lane[k][behind]] = me[k][behind]
         self.stats["lane_changes"] += len(k)
+
+    def _strategic_terms(self, own_wall: np.ndarray, target_wall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The strategic part of each (candidate, target lane) pair (``_lane_changes``; the
+        candidates' distances to their own lane's end, then the targets' for the right and the
+        left lanes), where the sooner of the two ends lies within ``strategic_lookahead``: the
+        incentive bias, ``strategic_bias`` towards a lane that ends later (else 0), and whether
+        the target lane ends sooner (the change is not made, as SUMO keeps to the lanes that
+        continue)."""
+        c = self.config
+        own = np.concatenate((own_wall, own_wall))
+        near = np.minimum(own, target_wall) < c.strategic_lookahead
+        return np.where(near & (target_wall > own), c.strategic_bias, 0.0), near & (target_wall < own)
 
     def _gather_params(self, flat_slots: np.ndarray) -> dict[str, np.ndarray]:
         """Every parameter of the slots ``flat_slots`` (indices into the flattened ``[E, M]``), in one gather."""

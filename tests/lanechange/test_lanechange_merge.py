@@ -150,6 +150,17 @@ def test_bad_segments_are_named_errors(overrides: dict[str, object], message: st
     assert message in str(caught.value)
 
 
+def _assert_no_overlaps_in_a_lane(traffic: object, mask: np.ndarray) -> None:
+    """No two vehicles of one lane overlap (bumper to bumper along x, a straight road)."""
+    lane = np.where(mask, traffic.lane, traffic.config.lanes)
+    key = np.where(mask, traffic.x, np.inf)
+    order = np.lexsort((key, lane), axis=-1)
+    x, hl, lane = (np.take_along_axis(a, order, axis=-1) for a in (traffic.x, traffic.hl, lane))
+    same = (lane[:, 1:] == lane[:, :-1]) & (lane[:, 1:] < traffic.config.lanes)
+    gap = (x[:, 1:] - hl[:, 1:]) - (x[:, :-1] + hl[:, :-1])
+    assert (gap[same] > -1e-9).all()
+
+
 @pytest.mark.parametrize("level", ["medium", "heavy"])
 def test_the_batched_traffic_merges_at_the_drop(level: str) -> None:
     env = lanechange.batched_env("merge", 32, seed=2, traffic=level)
@@ -161,6 +172,7 @@ def test_the_batched_traffic_merges_at_the_drop(level: str) -> None:
         env.step(np.zeros((32, env.num_agents, 2)))
         on_closed = env.entities.mask & (traffic.lane == 3) & (traffic.x + traffic.hl > 6.0)
         assert not on_closed.any()
+        _assert_no_overlaps_in_a_lane(traffic, env.entities.mask)
         ended += np.count_nonzero(env.entities.mask & (traffic.lane == 3))
     assert ended > 0 and traffic.stats["lane_changes"] > 0 and traffic.stats["exited"] > 0
 

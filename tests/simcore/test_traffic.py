@@ -165,6 +165,37 @@ def test_a_vehicle_on_an_ending_lane_merges_before_its_end() -> None:
     assert provider.stats["lane_changes"] == 1
 
 
+def _drop_road_run(**changes: object) -> tuple[int, int, int]:
+    """Two lanes, the top one ending at x = 30, traffic in both (16 envs, 400 steps): the
+    vehicle-steps on the ending lane within 5 units of its end, those farther up, and the
+    changes from the kept lane into the ending one before its end."""
+    config = TrafficConfig(lanes=2, road_start=-20.0, road_end=60.0, density=(0.12,), inflow=(0.25,),
+                           narrowings=((30.0, math.inf, 1),), **changes)  # type: ignore[arg-type]
+    provider, out = standalone(config, envs=16, seed=5)
+    state, moving = cars_away(16)
+    near = far = entered = 0
+    for _ in range(400):
+        ending = out.mask & (provider.lane == 1)
+        front = provider.x + provider.hl
+        near += int(np.count_nonzero(ending & (front > 25.0)))
+        far += int(np.count_nonzero(ending & (front <= 25.0)))
+        kept = out.mask & (provider.lane == 0) & (front < 30.0)
+        x_before = provider.x.copy()
+        provider.step(state, moving, out)
+        same = out.mask & (provider.x > x_before)  # the same vehicle in the slot (a new one starts behind)
+        entered += int(np.count_nonzero(kept & same & (provider.lane == 1)))
+    return near, far, entered
+
+
+def test_strategic_changes_empty_an_ending_lane_early_and_keep_vehicles_off_it() -> None:
+    near, far, entered = _drop_road_run()
+    plain_near, plain_far, plain_entered = _drop_road_run(strategic_bias=0.0)
+    _, late_far, late_entered = _drop_road_run(strategic_lookahead=5.0)
+    assert entered == 0 and plain_entered > 0  # MOBIL alone moves vehicles onto the ending lane
+    assert far < 0.8 * plain_far and near <= plain_near  # they leave it early, as SUMO's strategic changes
+    assert late_far > 1.2 * far and late_entered > 0  # with a short lookahead, only near its end
+
+
 def test_nothing_changes_into_nor_starts_on_nor_enters_a_closed_lane() -> None:
     # lane 1 is closed over [20, 60): a vehicle behind a parked one in lane 0 beside it does not change
     config = one_lane(lanes=2, capacity=6, lane_change_interval=0.1, narrowings=((20.0, 60.0, 1),))

@@ -175,11 +175,11 @@ def test_a_learned_car_standing_on_the_arc_is_a_leader() -> None:
 def test_a_lane_ending_on_the_arc_stops_its_vehicles_at_the_end_and_keeps_its_start_population_out() -> None:
     end_s = 6.0  # lane 1 (inner) ends half way round the arc
     config = TrafficConfig(lanes=2, road_start=-20.0, road_end=20.0, curvature=0.1, arc_length=ARC,
-                           vehicle_types=(CAR, PARKED), capacity=20, lane_change_interval=0.1,
+                           vehicle_types=(CAR, PARKED), capacity=30, lane_change_interval=0.1,
                            narrowings=((end_s, np.inf, 1),))  # fmt: skip
     provider, out = standalone(config)
     frame = provider.frame
-    provider.place(out, 0, np.arange(-5.0, 20.0, 1.6), 0, speed=0.0, kind=1)  # lane 0: a parked column
+    provider.place(out, 0, np.arange(-19.0, 20.0, 1.6), 0, speed=0.0, kind=1)  # lane 0: a parked column
     (car,) = provider.place(out, 0, [-10.0], [1], speed=[1.5])
     state, moving = cars_away()
     end = float(frame.lane_position(np.array(1), np.array(end_s)))
