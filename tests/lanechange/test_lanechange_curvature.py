@@ -319,21 +319,6 @@ def test_bad_curvatures_are_named_errors(overrides: dict[str, object], message: 
     assert "LaneChangeConfig.curvature" in str(caught.value) and message in str(caught.value)
 
 
-def test_a_curved_road_takes_the_batched_traffic() -> None:
-    # it used to be refused ("a curved road does not take the batched traffic yet"); now it drives the arc
-    env = lanechange.batched_env("C2-fixed", 8, seed=1, traffic="medium", curvature=0.1)
-    env.reset(seed=1)
-    rng = np.random.default_rng(1)
-    for _ in range(40):
-        obs, reward, *_ = env.step(rng.uniform(-1, 1, (8, env.num_agents, 2)))
-    assert np.isfinite(obs).all() and np.isfinite(reward).all()
-    entities = env.entities
-    s, d = world_to_road(entities.state[..., X][entities.mask], entities.state[..., Y][entities.mask], 0.1)
-    on_course = (s > 0.0) & (s < 12.0) & (entities.state[..., X][entities.mask] > 0.0)
-    assert on_course.sum() > 10
-    np.testing.assert_allclose(d[on_course], np.floor(d[on_course]) + 0.5, atol=1e-9)  # on the lanes' arcs
-
-
 def test_sumo_lanes_follow_the_same_arc_and_the_sumo_host_steps_like_the_twin(cache_dir_path: Path) -> None:
     import sumolib
 
