@@ -54,6 +54,10 @@ slots at once, with no Python loop over envs or vehicles:
   start of a closed stretch ahead is a standing obstacle in the IDM of a vehicle in that lane
   (the usual way to drive a lane drop with IDM and MOBIL, as in Treiber's on-ramp): it
   brakes towards it, and the obstacle's growing braking term is MOBIL's incentive to merge.
+  Strategic changes, as SUMO's LC2013 leaves a lane that does not continue: a vehicle whose
+  lane ends within ``strategic_lookahead`` is a MOBIL candidate every step, a change towards
+  a lane that ends later gains ``strategic_bias``, and no vehicle changes into a lane that
+  ends sooner than its own (``strategic_bias = 0``: none of it).
   A change into a lane closed beside the vehicle's footprint is not allowed, a lane closed
   at the road's start gets no inflow, and the start population leaves out the vehicles
   placed on a closed stretch. A lane's ``density`` is per length of the whole lane, so a
