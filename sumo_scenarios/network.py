@@ -49,6 +49,7 @@ from lanechange.road_shape import road_to_world
 from lanechange.scenario import agent_colour
 from lanechange.segments import segment_starts
 from simcore.config import to_dict
+from simcore.road_frame import RoadFrame
 from sumo_scenarios.backend import SumoError, sumo_environment, sumo_tool
 from sumo_scenarios.scenario_file import ScenarioFile
 
@@ -249,22 +250,21 @@ def centre_line(scenario: ScenarioFile) -> list[tuple[float, float]]:
 
 def road_path(scenario: ScenarioFile, d: float, s_from: float, s_to: float) -> list[tuple[float, float]]:
     """The line at distance ``d`` from the road's bottom edge between road coordinates
-    ``s_from`` and ``s_to`` (paper units): two points on a straight road; on a curved one
-    (:mod:`lanechange.road_shape`), the straight upstream approach (when ``s_from`` < 0, the
-    road's upstream end), the course's arc every :data:`ARC_STEP`, and the straight downstream
-    road along the arc's end tangent (when ``s_to`` is past the course, the road's downstream end)."""
+    ``s_from`` and ``s_to`` (paper units): two points on a straight road; on a curved one,
+    the road of :class:`simcore.road_frame.RoadFrame` (the batched traffic's road): the
+    straight upstream approach (when ``s_from`` < 0), the course's arc every :data:`ARC_STEP`,
+    and the straight downstream road along the arc's end tangent (when ``s_to`` is past the course)."""
     lane = scenario.lane_change
     if lane.curvature == 0.0:
         return [(s_from, d), (s_to, d)]
     arc_from, arc_to = max(s_from, 0.0), min(s_to, lane.road_length)
-    s = np.linspace(arc_from, arc_to, max(2, math.ceil((arc_to - arc_from) / ARC_STEP) + 1))
-    x, y, heading = road_to_world(s, np.full_like(s, d), lane.curvature)
-    approach = [(s_from, d)] if s_from < 0 else []
-    points = [*approach, *zip(x.tolist(), y.tolist(), strict=True)]
-    down = scenario.road.downstream
-    if s_to > lane.road_length and down > 0:
-        points.append((x[-1] + down * math.cos(heading[-1]), y[-1] + down * math.sin(heading[-1])))
-    return points
+    arc = np.linspace(arc_from, arc_to, max(2, math.ceil((arc_to - arc_from) / ARC_STEP) + 1))
+    approach = [s_from] if s_from < 0 else []
+    exit_ = [s_to] if s_to > lane.road_length else []
+    s = np.concatenate([approach, arc, exit_])
+    frame = RoadFrame(lane.curvature, lane.road_length, lane.lane_width, lane.lanes)
+    x, y, _ = frame.to_world(s, np.full_like(s, d))
+    return list(zip(x.tolist(), y.tolist(), strict=True))
 
 
 def segment_bounds(scenario: ScenarioFile) -> list[float]:
