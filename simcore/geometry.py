@@ -118,10 +118,10 @@ def overlaps_sectors(
     radius to the sector (zero inside; else the nearest of the two arcs and two radial sides)."""
     hit = np.zeros(np.shape(x), dtype=bool)
     for cx, cy, r_min, r_max, mid, half_span in sectors:
-        first, last = mid - half_span, mid + half_span
         if shape.kind == "circle":
-            hit |= _sector_distance(x - cx, y - cy, r_min, r_max, first, last) < shape.radius
+            hit |= _sector_distance(x - cx, y - cy, r_min, r_max, mid, half_span) < shape.radius
             continue
+        first, last = mid - half_span, mid + half_span
         corners = _box_corners(x - cx, y - cy, heading, 0.5 * shape.length, 0.5 * shape.width)
         # the wedge: left of the first radial line, right of the last one
         polygon, valid = _clip(corners, np.ones(corners.shape[:-1], dtype=bool), (-math.sin(first), math.cos(first)))
@@ -180,16 +180,15 @@ def _polygon_distance(polygon: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _sector_distance(
-    px: np.ndarray, py: np.ndarray, r_min: float, r_max: float, first: float, last: float
+    px: np.ndarray, py: np.ndarray, r_min: float, r_max: float, mid: float, half_span: float
 ) -> np.ndarray:
     """The distance from points (relative to the centre) to the annular sector between radii
-    ``r_min``, ``r_max`` and polar angles ``first`` .. ``last`` (``last - first <= pi``)."""
+    ``r_min``, ``r_max`` and the polar angles within ``half_span`` (<= pi / 2) of ``mid``."""
     dist = np.hypot(px, py)
-    mid, half = 0.5 * (first + last), 0.5 * (last - first)
-    in_wedge = np.abs(wrap_angle(np.arctan2(py, px) - mid)) <= half
+    in_wedge = np.abs(wrap_angle(np.arctan2(py, px) - mid)) <= half_span
     radial = np.where(dist < r_min, r_min - dist, np.maximum(dist - r_max, 0.0))
     nearest = np.full(np.shape(px), np.inf)
-    for angle in (first, last):  # the radial sides, segments from r_min to r_max
+    for angle in (mid - half_span, mid + half_span):  # the radial sides, segments from r_min to r_max
         ux, uy = math.cos(angle), math.sin(angle)
         along = np.clip(px * ux + py * uy, r_min, r_max)
         nearest = np.minimum(nearest, np.hypot(px - along * ux, py - along * uy))
