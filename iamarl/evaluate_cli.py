@@ -67,6 +67,9 @@ With --cross-play it plays every ordered pair of the runs instead (run i in slot
 other slots; the diagonal is self-play) and writes cross_play.csv, cross_play.md and
 figures/cross_play_heatmap.png (docs/cross-play.md):
   iamarl evaluate runs/C2-fixed-iatrpo-s* --cross-play --episodes 1000 --out eval/C2-fixed-xplay
+With --population NAME RUN... (repeatable) those runs join the matrix labelled by their training
+and NAME, e.g. "iatrpo (fresh)", so the group means keep partners of another origin apart:
+  iamarl evaluate runs/C2-fixed-iatrpo+partners-s* --population fresh other/C2-fixed-*-r2 --cross-play
 
 With --on ENV... it plays each run on those envs instead, rebuilt for their number of agents
 and others (a set-based model with weights shared by every agent plays any count, e.g. one
@@ -122,6 +125,9 @@ def register(subparsers: Any) -> None:
                    help="instead: the cross-play matrix of the runs (one env; any algorithms): each run in slot 0 "
                         "against each run in the other slots, cross_play.csv, .md and a heatmap (default 1000 "
                         "episodes per cell)")
+    e.add_argument("--population", nargs="+", action="append", default=[], metavar="NAME RUN",
+                   help="with --cross-play: a named population of further runs (repeatable: NAME then its run "
+                        "folders), labelled by their training and NAME in the matrix and its group means")
     e.set_defaults(func=run_evaluate)
 
     r = subparsers.add_parser("reproduce", help="train, evaluate and report the paper's experiments",
@@ -233,8 +239,25 @@ def run_traffic_levels(args: argparse.Namespace, dirs: list[Path]) -> int:
     return 0
 
 
-def run_cross_play(args: argparse.Namespace, dirs: list[Path]) -> int:
-    """``iamarl evaluate --cross-play``: the cross-play matrix of the runs (:mod:`evaluation.cross_play`)."""
+def populations(given: list[list[str]]) -> list[tuple[str, list[Path]]]:
+    """The ``--population NAME RUN...`` groups: each name with its run folders (:func:`find_runs`);
+    a group without runs, an empty name or a name given twice is a named error."""
+    named: list[tuple[str, list[Path]]] = []
+    for group in given:
+        name, members = group[0].strip(), group[1:]
+        if not name:
+            raise ValueError("--population needs a name before its runs, got an empty one")
+        if not members:
+            raise ValueError(f"--population {name} names no runs: give NAME, then its run folders")
+        if name in (n for n, _ in named):
+            raise ValueError(f"--population {name} is given twice; name each population once")
+        named.append((name, find_runs([Path(m) for m in members])))
+    return named
+
+
+def run_cross_play(args: argparse.Namespace, dirs: list[Path], named: list[tuple[str, list[Path]]]) -> int:
+    """``iamarl evaluate --cross-play``: the cross-play matrix of the runs (:mod:`evaluation.cross_play`), the
+    ``named`` populations' runs after them, labelled with their name."""
     import torch
 
     from evaluation.cross_play import cross_play, paper_mixed, summary_lines, write_cross_play
@@ -245,9 +268,12 @@ def run_cross_play(args: argparse.Namespace, dirs: list[Path]) -> int:
     from trainers.runfolder import read_config
 
     torch.set_num_threads(args.threads)
+    tags = [""] * len(dirs) + [f" ({name})" for name, members in named for _ in members]
+    dirs = dirs + [d for _, members in named for d in members]
     runs = [load_run(d) for d in dirs]
     configs = [read_config(d) for d in dirs]
-    algos = [get_algorithm(c.algo).label(c) for c in configs]  # iatrpo+partners apart from iatrpo
+    # iatrpo+partners apart from iatrpo, a population apart from the rest
+    algos = [get_algorithm(c.algo).label(c) + tag for c, tag in zip(configs, tags, strict=True)]
     bar = Progress(len(runs) ** 2, unit="cell", enabled=not args.no_progress)
     try:
         matrix, _ = cross_play(runs, args.episodes, seed=args.seed, progress=lambda s: bar.update(status=s),
@@ -273,14 +299,17 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if (args.sumo or args.sumo_episodes) and args.traffic is None:
         raise ValueError("--sumo and --sumo-episodes evaluate traffic levels: give --traffic LEVELS too")
     dirs = find_runs(args.runs)
-    unfinished = [str(d) for d in dirs if not is_done(d)]
+    if args.population and not args.cross_play:
+        raise ValueError("--population names runs of a cross-play matrix: give --cross-play too")
+    named = populations(args.population)
+    unfinished = [str(d) for d in dirs + [d for _, members in named for d in members] if not is_done(d)]
     if unfinished:
         raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
                                 "`iamarl train --run-dir RUN --resume` or leave them out")
     if args.traffic is not None:
         return run_traffic_levels(args, dirs)
     if args.cross_play:
-        return run_cross_play(args, dirs)
+        return run_cross_play(args, dirs, named)
     if args.on:
         from iamarl.transfer_cli import run_transfer
 
