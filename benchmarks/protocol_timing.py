@@ -22,6 +22,12 @@ and run: start and end in seconds from the command's start, and the run's own tr
 seconds), and ``timing.json`` (per backend: total, training and evaluation wall time, the
 summed run seconds, the slot utilisation and the load samples).
 
+With ``--whole "LABEL=PART;PART;..."`` (labels of ``--log``; repeatable) the parts of a
+protocol measured in parts are also joined back to back into one timeline each
+(``whole_protocol.png`` and an entry in ``timing.json``): the whole protocol as one command
+would run it, except that each part's tail (one slot idle while the other finishes the part's
+last run) stays in.
+
 A run's start is its end (the log line ``[k/N] trained ENV/ALGO seed S in X s``) minus
 its X seconds; the slots are assigned greedily in start order (the first free one), which
 is how both backends' pools hand out work.
@@ -31,13 +37,14 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 import re
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -112,6 +119,15 @@ class Timeline:
     end: float
     runs: list[RunSpan]
     loads: list[tuple[float, float]]  # (seconds from start, 1-minute load average)
+    evaluations: list[tuple[float, float]] = field(default_factory=list)  # evaluation and report phases (from, to)
+
+    def __post_init__(self) -> None:
+        if not self.evaluations:
+            self.evaluations = [(self.train_end, self.end)]
+
+    @property
+    def evaluation_s(self) -> float:
+        return sum(b - a for a, b in self.evaluations)
 
 
 def parse_log(label: str, path: Path) -> Timeline:
@@ -145,6 +161,18 @@ def parse_log(label: str, path: Path) -> Timeline:
     return Timeline(label, start, train_end - start, end - start, runs, loads)
 
 
+def concatenate(label: str, parts: list[Timeline]) -> Timeline:
+    """The parts run back to back, as one command running them all would (each part's runs, loads and
+    evaluation shifted by the parts before it): the whole protocol measured in parts."""
+    runs, loads, evaluations, offset = [], [], [], 0.0
+    for part in parts:
+        runs += [dataclasses.replace(r, start=r.start + offset, end=r.end + offset) for r in part.runs]
+        loads += [(t + offset, v) for t, v in part.loads]
+        evaluations += [(a + offset, b + offset) for a, b in part.evaluations]
+        offset += part.end
+    return Timeline(label, 0.0, offset - sum(b - a for a, b in evaluations), offset, runs, loads, evaluations)
+
+
 def summary(timeline: Timeline) -> dict[str, Any]:
     slots = max((r.slot for r in timeline.runs), default=-1) + 1
     busy = sum(r.seconds for r in timeline.runs)
@@ -153,18 +181,19 @@ def summary(timeline: Timeline) -> dict[str, Any]:
         per_env[f"{r.env}/{r.algo}"] = per_env.get(f"{r.env}/{r.algo}", 0.0) + r.seconds
     return {
         "runs": len(timeline.runs), "failed": sum(r.failed for r in timeline.runs), "slots": slots,
-        "total_s": round(timeline.end, 1), "training_s": round(timeline.train_end, 1),
-        "evaluation_and_report_s": round(timeline.end - timeline.train_end, 1),
+        "total_s": round(timeline.end, 1), "training_s": round(timeline.end - timeline.evaluation_s, 1),
+        "evaluation_and_report_s": round(timeline.evaluation_s, 1),
         "last_run_end_s": round(max((r.end for r in timeline.runs), default=0.0), 1),
         "summed_run_s": round(busy, 1),
-        "slot_utilisation_in_training": round(busy / (slots * timeline.train_end), 3) if slots else 0.0,
+        "slot_utilisation_in_training": round(busy / (slots * (timeline.end - timeline.evaluation_s)), 3)
+        if slots else 0.0,
         "run_s_by_env_algo": {k: round(v, 1) for k, v in sorted(per_env.items())},
         "load_1min_mean": round(sum(v for _, v in timeline.loads) / len(timeline.loads), 2) if timeline.loads else None,
         "load_1min_max": max((v for _, v in timeline.loads), default=None),
     }
 
 
-def figure(timelines: list[Timeline], out: Path) -> None:
+def figure(timelines: list[Timeline], out: Path, name: str = "timeline.png") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -179,25 +208,31 @@ def figure(timelines: list[Timeline], out: Path) -> None:
             ax.barh(r.slot, (r.end - r.start) / 60, left=r.start / 60, height=0.8, color=COLOURS.get(r.env, "grey"),
                     alpha=SHADES.get(r.algo, 1.0), edgecolor="white", linewidth=0.5, hatch="//" if r.failed else None)
         slots = max((r.slot for r in tl.runs), default=0) + 1
-        ax.barh(slots, (tl.end - tl.train_end) / 60, left=tl.train_end / 60, height=0.8, color="tab:gray")
+        for a, b in tl.evaluations:
+            ax.barh(slots, (b - a) / 60, left=a / 60, height=0.8, color="tab:gray")
         ax.set_yticks(range(slots + 1), [f"slot {k}" for k in range(slots)] + ["evaluation"])
-        ax.set_title(f"{tl.label}: {tl.end / 60:.0f} min in all ({tl.train_end / 60:.0f} training, "
-                     f"{(tl.end - tl.train_end) / 60:.0f} evaluation and report)", fontsize=10)
+        ax.set_title(f"{tl.label}: {tl.end / 60:.0f} min in all ({(tl.end - tl.evaluation_s) / 60:.0f} training, "
+                     f"{tl.evaluation_s / 60:.0f} evaluation and report)", fontsize=10)
         ax.invert_yaxis()
     axes[-1, 0].set_xlabel("minutes since the command started")
     handles = [Patch(color=c, label=e) for e, c in COLOURS.items()] + [Patch(color="tab:gray", label="evaluation")]
     handles += [Patch(color="black", alpha=a, label=algo) for algo, a in SHADES.items()]
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(out / "timeline.png", dpi=110)
+    fig.savefig(out / name, dpi=110)
     plt.close(fig)
+
+
+def write_tables(timelines: list[Timeline], wholes: list[Timeline], out: Path) -> None:
+    """``runs.csv`` (every run of the measured parts) and ``timing.json`` (their summaries, and the wholes')."""
     rows = [[tl.label, r.env, r.algo, r.seed, round(r.start, 1), round(r.end, 1), r.seconds, r.slot, int(r.failed)]
             for tl in timelines for r in sorted(tl.runs, key=lambda r: r.start)]
     with (out / "runs.csv").open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["backend", "env", "algo", "seed", "start_s", "end_s", "run_s", "slot", "failed"])
         writer.writerows(rows)
-    atomic_write_text(out / "timing.json", json.dumps({tl.label: summary(tl) for tl in timelines}, indent=1) + "\n")
+    summaries = {tl.label: summary(tl) for tl in [*timelines, *wholes]}
+    atomic_write_text(out / "timing.json", json.dumps(summaries, indent=1) + "\n")
 
 
 def main() -> None:
@@ -210,6 +245,9 @@ def main() -> None:
     p_run.add_argument("extra", nargs="*", help="more iamarl reproduce arguments (after --)")
     p_fig = sub.add_parser("figure", help="draw the timeline of one or more run logs")
     p_fig.add_argument("--log", action="append", required=True, metavar="LABEL=PATH")
+    p_fig.add_argument("--whole", action="append", default=[], metavar="LABEL=PART;PART;...",
+                       help="also the parts (labels of --log) run back to back as one protocol: whole_protocol.png "
+                            "and an entry in timing.json")
     p_fig.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     if args.command == "run":
@@ -221,8 +259,20 @@ def main() -> None:
         if not sep:
             raise SystemExit(f"--log must be LABEL=PATH, got {item!r}")
         timelines.append(parse_log(label, Path(path)))
+    by_label = {tl.label: tl for tl in timelines}
+    wholes = []
+    for item in args.whole:
+        label, sep, names = item.partition("=")
+        unknown = [n for n in names.split(";") if n not in by_label]
+        if not sep or unknown:
+            raise SystemExit(f"--whole must be LABEL=PART;PART;... of --log labels, got {item!r} (unknown: {unknown}; "
+                             f"labels: {sorted(by_label)})")
+        wholes.append(concatenate(label, [by_label[n] for n in names.split(";")]))
     figure(timelines, args.out)
-    print(json.dumps({tl.label: summary(tl) for tl in timelines}, indent=1))
+    if wholes:
+        figure(wholes, args.out, "whole_protocol.png")
+    write_tables(timelines, wholes, args.out)
+    print(json.dumps({tl.label: summary(tl) for tl in [*timelines, *wholes]}, indent=1))
 
 
 if __name__ == "__main__":
