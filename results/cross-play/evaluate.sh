@@ -4,6 +4,9 @@
 #   bash results/cross-play/evaluate.sh C2-fixed gen2    # the second generation (seeds 20-24): gen2/, gen2-vs-held-out/
 #   bash results/cross-play/evaluate.sh C2-fixed population  # seeds 10-14 with their own training partners
 #                                                    (population A of the tuned config): partners-vs-population/
+#   bash results/cross-play/evaluate.sh C2-fixed fresh   # seeds 10-14 and the plain IATRPO seeds 0-4 with the
+#                                                    fresh population (fresh/runs/, never a training partner):
+#                                                    vs-fresh/, 200 episodes per cell
 # Four matrices of 1000 episodes per cell (evaluation seed 0), each in results/cross-play/<ENV>/:
 #   partners-vs-held-out  the partner-robust seeds 10-14 with the held-out IATRPO seeds 3, 4 (population B)
 #   partners              the partner-robust seeds alone (the paper's 20 mixed teams)
@@ -21,6 +24,11 @@ if [ "${2:-}" = gen2 ]; then
   exit 0
 fi
 robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
+if [ "${2:-}" = fresh ]; then
+  iamarl evaluate "${robust[@]}" "$P/$env-iatrpo-s"{0,1,2,3,4} --population fresh results/cross-play/fresh/runs/"$env"-{iatrpo,matrpo,independent}-s*-r2 \
+      --cross-play --episodes 200 --seed 0 --no-progress --threads 1 --out "$out/vs-fresh"
+  exit 0
+fi
 if [ "${2:-}" = population ]; then
   mapfile -t population < <(python -c "import sys; from trainers.api import partners_config_file
 from trainers.config import build_config, load_toml
