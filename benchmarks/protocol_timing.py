@@ -44,7 +44,7 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -115,15 +115,10 @@ class RunSpan:
 class Timeline:
     label: str
     start: float
-    train_end: float
     end: float
     runs: list[RunSpan]
     loads: list[tuple[float, float]]  # (seconds from start, 1-minute load average)
-    evaluations: list[tuple[float, float]] = field(default_factory=list)  # evaluation and report phases (from, to)
-
-    def __post_init__(self) -> None:
-        if not self.evaluations:
-            self.evaluations = [(self.train_end, self.end)]
+    evaluations: list[tuple[float, float]]  # the evaluation and report phases (from, to)
 
     @property
     def evaluation_s(self) -> float:
@@ -158,7 +153,7 @@ def parse_log(label: str, path: Path) -> Timeline:
             free.append(0.0)
         free[slot] = span.end
         span.slot = slot
-    return Timeline(label, start, train_end - start, end - start, runs, loads)
+    return Timeline(label, start, end - start, runs, loads, [(train_end - start, end - start)])
 
 
 def concatenate(label: str, parts: list[Timeline]) -> Timeline:
@@ -170,7 +165,7 @@ def concatenate(label: str, parts: list[Timeline]) -> Timeline:
         loads += [(t + offset, v) for t, v in part.loads]
         evaluations += [(a + offset, b + offset) for a, b in part.evaluations]
         offset += part.end
-    return Timeline(label, 0.0, offset - sum(b - a for a, b in evaluations), offset, runs, loads, evaluations)
+    return Timeline(label, 0.0, offset, runs, loads, evaluations)
 
 
 def summary(timeline: Timeline) -> dict[str, Any]:
@@ -223,8 +218,9 @@ def figure(timelines: list[Timeline], out: Path, name: str = "timeline.png") -> 
     plt.close(fig)
 
 
-def write_tables(timelines: list[Timeline], wholes: list[Timeline], out: Path) -> None:
-    """``runs.csv`` (every run of the measured parts) and ``timing.json`` (their summaries, and the wholes')."""
+def write_tables(timelines: list[Timeline], wholes: list[Timeline], out: Path) -> dict[str, Any]:
+    """``runs.csv`` (every run of the measured parts) and ``timing.json`` (their summaries, and the
+    wholes'); returns the summaries."""
     rows = [[tl.label, r.env, r.algo, r.seed, round(r.start, 1), round(r.end, 1), r.seconds, r.slot, int(r.failed)]
             for tl in timelines for r in sorted(tl.runs, key=lambda r: r.start)]
     with (out / "runs.csv").open("w", newline="") as f:
@@ -233,6 +229,7 @@ def write_tables(timelines: list[Timeline], wholes: list[Timeline], out: Path) -
         writer.writerows(rows)
     summaries = {tl.label: summary(tl) for tl in [*timelines, *wholes]}
     atomic_write_text(out / "timing.json", json.dumps(summaries, indent=1) + "\n")
+    return summaries
 
 
 def main() -> None:
@@ -271,8 +268,7 @@ def main() -> None:
     figure(timelines, args.out)
     if wholes:
         figure(wholes, args.out, "whole_protocol.png")
-    write_tables(timelines, wholes, args.out)
-    print(json.dumps({tl.label: summary(tl) for tl in [*timelines, *wholes]}, indent=1))
+    print(json.dumps(write_tables(timelines, wholes, args.out), indent=1))
 
 
 if __name__ == "__main__":

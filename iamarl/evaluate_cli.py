@@ -255,9 +255,9 @@ def populations(given: list[list[str]]) -> list[tuple[str, list[Path]]]:
     return named
 
 
-def run_cross_play(args: argparse.Namespace, dirs: list[Path], named: list[tuple[str, list[Path]]]) -> int:
-    """``iamarl evaluate --cross-play``: the cross-play matrix of the runs (:mod:`evaluation.cross_play`), the
-    ``named`` populations' runs after them, labelled with their name."""
+def run_cross_play(args: argparse.Namespace, dirs: list[Path], tags: list[str]) -> int:
+    """``iamarl evaluate --cross-play``: the cross-play matrix of the runs (:mod:`evaluation.cross_play`);
+    ``tags``: what each run's label gets after its training's (a population's name, or nothing)."""
     import torch
 
     from evaluation.cross_play import cross_play, paper_mixed, summary_lines, write_cross_play
@@ -268,8 +268,6 @@ def run_cross_play(args: argparse.Namespace, dirs: list[Path], named: list[tuple
     from trainers.runfolder import read_config
 
     torch.set_num_threads(args.threads)
-    tags = [""] * len(dirs) + [f" ({name})" for name, members in named for _ in members]
-    dirs = dirs + [d for _, members in named for d in members]
     runs = [load_run(d) for d in dirs]
     configs = [read_config(d) for d in dirs]
     # iatrpo+partners apart from iatrpo, a population apart from the rest
@@ -302,14 +300,16 @@ def run_evaluate(args: argparse.Namespace) -> int:
     if args.population and not args.cross_play:
         raise ValueError("--population names runs of a cross-play matrix: give --cross-play too")
     named = populations(args.population)
-    unfinished = [str(d) for d in dirs + [d for _, members in named for d in members] if not is_done(d)]
+    tags = [""] * len(dirs) + [f" ({name})" for name, members in named for _ in members]
+    dirs += [d for _, members in named for d in members]
+    unfinished = [str(d) for d in dirs if not is_done(d)]
     if unfinished:
         raise FileNotFoundError(f"unfinished runs (no {DONE_FILE}): {unfinished}; finish them with "
                                 "`iamarl train --run-dir RUN --resume` or leave them out")
     if args.traffic is not None:
         return run_traffic_levels(args, dirs)
     if args.cross_play:
-        return run_cross_play(args, dirs, named)
+        return run_cross_play(args, dirs, tags)
     if args.on:
         from iamarl.transfer_cli import run_transfer
 
