@@ -481,7 +481,9 @@ class BatchedMultiAgentEnv:
             )  # fmt: skip
             hit_traffic &= ~hit_course
             hit_env = hit_course | hit_traffic
-        rewards, reached, broke = step_rewards(self.distance_to_goal(), hit_env, hit_agent, moving, scenario.reward)
+        rewards, reached, broke = step_rewards(
+            self.distance_to_goal(), hit_env, hit_agent, moving, scenario.reward, clipped
+        )
         terminated = reached | broke
         # with few envs, steps where nothing terminates skip the no-op updates below (with
         # many, something terminates on nearly every step, and the check would only cost)

@@ -10,8 +10,16 @@ collision with another agent   ``-conflict_penalty`` (multi-agent only; both bre
 ``d(s, g) < goal_radius``      ``+goal_reward``                  (agent reached)
 otherwise                      ``-d / distance_divisor`` (``distance_sign="negative"``)
                                or ``+d / distance_divisor`` as printed
-                               (``distance_sign="paper_literal"``)
+                               (``distance_sign="paper_literal"``),
+                               minus ``action_cost * |u|^2`` (beyond the paper;
+                               0 by default)
 =============================  ==============================================
+
+``u`` is the agent's clipped action command of the step (both controls, before the
+action noise). An ``action_cost`` above 0 makes a trained policy command no more than it
+needs: on the lane change a car at top speed then cruises at an acceleration command near
+0 instead of near 1 (where the speed clip hides every command from 0 to 1), so a
+multi-agent residual trained on top of it can brake with a small change of its mean.
 
 The printed paper rewards distance (``+d/1000``), which would pay an agent for staying
 away; we read that as a sign typo, so ``negative`` is the default and the literal
@@ -39,6 +47,9 @@ class RewardConfig:
     collision_penalty: float = bounded(1.0, 0.0, None, doc="penalty for hitting the course")
     conflict_penalty: float = bounded(1.0, 0.0, None, doc="penalty C for hitting another agent")
     distance_divisor: float = bounded(1000.0, 0.0, None, lo_open=True, doc="distance term is d / divisor")
+    action_cost: float = bounded(
+        0.0, 0.0, None, doc="per-step cost times the squared action command |u|^2 (beyond the paper; 0: off)"
+    )
     distance_sign: str = choice(
         "negative", ("negative", "paper_literal"), doc="sign of the distance term: -d or the printed +d"
     )
@@ -59,6 +70,7 @@ def step_rewards(
     hit_agent: np.ndarray,
     active: np.ndarray,
     config: RewardConfig,
+    commands: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rewards, newly reached and newly broken masks for agents active this step.
 
@@ -67,6 +79,8 @@ def step_rewards(
         hit_course: collided with the course bounds.
         hit_agent: collided with another active agent (all False in solo mode).
         active: agents that moved this step; the others get reward 0 and no events.
+        commands: the clipped action commands ``[..., 2]`` of the step; needed (and read) only
+            with ``config.action_cost > 0``.
     """
     broke_course = hit_course & active
     free = active & ~hit_course  # active and clear of the course
@@ -77,6 +91,10 @@ def step_rewards(
     sign = -1.0 if config.distance_sign == "negative" else 1.0
     reward = np.multiply(distance, sign)
     reward /= config.distance_divisor
+    if config.action_cost > 0.0:
+        if commands is None:
+            raise ValueError("step_rewards needs the action commands when RewardConfig.action_cost > 0")
+        reward -= config.action_cost * np.einsum("...i,...i->...", commands, commands)
     np.copyto(reward, 0.0, where=~active)
     np.copyto(reward, config.goal_reward, where=reached)
     np.copyto(reward, -config.conflict_penalty, where=broke_agent)

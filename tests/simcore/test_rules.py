@@ -1,10 +1,11 @@
-"""The paper's reward: every branch, their precedence, the distance sign, inactive agents."""
+"""The paper's reward: every branch, their precedence, the distance sign, inactive agents; the action cost."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from simcore.registry import make_batched, make_scenario
 from simcore.rules import RewardConfig, step_rewards
 
 CFG = RewardConfig()  # scale 3, radius 0.4, divisor 1000, distance_sign negative
@@ -70,3 +71,44 @@ def test_batched_shapes() -> None:
             assert (r[e, i], reached[e, i], broke[e, i]) == pytest.approx(
                 one(d[e, i], course[e, i], agent[e, i], active[e, i])
             )
+
+
+def test_action_cost_on_the_distance_steps_only() -> None:
+    cfg = RewardConfig(action_cost=0.01)
+    commands = np.array([[0.5, -1.0], [1.0, 1.0], [0.3, 0.4], [1.0, 0.0]])
+    distance = np.array([2.0, 0.1, 2.0, 2.0])
+    course = np.array([False, False, True, False])
+    active = np.array([True, True, True, False])
+    r, reached, broke = step_rewards(distance, course, np.zeros(4, bool), active, cfg, commands)
+    # a moving step pays the cost of |u|^2 = 1.25; reaching, breaking and resting agents do not
+    assert r[0] == pytest.approx(3.0 * (-2.0 / 1000 - 0.01 * 1.25))
+    assert r[1:].tolist() == [3.0, -3.0, 0.0]
+    assert reached.tolist() == [False, True, False, False] and broke.tolist() == [False, False, True, False]
+
+
+def test_action_cost_zero_is_the_papers_reward_and_needs_no_commands() -> None:
+    d = np.array([2.0, 0.2])
+    plain = step_rewards(d, np.zeros(2, bool), np.zeros(2, bool), np.ones(2, bool), CFG)
+    with_commands = step_rewards(d, np.zeros(2, bool), np.zeros(2, bool), np.ones(2, bool), CFG, np.ones((2, 2)))
+    assert plain[0].tolist() == with_commands[0].tolist()
+    with pytest.raises(ValueError, match="action_cost"):
+        step_rewards(d, np.zeros(2, bool), np.zeros(2, bool), np.ones(2, bool), RewardConfig(action_cost=0.1))
+
+
+def test_action_cost_must_not_be_negative() -> None:
+    with pytest.raises(ValueError, match=r"'RewardConfig.action_cost' = -0.1 is out of range; allowed \[0.0, inf\)"):
+        make_scenario("C2-fixed", reward={"action_cost": -0.1})
+
+
+def test_the_world_charges_the_clipped_commands() -> None:
+    plain = make_batched("C2-fixed", 8, seed=3)
+    costly = make_batched("C2-fixed", 8, seed=3, reward={"action_cost": 0.02})
+    plain.reset(seed=3)
+    costly.reset(seed=3)
+    actions = np.random.default_rng(0).uniform(-1.5, 1.5, size=(8, 2, 2))  # some beyond the box
+    for _ in range(5):
+        _, r_plain, term, _, _ = plain.step(actions)
+        _, r_costly, _, _, _ = costly.step(actions)
+        assert not term.any()
+        squared = np.square(np.clip(actions, -1.0, 1.0)).sum(axis=-1)
+        np.testing.assert_allclose(r_plain - r_costly, 3.0 * 0.02 * squared, rtol=1e-12)
