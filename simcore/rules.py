@@ -16,10 +16,10 @@ otherwise                      ``-d / distance_divisor`` (``distance_sign="negat
 =============================  ==============================================
 
 ``u`` is the agent's clipped action command of the step (both controls, before the
-action noise). An ``action_cost`` above 0 makes a trained policy command no more than it
-needs: on the lane change a car at top speed then cruises at an acceleration command near
-0 instead of near 1 (where the speed clip hides every command from 0 to 1), so a
-multi-agent residual trained on top of it can brake with a small change of its mean.
+action noise). An ``action_cost`` above 0 asks a policy to command no more than it needs,
+e.g. a car at top speed to cruise at an acceleration command near 0 rather than near 1 (the
+speed clip hides every command from 0 to 1 there). Tried for training in traffic
+(docs/traffic.md, "Why training in traffic stalls"): it did not help there.
 
 The printed paper rewards distance (``+d/1000``), which would pay an agent for staying
 away; we read that as a sign typo, so ``negative`` is the default and the literal
