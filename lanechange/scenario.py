@@ -96,7 +96,8 @@ traffic; a host with road users of its own (the highway-env host) refuses it by 
 ``observe_traffic`` (None: the file's ``traffic.observe``) says whether the cars see it
 among their K = ``num_observed_others`` nearest others, ``observation_radius`` (None:
 unlimited) hides others farther than it, ``traffic_capacity`` (None: from the level) sets
-the entity slots per env.
+the entity slots per env, and ``learned_car_lanes`` (None: the file's) the lanes in which the
+traffic sees a learned car.
 """
 
 from __future__ import annotations
@@ -116,7 +117,7 @@ from simcore.geometry import ShapeConfig
 from simcore.kinematics import HEADING, STATE_DIM, KinematicsConfig, X, Y
 from simcore.rules import NoiseConfig, RewardConfig
 from simcore.scenario import Scenario, shared_fields
-from simcore.traffic import BatchedTraffic, TrafficConfig, TrafficConfigError
+from simcore.traffic import LEARNED_CAR_LANES, BatchedTraffic, TrafficConfig, TrafficConfigError
 from simcore.traffic_file import TrafficSpec, load_traffic_spec
 
 VARIANTS = ("C2", "C2-fixed", "C3", "C4", "merge")
@@ -139,7 +140,7 @@ FALLBACK_COLOURS = ("tab:orange", "tab:blue", "tab:green", "tab:purple", "tab:cy
 highway-env viewer draws a crashed car red)."""
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 """The shipped scenario files, one per variant (``C2.toml``, ``C2-fixed.toml``, ``C3.toml``, ``C4.toml``)."""
-TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity"})
+TRAFFIC_CONFIG_FIELDS = frozenset({"traffic", "observe_traffic", "traffic_capacity", "learned_car_lanes"})
 """The :class:`LaneChangeConfig` fields that choose the batched traffic (not keys of a scenario file's ``[agents]``)."""
 
 
@@ -226,6 +227,9 @@ class LaneChangeConfig:
         default=None, metadata={"doc": "cars see the traffic among their K nearest (None: the file's traffic.observe)"}
     )
     traffic_capacity: int | None = field(default=None, metadata={"doc": "traffic slots per env (None: from the level)"})
+    learned_car_lanes: str | None = field(default=None, metadata={
+        "doc": "lanes where the traffic sees a learned car: 'centre' (its centre's lane) or 'footprint' (every "
+               "lane it overlaps); None: the file's traffic.learned_car_lanes (docs/traffic.md)"})
     cars: tuple[CarSpec, ...] | None = field(
         default=None,
         metadata={"doc": "fixed-start variants: the cars (name, start_lane, goal_lane, start_x_min, start_x_range); "
@@ -276,6 +280,9 @@ class LaneChangeConfig:
                 f"{list(FIXED_START_VARIANTS)}; variant {self.variant!r} draws the paper's random starts"
             )
         check_curvature(self.curvature, self.road_length, self.road_width, "LaneChangeConfig.curvature")
+        if self.learned_car_lanes not in (None, *LEARNED_CAR_LANES):
+            raise ValueError(f"config field 'LaneChangeConfig.learned_car_lanes' = {self.learned_car_lanes!r} must be "
+                             f"one of {list(LEARNED_CAR_LANES)} or None (the scenario file's)")
         if self.segments is not None and self.variant not in FIXED_START_VARIANTS:
             raise ValueError(
                 "config field 'LaneChangeConfig.segments' applies to the fixed-start variants "
@@ -493,6 +500,8 @@ def level_traffic_config(config: LaneChangeConfig, spec: TrafficSpec | None = No
         config.traffic, lane_width=config.lane_width, course_length=config.road_length, dt=config.kinematics.dt,
         capacity=config.traffic_capacity, observed=config.observe_traffic,
     )  # fmt: skip
+    if config.learned_car_lanes is not None:
+        model = dataclasses.replace(model, learned_car_lanes=config.learned_car_lanes)
     if config.curvature != 0.0:  # the course's arc, with the straight approach before it and exit after it
         model = dataclasses.replace(model, curvature=config.curvature, arc_length=config.road_length)
     if not config.has_lane_drop:

@@ -151,6 +151,10 @@ class VehicleClass:
         return self.length + self.min_gap
 
 
+LEARNED_CAR_LANES = ("centre", "footprint")
+"""The rules for the lanes in which the traffic sees a learned car (``TrafficConfig.learned_car_lanes``)."""
+
+
 @dataclass(frozen=True)
 class TrafficConfig:
     """Everything :class:`BatchedTraffic` needs, in the world's units (lengths in paper
@@ -176,7 +180,7 @@ class TrafficConfig:
     capacity: int | None = None
     observed: bool = True
     learned_car_lanes: str = choice(
-        "centre", ("centre", "footprint"),
+        "centre", LEARNED_CAR_LANES,
         doc="lanes where a learned car leads: every lane its footprint overlaps, or its centre's lane only",
     )
     strategic_bias: float = bounded(

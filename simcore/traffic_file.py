@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from simcore.config import ConfigError, bounded, check_field, choice, from_dict, to_dict, tomllib
-from simcore.traffic import TrafficConfig, TrafficConfigError, VehicleClass
+from simcore.traffic import LEARNED_CAR_LANES, TrafficConfig, TrafficConfigError, VehicleClass
 
 T = TypeVar("T")
 
@@ -134,7 +134,7 @@ class TrafficOptions:
         metadata={"doc": "others part: false -> the other learned car only; true -> nearest K of all vehicles"},
     )
     learned_car_lanes: str = choice(
-        "centre", ("centre", "footprint"),
+        "centre", LEARNED_CAR_LANES,
         doc="lanes where traffic sees a learned car: all its footprint overlaps (SUMO's sublane model, "
         "sumo.lateral_resolution > 0) or its centre's (SUMO's lane-based model)",
     )

@@ -69,6 +69,18 @@ def test_seeing_traffic_and_k_larger_than_the_capacity() -> None:
         lanechange.batched_env("C2", 1, observation_radius=-1.0)
 
 
+def test_the_config_chooses_the_lanes_a_learned_car_leads_in() -> None:
+    assert shipped_traffic("C2-fixed", 4).options.learned_car_lanes == "centre"  # the file's rule
+    default = lanechange.batched_env("C2-fixed", 2, seed=0, traffic="light")
+    chosen = make_batched("C2-fixed", 2, seed=0, traffic="light", learned_car_lanes="footprint")
+    assert isinstance(default.provider, BatchedTraffic) and isinstance(chosen.provider, BatchedTraffic)
+    assert (default.provider.config.learned_car_lanes, chosen.provider.config.learned_car_lanes) == (
+        "centre", "footprint")
+    with pytest.raises(ValueError, match=r"'LaneChangeConfig.learned_car_lanes' = 'body' must be one of "
+                                         r"\['centre', 'footprint'\] or None"):
+        lanechange.batched_env("C2-fixed", 1, traffic="light", learned_car_lanes="body")
+
+
 def test_registry_and_views_build_the_same_traffic() -> None:
     a = make_batched("C2", 4, seed=5, traffic="light", observe_traffic=True, num_observed_others=3)
     b = lanechange.batched_env("C2", 4, seed=5, traffic="light", observe_traffic=True, num_observed_others=3)
