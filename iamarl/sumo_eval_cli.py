@@ -83,12 +83,15 @@ def sumo_overrides(env_config: Mapping[str, Any]) -> dict[str, Any]:
     A run's env config holds lane-change fields. The batched-traffic ones map as follows:
     ``observe_traffic`` becomes the file's ``traffic.observe`` (the cars see SUMO's vehicles
     among their K nearest, as they saw the batched traffic). ``traffic`` (the level it trained
-    in) and ``traffic_capacity`` (its batched slots) are not used: SUMO's levels come from
-    ``--traffic``, and its slots from the SUMO host. Every other field passes through as it is.
+    in), ``traffic_capacity`` (its batched slots) and ``learned_car_lanes`` (how the batched
+    traffic saw the cars) are not used: SUMO's levels come from ``--traffic``, its slots from
+    the SUMO host, and the lanes in which SUMO's vehicles see a car from SUMO's own lane model
+    (the file's ``sumo.lateral_resolution``). Every other field passes through as it is.
     """
     config = dict(env_config)
     config.pop("traffic", None)
     config.pop("traffic_capacity", None)
+    config.pop("learned_car_lanes", None)
     observe = config.pop("observe_traffic", None)
     if observe is not None:
         config["traffic"] = {"observe": bool(observe)}

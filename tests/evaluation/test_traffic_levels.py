@@ -58,6 +58,8 @@ def test_sumo_gets_the_observation_a_run_was_trained_with() -> None:
     assert sumo_overrides(config) == {"traffic": {"observe": True}, "num_observed_others": 4,
                                       "observation_radius": 4.0, "solo_goals": "own"}
     assert sumo_overrides({"max_steps": 300}) == {"max_steps": 300}  # empty-road runs: unchanged
+    # the batched traffic's rule for the lanes a car leads in: SUMO's lane model decides there
+    assert sumo_overrides({**config, "learned_car_lanes": "footprint"}) == sumo_overrides(config)
 
 
 def test_a_scenario_whose_road_differs_from_the_runs_is_named() -> None:
