@@ -445,7 +445,8 @@ class BatchedTraffic(EntityProvider):
         self._plane = np.zeros((e, p), dtype=np.int64)
         # the traffic's own state: views of the pool (the entity batch gets x and v each
         # step); ``lane`` is ``lanes`` for an empty slot, so it sorts after every lane
-        self.lane, self.x, self.v, self.hl = (a[:, :m] for a in (self._plane, self._px, self._pv, self._phl))
+        self.lane = self._plane[:, :m]  # integers (a statement of its own, so its type stays int)
+        self.x, self.v, self.hl = self._px[:, :m], self._pv[:, :m], self._phl[:, :m]
         self.lane.fill(lanes)
         self._key = np.zeros((e, p))
         lowest = float(self._lane_start[:-1].min())
