@@ -198,6 +198,11 @@ class ScenarioFile:
         """The normalised file content (every default filled in) as TOML-shaped tables."""
         lane = to_dict(self.lane_change)
         agents = {k: v for k, v in lane.items() if k not in _LANE_FROM_OTHER_TABLES}
+        # fields added after format 1 are left out at their defaults, so a file keeps its identity
+        for table, key, default in _LATER_DEFAULTS:
+            where = agents if table == "agents" else lane[table]
+            if where.get(key, default) == default:
+                where.pop(key, None)
         return {
             "format": FORMAT_VERSION,
             "name": self.name,
@@ -232,6 +237,9 @@ class ScenarioFile:
 _ROAD_LANE_KEYS = {"lanes": "lanes", "lane_width": "lane_width", "length": "road_length", "curvature": "curvature"}
 SEGMENT_KEYS = ("length", "lanes")
 """The keys of one ``[[road.segments]]`` table (both required)."""
+_LATER_DEFAULTS = (("agents", "learned_car_lanes", None), ("reward", "action_cost", 0.0))
+"""Normalised-content keys added after the shipped files' identities were fixed: (table, key,
+default); :meth:`ScenarioFile.to_dict` leaves each out at its default (as ``road.curvature``)."""
 _LANE_FROM_OTHER_TABLES = frozenset({"lanes", "lane_width", "road_length", "segments", "curvature", "reward", "noise"})
 _AGENT_KEYS = (
     frozenset(f.name for f in dataclasses.fields(LaneChangeConfig)) - _LANE_FROM_OTHER_TABLES - TRAFFIC_CONFIG_FIELDS

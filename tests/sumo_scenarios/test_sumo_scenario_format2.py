@@ -60,6 +60,15 @@ def test_format_1_files_keep_loading_with_the_same_identity() -> None:
     )
 
 
+def test_a_later_field_counts_in_the_identity_only_away_from_its_default() -> None:
+    shipped = load_scenario("C2-fixed")
+    assert "action_cost" not in shipped.to_dict()["reward"]
+    costly = load_scenario("C2-fixed", {"reward": {"action_cost": 0.01}})
+    assert costly.to_dict()["reward"]["action_cost"] == 0.01
+    assert costly.content_hash() != shipped.content_hash()
+    assert load_scenario("C2-fixed", {"reward": {"action_cost": 0.0}}).content_hash() == shipped.content_hash()
+
+
 def test_a_list_of_cars_maps_onto_the_lane_changes_car_list(tmp_path: Path) -> None:
     sf = load_scenario(write(tmp_path, "three_cars", THREE_CARS))
     assert sf.name == "three_cars" and sf.variant == "C3" and sf.level_names == ("none",)  # traffic left out
