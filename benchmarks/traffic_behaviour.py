@@ -1,7 +1,8 @@
 """How a lane-change run drives in batched traffic: what hits it, and whether it slows for traffic.
 
-Plays one finished run (deterministic policies, evaluation seed 0, one episode per env, no
-autoreset) at each traffic level and prints one markdown row per level:
+Plays one finished run (deterministic policies, env seed 0, one episode per env, no
+autoreset; so not the episodes of ``iamarl evaluate``, whose chunks draw derived seeds) at each
+traffic level and prints one markdown row per level:
 
 * success and traffic collisions per episode;
 * where the vehicle that hits a car is (its centre more than 0.3 units behind, beside, or
@@ -30,9 +31,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from evaluation.protocols import scenario_of
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.kinematics import V, X, Y
-from simcore.registry import make_scenario
 from trainers.policy import LoadedRun, load_run
 
 NEAR = 0.3
@@ -45,12 +46,10 @@ def _actions(run: LoadedRun, obs: np.ndarray, *, sa_only: bool = False) -> np.nd
 
 def level_row(run: LoadedRun, level: str, episodes: int) -> dict[str, float]:
     """The counts of one level (see the module docstring)."""
-    config = dict(run.env_config)
-    config["traffic"] = level
-    env = BatchedMultiAgentEnv(make_scenario(run.env_name, **config), episodes, seed=0, autoreset=False)
+    env = BatchedMultiAgentEnv(scenario_of(run, traffic=level), episodes, seed=0, autoreset=False)
     obs, _ = env.reset(seed=0)
     lane_width = float(env.scenario.config.lane_width)
-    v_max = env.scenario.kinematics.v_max
+    top_speed = 0.95 * env.scenario.kinematics.v_max
     start_lane = np.floor(env.state[..., Y] / lane_width).astype(int)
     goal_lane = np.floor(env.goals[..., 1] / lane_width).astype(int)
     entity_y = [env.entities.state[..., Y].copy() for _ in range(5)]
@@ -60,7 +59,7 @@ def level_row(run: LoadedRun, level: str, episodes: int) -> dict[str, float]:
     speeds, cruise_full, cruise_sa = [], [], []
     for _ in range(env.scenario.max_steps):
         actions = _actions(run, obs)
-        cruise = env.active & (env.state[..., V] > 0.95 * v_max)
+        cruise = env.active & (env.state[..., V] > top_speed)
         cruise_full.append(actions[..., 0][cruise])
         if sa_view:
             cruise_sa.append(_actions(run, obs, sa_only=True)[..., 0][cruise])
@@ -84,7 +83,7 @@ def level_row(run: LoadedRun, level: str, episodes: int) -> dict[str, float]:
             hits["start"] += int(np.sum(lane == start_lane[rows, agents]))
             hits["goal"] += int(np.sum(lane == goal_lane[rows, agents]))
             hits["crossing"] += int(np.sum((lane != start_lane[rows, agents]) & (lane != goal_lane[rows, agents])))
-            hits["top"] += int(np.sum(car[:, V] > 0.95 * v_max))
+            hits["top"] += int(np.sum(car[:, V] > top_speed))
             moved = np.abs(entity_y[-1][rows, nearest] - entity_y[0][rows, nearest]) > 0.5 * lane_width
             hits["jumped"] += int(np.sum(moved))
         if not env.active.any():

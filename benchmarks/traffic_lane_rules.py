@@ -12,7 +12,6 @@ two rules against SUMO comes from it::
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 import torch
@@ -38,12 +37,10 @@ def main() -> None:
     print("|---|---|---|---|---|---|")
     for level in args.levels:
         for rule in RULES:
-            scenario = scenario_of(run, traffic=level)
+            scenario = scenario_of(run, traffic=level, learned_car_lanes=rule)
             if not isinstance(scenario, LaneChangeScenario) or scenario.traffic_config is None:
                 raise SystemExit(f"level {level!r} has no traffic")
-            traffic = dataclasses.replace(scenario.traffic_config, learned_car_lanes=rule)
-            outcomes = run_episodes(dataclasses.replace(scenario, traffic_config=traffic), run.policies,
-                                    args.episodes, seed=0).outcomes  # fmt: skip
+            outcomes = run_episodes(scenario, run.policies, args.episodes, seed=0).outcomes
             m = run_metrics(outcomes)
             cells = [m["success"], m.get("collision_traffic_any", 0.0), m["collision_course_any"],
                      m["collision_agent_any"]]  # fmt: skip
