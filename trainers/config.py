@@ -18,7 +18,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
                           #   squash_mean, obs_clip, normalize_present_only, ma_module, set_hidden,
-                          #   set_heads, set_pool, share_agents
+                          #   set_heads, set_pool, share_agents, exploration_correlation
     [runtime]             # what may change when a run resumes: threads, critic_thread,
                           #   checkpoint_every, tensorboard
 
@@ -113,6 +113,13 @@ class TrainConfig:
             "the MA module explores even when stage 1 has shrunk the noise (the default -5, the lowest "
             "init_log_std, leaves every SA log-std >= -5 as it is)",
     ))
+    exploration_correlation: float = _in("model", bounded(
+        0.0, 0.0, 1.0, hi_open=True,
+        doc="correlation of the exploration noise between consecutive steps of an episode: AR(1) noise "
+            "n_t = rho n_(t-1) + sqrt(1 - rho^2) e_t, fresh at each episode start, so every step's noise is "
+            "still N(0, 1) (the per-step log-probability TRPO uses is its marginal, as in gSDE); 0: "
+            "independent per step (the paper's); 0.9 keeps a sampled brake or swerve for about 1 s at 10 Hz. "
+            "Applies to every phase the run trains (not to a stage 1 taken from stage1_dir)"))
     cg_iters: int = _in("trpo", bounded(10, 1, None, doc="conjugate-gradient iterations"))
     cg_damping: float = _in("trpo", bounded(0.1, 0.0, None, doc="Fisher damping"))
     fvp_subsample: int = _in("trpo", bounded(5, 1, None, doc="Fisher-vector products on every k-th sample"))

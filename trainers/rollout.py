@@ -21,6 +21,15 @@ With ``partners`` (a :class:`trainers.partners.PartnerPool`, IATRPO's partner-ro
 partner env whose episode starts, and the buffer's ``active`` mask leaves out the slots the
 partners play, so only the learner's own samples reach the update. Without it (the
 default) nothing of this runs and the rollout is what it always was.
+
+With ``noise_correlation`` rho > 0 the exploration noise of each env's agents is an AR(1)
+process over the episode, ``n_t = rho n_(t-1) + sqrt(1 - rho^2) e_t`` (``e_t`` the fresh
+standard normal draw of the step, the same draws as with rho = 0), restarted from ``e_t``
+when the env's episode starts. Every step's noise stays N(0, 1), so the stored sample's
+per-step Gaussian log-probability is still its marginal (the approximation gSDE makes for
+PPO), while a brake or a swerve that was sampled lasts about ``1 / (1 - rho)`` steps: a
+command that only matters when held (braking from top speed) gets explored. rho = 0 draws
+exactly what it always did.
 """
 
 from __future__ import annotations
@@ -105,8 +114,11 @@ class Collector:
     """Steps ``env`` with ``model``'s stochastic policy (see the module docstring)."""
 
     def __init__(self, env: BatchedMultiAgentEnv, steps: int, generator: torch.Generator,
-                 partners: PartnerPool | None = None) -> None:
+                 partners: PartnerPool | None = None, noise_correlation: float = 0.0) -> None:
+        if not 0.0 <= noise_correlation < 1.0:
+            raise ValueError(f"noise_correlation must lie in [0, 1), got {noise_correlation!r}")
         self.env = env
+        self.noise_correlation = noise_correlation
         self.partners = partners
         self.steps = steps
         self.generator = generator
@@ -118,6 +130,19 @@ class Collector:
         self.obs = torch.from_numpy(obs.astype(np.float32))
         self.active = torch.from_numpy(info["active"].copy())
         self.agent_steps = np.zeros((e, n), dtype=np.int64)
+        self.noise = torch.zeros(n, e, ACTION_DIM)  # [N, E, 2] the AR(1) noise of the last step (rho > 0)
+        self.noise_restarts = torch.ones(e, dtype=torch.bool)  # envs whose episode starts: fresh noise
+
+    def _exploration_noise(self, shape: torch.Size) -> Tensor:
+        """This step's standard normal noise ``[N, E, 2]``: fresh draws, or the AR(1) process (module docstring)."""
+        fresh = torch.randn(shape, generator=self.generator)
+        rho = self.noise_correlation
+        if rho == 0.0:
+            return fresh
+        carried = self.noise.mul_(rho).add_(fresh, alpha=float(np.sqrt(1.0 - rho * rho)))
+        self.noise = torch.where(self.noise_restarts.view(1, -1, 1), fresh, carried)
+        self.noise_restarts.zero_()
+        return self.noise
 
     def collect(self, model: ActorCritic) -> RolloutBuffer:
         """The next ``steps`` steps; the returned buffer is overwritten by the collect after next."""
@@ -133,7 +158,7 @@ class Collector:
                 buf.obs[t] = self.obs
                 buf.active[t] = self._learning(self.active)
                 mean, log_std = model.mean_log_std(self.obs.transpose(0, 1))
-                noise = torch.randn(mean.shape, generator=self.generator)
+                noise = self._exploration_noise(mean.shape)
                 action = (mean + torch.exp(log_std) * noise).transpose(0, 1)
                 if self.partners is not None:
                     action = self.partners.overlay(self.obs, action)
@@ -155,6 +180,7 @@ class Collector:
                         ended[key].append(info[key][rows].copy())
                     ended["agent_length"].append(self.agent_steps[rows].copy())
                     self.agent_steps[rows] = 0
+                    self.noise_restarts[torch.from_numpy(rows)] = True
                     if self.partners is not None:  # autoreset started new episodes there: new partners
                         self.partners.new_episodes(rows)
                 self.obs = torch.from_numpy(obs.astype(np.float32))
@@ -182,6 +208,9 @@ class Collector:
         }
         if self.partners is not None:
             state["partners"] = self.partners.state_dict()
+        if self.noise_correlation > 0.0:
+            state["noise"] = self.noise.clone()
+            state["noise_restarts"] = self.noise_restarts.clone()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -194,3 +223,9 @@ class Collector:
             if "partners" not in state:
                 raise ValueError("this checkpoint has no partner state, but the run trains with stage2_partners")
             self.partners.load_state_dict(state["partners"])
+        if self.noise_correlation > 0.0:
+            if "noise" not in state:
+                raise ValueError("this checkpoint has no exploration-noise state, but the run trains with "
+                                 f"exploration_correlation = {self.noise_correlation}")
+            self.noise = state["noise"].clone()
+            self.noise_restarts = state["noise_restarts"].clone()

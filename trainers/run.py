@@ -185,7 +185,8 @@ def train_phase(
                            partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward,
                            noise=cfg.stage2_partner_noise,
                            noise_generator=partner_noise_generator(cfg.seed, phase.stream))
-    collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool)
+    collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool,
+                          noise_correlation=cfg.exploration_correlation)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
     meta = model_meta(cfg, phase.stage, agents)
