@@ -13,7 +13,8 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [env]                 # name (the field env), config (the field env_config: the env's own overrides)
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
-                          #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward
+                          #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward,
+                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps), traffic_curriculum, ...
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -46,10 +47,11 @@ from typing import Any
 import tomli_w
 
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
-from simcore.registry import ENVIRONMENTS, make_scenario
+from simcore.registry import ENVIRONMENTS, make_batched, make_scenario
 from trainers.algorithms import ALGORITHMS
 from trainers.model_spec import MA_MODULES, SET_POOLS
 
+TEACHERS = ("gap-acceptance",)  # schedule.stage2_teacher (trainers/imitation.py); "" for none
 PARTNER_REWARDS = ("own", "team", "partner-gains")  # schedule.stage2_partner_reward (the learner in a partner env)
 TOP = ""  # the section of the top-level keys (algo, seed)
 SECTION_ORDER = (TOP, "env", "schedule", "trpo", "model", "runtime")  # as config_to_toml writes them
@@ -99,6 +101,18 @@ class TrainConfig:
         "partner it pushes off the road or blocks costs it too; partner-gains: its own plus the partners' "
         "positive rewards only (with the paper's reward: +goal when a partner arrives; their penalties are "
         "not passed on). Self-play envs keep their own rewards")))
+    stage2_teacher: str = _in("schedule", choice("", ("", *TEACHERS), doc=(
+        "iatrpo: before stage 2's TRPO, fit the MA module to this scripted, privileged teacher by DAgger "
+        "(trainers/imitation.py; gap-acceptance: lanechange/gap_acceptance.py, straight lane-change roads) "
+        "over the run's traffic levels; empty: none, the paper's stage 2")))
+    stage2_teacher_rounds: int = _in("schedule", bounded(
+        4, 0, 100, doc="iatrpo with stage2_teacher: DAgger rounds after the teacher's own"))
+    stage2_teacher_epochs: int = _in("schedule", bounded(
+        6, 1, 1000, doc="iatrpo with stage2_teacher: epochs of the MA actor's fit after each round"))
+    stage2_teacher_envs: int = _in("schedule", bounded(
+        256, 1, None, doc="iatrpo with stage2_teacher: batched envs per traffic level and round"))
+    stage2_teacher_steps: int = _in("schedule", bounded(
+        400, 1, None, doc="iatrpo with stage2_teacher: steps per traffic level and round"))
     traffic_curriculum: tuple[str, ...] = _in("schedule", field(default=(), metadata={
         "doc": "traffic levels to train through, in order, before the run's own env.config.traffic level "
                "(those from that level on are skipped): each a phase that continues the model of the one "
@@ -192,9 +206,28 @@ class TrainConfig:
         if self.stage2_partner_reward != "own" and not self.stage2_partners:
             raise ConfigError(f"config field 'schedule.stage2_partner_reward' = {self.stage2_partner_reward!r} needs "
                               "'schedule.stage2_partners' (it is the learner's reward in a partner env)")
+        if self.stage2_teacher:
+            self._check_teacher()
         if self.share_agents and self.stage2_partners:
             raise ConfigError("config field 'model.share_agents' = true does not combine with "
                               "'schedule.stage2_partners' (partner stacks have per-agent weights)")
+
+    def _check_teacher(self) -> None:
+        if self.algo != "iatrpo":
+            raise ConfigError(f"config field 'schedule.stage2_teacher' = {self.stage2_teacher!r} needs algo = "
+                              f"'iatrpo' (it warm-starts IATRPO's stage-2 MA module), got {self.algo!r}")
+        from lanechange.gap_acceptance import GapAcceptanceDriver
+
+        try:
+            GapAcceptanceDriver(make_batched(self.env, 1, seed=0, **self.env_config))
+        except ValueError as error:
+            raise ConfigError(f"config field 'schedule.stage2_teacher' = {self.stage2_teacher!r}: {error}") from None
+
+    @property
+    def teacher_levels(self) -> tuple[str | None, ...]:
+        """The traffic levels stage2_teacher drives: the curriculum's, then the run's own (None: the file's)."""
+        own = self.env_config.get("traffic")
+        return tuple(dict.fromkeys([*(level for level, _ in self.curriculum), own]))
 
     def _check_curriculum(self) -> None:
         levels, counts = self.traffic_curriculum, self.curriculum_iterations

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.domain import domain_of
 from simcore.progress import Progress as SharedProgress
 from simcore.registry import make_batched
@@ -47,6 +48,7 @@ from trainers.checkpoints import (
 )
 from trainers.config import TrainConfig
 from trainers.curves import CurveWriter
+from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
 from trainers.partner_records import check_recorded, write_records
@@ -201,6 +203,13 @@ def train_phase(
         collector.load_state_dict(state["collector"])
         rng.bit_generator.state = state["rng"]
         start, counters = int(state["iteration"]), dict(state["counters"])
+    elif phase.on_previous and cfg.stage2_teacher:  # a fresh stage 2: first imitate the teacher (DAgger)
+        phase.directory.mkdir(parents=True, exist_ok=True)
+        imitate(model, lambda level, seed: _teacher_env(cfg, level, seed), cfg.teacher_levels,
+                ImitationSettings(cfg.stage2_teacher, rounds=cfg.stage2_teacher_rounds,
+                                  epochs=cfg.stage2_teacher_epochs, envs=cfg.stage2_teacher_envs,
+                                  steps=cfg.stage2_teacher_steps),
+                cfg.seed, phase.directory / IMITATION_LOG)
     if metrics is not None:
         metrics.truncate(phase.offset + start)
 
@@ -339,6 +348,12 @@ def run_training(
         if not is_done(run_dir):  # out of budget, stopped or failed: the picture shows every row written
             curves.write()
     return True
+
+
+def _teacher_env(cfg: TrainConfig, level: str | None, seed: int) -> BatchedMultiAgentEnv:
+    """A batched env of the run for stage2_teacher's DAgger at traffic ``level`` (None: the run's own)."""
+    env_config = dict(cfg.env_config) if level is None else {**cfg.env_config, "traffic": level}
+    return make_batched(cfg.env, cfg.stage2_teacher_envs, seed=seed, **env_config)
 
 
 def _continued(run_dir: Path, spec: Any) -> ActorCritic:

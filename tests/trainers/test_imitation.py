@@ -1,0 +1,128 @@
+"""Tests of trainers.imitation: DAgger towards the scripted teacher, its config fields, and a run that uses it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from lanechange.gap_acceptance import GapAcceptanceDriver
+from simcore.batched_env import BatchedMultiAgentEnv
+from simcore.config import ConfigError
+from simcore.registry import make_batched
+from trainers.api import train
+from trainers.config import build_config, parse_overrides
+from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate
+from trainers.models import ActorCritic, build_spec, stage2_from_stage1
+from trainers.policy import load_run
+
+SETTINGS = ImitationSettings("gap-acceptance", rounds=2, epochs=3, envs=16, steps=60, minibatch=512)
+
+
+def _stage2_model() -> ActorCritic:
+    torch.manual_seed(0)
+    env = make_batched("C2-fixed", 1, seed=0, traffic="light", observe_traffic=True, num_observed_others=2,
+                       observation_radius=4.0, agent_slots="fixed")
+    stage1 = ActorCritic(build_spec("iatrpo", 1, env.layout, env.num_agents, hidden=(32, 32), init_log_std=0.0,
+                                    obs_clip=10.0, normalize=True))
+    spec = build_spec("iatrpo", 2, env.layout, env.num_agents, hidden=(32, 32), init_log_std=0.0, obs_clip=10.0,
+                      normalize=True, base=stage1.spec)
+    return stage2_from_stage1(stage1, spec, -5.0)
+
+
+def _make_env(level: str | None, seed: int) -> BatchedMultiAgentEnv:
+    return make_batched("C2-fixed", SETTINGS.envs, seed=seed, traffic=level or "light", observe_traffic=True,
+                        num_observed_others=2, observation_radius=4.0, agent_slots="fixed")
+
+
+def _teacher_rollout() -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Observations, teacher actions and active masks of 60 teacher-driven steps in 16 medium-traffic envs."""
+    env = _make_env("medium", 99)
+    obs, _ = env.reset(seed=99)
+    teacher = GapAcceptanceDriver(env)
+    rows: list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = []
+    for _ in range(60):
+        label = teacher.act().copy()
+        rows.append((torch.from_numpy(obs.astype("float32")), torch.from_numpy(label.astype("float32")),
+                     torch.from_numpy(env.active.copy())))
+        obs, *_ = env.step(label)
+    return tuple(torch.cat([r[i] for r in rows]) for i in range(3))  # type: ignore[return-value]
+
+
+def _squared_error(model: ActorCritic, obs: torch.Tensor, labels: torch.Tensor, active: torch.Tensor) -> float:
+    with torch.no_grad():
+        mean, _ = model.mean_log_std(obs.transpose(0, 1))
+    err = ((mean.transpose(0, 1) - labels) ** 2).sum(-1)
+    return float(err[active].mean())
+
+
+def test_dagger_fits_the_ma_module_to_the_teacher_and_leaves_the_sa_module_alone(tmp_path: Path) -> None:
+    model = _stage2_model()
+    assert model.base is not None
+    base_before = {k: v.clone() for k, v in model.base.state_dict().items()}
+    ma_before = [p.clone() for p in model.actor.parameters()]
+    obs, labels, active = _teacher_rollout()
+    error_before = _squared_error(model, obs, labels, active)
+    records = imitate(model, _make_env, ["light", "medium"], SETTINGS, seed=3, log_path=tmp_path / IMITATION_LOG)
+    assert [r["round"] for r in records] == [0, 1, 2]
+    assert records[0]["driver"] == "teacher" and records[1]["driver"] == "policy"
+    assert records[-1]["rows"] == 3 * 2 * SETTINGS.steps * SETTINGS.envs
+    # on fresh teacher episodes the imitated policy is much nearer the teacher than the SA module alone
+    assert _squared_error(model, obs, labels, active) < 0.6 * error_before
+    for key, value in model.base.state_dict().items():
+        torch.testing.assert_close(value, base_before[key], rtol=0, atol=0, msg=key)
+    assert any(not torch.equal(a, b) for a, b in zip(ma_before, model.actor.parameters(), strict=True))
+    logged = json.loads((tmp_path / IMITATION_LOG).read_text())
+    assert logged["levels"] == ["light", "medium"] and len(logged["rounds"]) == 3
+    # seeded: the same call gives the same weights bit for bit
+    again = _stage2_model()
+    imitate(again, _make_env, ["light", "medium"], SETTINGS, seed=3)
+    for a, b in zip(model.state_dict().values(), again.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+
+
+def test_imitation_needs_a_stage2_model() -> None:
+    env = make_batched("C2-fixed", 1, seed=0)
+    stage1 = ActorCritic(build_spec("iatrpo", 1, env.layout, env.num_agents, hidden=(8,), init_log_std=0.0,
+                                    obs_clip=10.0, normalize=True))
+    with pytest.raises(ValueError, match="stage-2"):
+        imitate(stage1, _make_env, ["light"], SETTINGS, seed=0)
+
+
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["algo=matrpo", "stage2_teacher=gap-acceptance"], "needs algo = 'iatrpo'"),
+    (["env=merge", "stage2_teacher=gap-acceptance"], "straight roads"),
+    (["env=R2", "stage2_teacher=gap-acceptance"], "lane changes only"),
+    (["stage2_teacher=idm"], "stage2_teacher"),
+    (["stage2_teacher=gap-acceptance", "stage2_teacher_rounds=-1"], "stage2_teacher_rounds"),
+])
+def test_bad_teacher_settings_are_named_errors(overrides: list[str], message: str) -> None:
+    with pytest.raises(ConfigError, match=message):
+        build_config(parse_overrides(overrides))
+
+
+def test_teacher_levels_are_the_curriculum_then_the_run_level() -> None:
+    cfg = build_config(parse_overrides(["env_config.traffic=medium", 'traffic_curriculum=["light", "medium"]',
+                                        "curriculum_iterations=[2, 2]", "stage2_teacher=gap-acceptance"]))
+    assert cfg.teacher_levels == ("light", "medium")
+
+
+TINY = {"num_envs": 4, "rollout_steps": 8, "stage1_iterations": 2, "stage2_iterations": 3, "hidden": [16, 16],
+        "vf_iters": 2, "vf_minibatches": 2, "checkpoint_every": 1, "stage2_teacher": "gap-acceptance",
+        "stage2_teacher_rounds": 1, "stage2_teacher_epochs": 2, "stage2_teacher_envs": 8,
+        "stage2_teacher_steps": 30, "env_config": {"traffic": "light"}}
+
+
+def test_a_run_with_a_teacher_imitates_once_and_resumes_bit_identically(tmp_path: Path) -> None:
+    full = train("C2-fixed", "iatrpo", 2, tmp_path / "full", TINY, progress=False)
+    log = full / IMITATION_LOG  # stage 2 is the run folder itself
+    assert log.is_file() and len(json.loads(log.read_text())["rounds"]) == 2
+    part = tmp_path / "part"
+    train("C2-fixed", "iatrpo", 2, part, TINY, progress=False, stop_after=3)  # stops inside stage 2
+    train("C2-fixed", "iatrpo", 2, part, TINY, progress=False)
+    a, b = load_run(full), load_run(part)
+    obs = torch.zeros(5, a.policies[0].obs_dim).normal_(generator=torch.Generator().manual_seed(0)).numpy()
+    for pa, pb in zip(a.policies, b.policies, strict=True):
+        assert (pa.act(obs) == pb.act(obs)).all()

@@ -1,0 +1,185 @@
+"""IATRPO stage 2's imitation warm start: DAgger of the MA module towards a scripted, privileged teacher.
+
+With ``stage2_teacher`` set (``"gap-acceptance"``: :class:`lanechange.gap_acceptance.GapAcceptanceDriver`),
+the first stage-2 phase of an IATRPO run does not start TRPO from the zero MA residual. It first
+fits the MA module so that the policy's mean (frozen SA mean + MA residual) follows the teacher,
+by DAgger (Ross, Gordon and Bagnell 2011):
+
+* round 0: the teacher drives ``envs`` batched envs of each traffic level of the run (the
+  curriculum's levels, then the run's own) for ``steps`` steps (autoreset); every active car's
+  observation (the policy's own, noise included) is stored with the teacher's action as its
+  label;
+* rounds 1 to ``rounds``: the policy (its deterministic mean) drives, and the teacher, which
+  keeps planning from wherever the policy took the car, labels every step;
+* after each round the MA actor is fitted on all rows so far (``epochs`` epochs of Adam,
+  learning rate ``lr``, minibatches of ``minibatch`` rows, squared error on the active cars'
+  clipped labels); the actor's observation normaliser takes round 0's rows first.
+
+The teacher reads the world's true states (every road user, no noise); the policy learns to do
+what it does from its own observation (privileged-expert distillation, as in "learning by
+cheating", Chen et al. 2019). Then TRPO continues from the imitated policy as usual (its critic
+starts as stage 2's always does). The frozen SA module is untouched and execution stays
+decentralised. Why: TRPO in traffic alone never learned to wait for a gap
+(docs/traffic.md, "Why training in traffic stalls"), a behaviour the teacher shows in every
+blocked lane change.
+
+Every draw is seeded from the run's seed (:func:`imitation_seeds`), so a rerun (a resume before
+the phase's first checkpoint) imitates exactly again. Each round's numbers (the driver's success
+per level, the squared error) go to ``<phase dir>/imitation.json``, written atomically.
+Memory: the rows are kept in preallocated float32 tensors,
+``(rounds + 1) * levels * steps * envs`` rows of all agents' observations (about 470 MB at the
+defaults on C2-fixed with 3 levels; 310 MB with 2).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+
+from simcore.atomic import atomic_write_bytes
+from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from trainers.config import TEACHERS
+from trainers.models import ActorCritic
+
+IMITATION_LOG = "imitation.json"
+"""The file of each round's numbers, in the phase folder that imitated."""
+
+IMITATION_SEED_STREAM = 0x1417
+"""Seed stream of the imitation's envs and minibatch order (beside the phases' own streams)."""
+
+
+class Teacher(Protocol):
+    """A scripted driver of a batched env's cars."""
+
+    def restart(self, rows: np.ndarray) -> None: ...
+
+    def act(self) -> np.ndarray: ...
+
+
+def make_teacher(name: str, env: BatchedMultiAgentEnv) -> Teacher:
+    """The teacher ``name`` (one of :data:`TEACHERS`) driving ``env``."""
+    if name == "gap-acceptance":
+        from lanechange.gap_acceptance import GapAcceptanceDriver
+
+        return GapAcceptanceDriver(env)
+    raise ValueError(f"stage2_teacher must be one of {list(TEACHERS)}, got {name!r}")
+
+
+@dataclass(frozen=True)
+class ImitationSettings:
+    """The DAgger schedule (module docstring)."""
+
+    teacher: str
+    rounds: int = 4
+    epochs: int = 6
+    envs: int = 256
+    steps: int = 400
+    lr: float = 1e-3
+    minibatch: int = 4096
+
+
+def imitation_seeds(seed: int, round_: int, level: int) -> tuple[int, int]:
+    """The env seed and the minibatch generator's seed of one round at one level."""
+    a, b = np.random.SeedSequence([seed, IMITATION_SEED_STREAM, round_, level]).generate_state(2)
+    return int(a), int(b)
+
+
+def _policy_actions(model: ActorCritic, obs: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        mean, _ = model.mean_log_std(torch.from_numpy(obs.astype(np.float32)).transpose(0, 1))
+    out: np.ndarray = mean.transpose(0, 1).clamp(-1.0, 1.0).numpy().astype(np.float64)
+    return out
+
+
+def imitate(
+    model: ActorCritic,
+    make_env: Callable[[str | None, int], BatchedMultiAgentEnv],
+    levels: Sequence[str | None],
+    settings: ImitationSettings,
+    seed: int,
+    log_path: Path | None = None,
+) -> list[dict[str, Any]]:
+    """Fit ``model``'s MA actor to the teacher by DAgger (module docstring), in place.
+
+    ``make_env(level, env_seed)`` builds a batched env of ``settings.envs`` envs at a traffic
+    level (autoreset on). Returns one record per round (also written to ``log_path``)."""
+    if model.base is None:
+        raise ValueError("imitation trains the MA module of an IATRPO stage-2 model (one with a frozen SA base)")
+    probe = make_env(levels[0], 0)
+    n, d = probe.num_agents, probe.layout.size
+    per_round = len(levels) * settings.steps * settings.envs
+    total = (settings.rounds + 1) * per_round
+    obs_rows = torch.zeros(total, n, d)
+    label_rows = torch.zeros(total, n, ACTION_DIM)
+    active_rows = torch.zeros(total, n, dtype=torch.bool)
+    filled = 0
+    records: list[dict[str, Any]] = []
+    started = time.perf_counter()
+    for round_ in range(settings.rounds + 1):
+        record: dict[str, Any] = {"round": round_, "driver": "teacher" if round_ == 0 else "policy", "success": {}}
+        for k, level in enumerate(levels):
+            env_seed, _ = imitation_seeds(seed, round_, k)
+            env = make_env(level, env_seed)
+            obs, _ = env.reset(seed=env_seed)
+            teacher = make_teacher(settings.teacher, env)
+            ended: list[np.ndarray] = []
+            for _ in range(settings.steps):
+                label = teacher.act()
+                rows = slice(filled, filled + settings.envs)
+                obs_rows[rows] = torch.from_numpy(obs.astype(np.float32))
+                label_rows[rows] = torch.from_numpy(label.astype(np.float32))
+                active_rows[rows] = torch.from_numpy(env.active)
+                filled += settings.envs
+                action = label if round_ == 0 else _policy_actions(model, obs)
+                obs, _, _, _, info = env.step(action)
+                done = info["done"]
+                if done.any():
+                    restarted = np.flatnonzero(done)
+                    teacher.restart(restarted)
+                    ended.append(info["success"][restarted])
+            record["success"][str(level)] = float(np.concatenate(ended).mean()) if ended else None
+        if round_ == 0:
+            model.update_normalizers(obs_rows[:filled].transpose(0, 1), None, active_rows[:filled].transpose(0, 1))
+        _, fit_seed = imitation_seeds(seed, round_, len(levels))
+        record["squared_error"] = _fit(model, obs_rows[:filled], label_rows[:filled], active_rows[:filled],
+                                       settings, torch.Generator().manual_seed(fit_seed))
+        record["rows"] = filled
+        record["seconds"] = round(time.perf_counter() - started, 1)
+        records.append(record)
+        if log_path is not None:
+            payload = {"settings": asdict(settings), "levels": list(levels), "rounds": records}
+            atomic_write_bytes(log_path, (json.dumps(payload, indent=1) + "\n").encode())
+    return records
+
+
+def _fit(model: ActorCritic, obs: torch.Tensor, labels: torch.Tensor, active: torch.Tensor,
+         settings: ImitationSettings, generator: torch.Generator) -> float:
+    """``settings.epochs`` epochs of Adam on the squared error of the policy mean; the last epoch's mean error."""
+    optimizer = torch.optim.Adam(list(model.actor.parameters()), lr=settings.lr)
+    rows = obs.shape[0]
+    error = float("nan")
+    for _ in range(settings.epochs):
+        order = torch.randperm(rows, generator=generator)
+        summed, weight = 0.0, 0.0
+        for start in range(0, rows, settings.minibatch):
+            idx = order[start:start + settings.minibatch]
+            mean, _ = model.mean_log_std(obs[idx].transpose(0, 1))
+            w = active[idx].transpose(0, 1).unsqueeze(-1).to(mean.dtype)
+            count = w.sum()
+            if count == 0:
+                continue
+            loss = (((mean - labels[idx].transpose(0, 1)) ** 2) * w).sum() / count
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            summed += loss.item() * float(count)
+            weight += float(count)
+        error = summed / max(weight, 1.0)
+    return error
