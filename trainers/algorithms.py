@@ -37,7 +37,8 @@ frozen partner, drawn per episode from the population, plays the others
 (:mod:`trainers.partners`); its stage-2 phase has ``partners = True``. It keeps the name
 ``iatrpo`` (its runs are IATRPO runs with one more config field; :data:`ALGORITHMS`, which
 ``iamarl reproduce`` trains by default, stays the paper's three), only IATRPO accepts the
-field, and :meth:`Algorithm.label` names such a run ``iatrpo+partners`` (the cross-play
+field, and :meth:`Algorithm.label` names such a run ``iatrpo+partners`` (``iatrpo+teacher`` for one
+whose stage 2 first imitates ``stage2_teacher``, :mod:`trainers.imitation`; the cross-play
 matrix labels its runs so).
 """
 
@@ -228,7 +229,8 @@ class IATRPO(Algorithm):
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
     def label(self, cfg: TrainConfig) -> str:
-        return f"{self.name}+partners" if cfg.stage2_partners else self.name
+        """``iatrpo``, ``iatrpo+partners`` (stage2_partners), ``iatrpo+teacher`` (stage2_teacher) or both."""
+        return self.name + ("+partners" if cfg.stage2_partners else "") + ("+teacher" if cfg.stage2_teacher else "")
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:

@@ -14,7 +14,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
                           #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward,
-                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps), traffic_curriculum, ...
+                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps, _levels), traffic_curriculum, ...
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -113,6 +113,9 @@ class TrainConfig:
         256, 1, None, doc="iatrpo with stage2_teacher: batched envs per traffic level and round"))
     stage2_teacher_steps: int = _in("schedule", bounded(
         400, 1, None, doc="iatrpo with stage2_teacher: steps per traffic level and round"))
+    stage2_teacher_levels: tuple[str, ...] = _in("schedule", field(default=(), metadata={
+        "doc": "iatrpo with stage2_teacher: the traffic levels the DAgger rounds drive, each in every round; "
+               "empty: the curriculum's levels, then the run's own"}))
     traffic_curriculum: tuple[str, ...] = _in("schedule", field(default=(), metadata={
         "doc": "traffic levels to train through, in order, before the run's own env.config.traffic level "
                "(those from that level on are skipped): each a phase that continues the model of the one "
@@ -218,6 +221,12 @@ class TrainConfig:
                               f"'iatrpo' (it warm-starts IATRPO's stage-2 MA module), got {self.algo!r}")
         from lanechange.gap_acceptance import GapAcceptanceDriver
 
+        for level in self.stage2_teacher_levels:
+            try:
+                make_scenario(self.env, **{**self.env_config, "traffic": level})
+            except ConfigError as error:
+                raise ConfigError(f"config field 'schedule.stage2_teacher_levels' level {level!r}: {error}") from None
+
         try:
             GapAcceptanceDriver(make_batched(self.env, 1, seed=0, **self.env_config))
         except ValueError as error:
@@ -225,7 +234,10 @@ class TrainConfig:
 
     @property
     def teacher_levels(self) -> tuple[str | None, ...]:
-        """The traffic levels stage2_teacher drives: the curriculum's, then the run's own (None: the file's)."""
+        """The traffic levels stage2_teacher drives: ``stage2_teacher_levels``, or the curriculum's then the
+        run's own (None: the file's)."""
+        if self.stage2_teacher_levels:
+            return tuple(self.stage2_teacher_levels)
         own = self.env_config.get("traffic")
         return tuple(dict.fromkeys([*(level for level, _ in self.curriculum), own]))
 

@@ -32,6 +32,9 @@ Without --config the tuned file trainers/configs/<env>-<algo>.toml is used when 
 --traffic LEVEL (C2, C2-fixed) trains in the batched background traffic of that level of the
 env's scenario file, with the tuned file trainers/configs/<env>-traffic-<algo>.toml (cars that
 see the traffic); it sets env_config.traffic = LEVEL.
+--teacher (IATRPO, with --traffic) first fits stage 2's multi-agent module to the scripted
+gap-acceptance driver by DAgger (stage2_teacher; trainers/imitation.py), then trains it with TRPO,
+with the tuned file trainers/configs/<env>-traffic-teacher-iatrpo.toml.
 --partners (IATRPO) trains the partner-robust stage 2 of trainers/configs/<env>-partners-iatrpo.toml:
 the multi-agent module learns with frozen partners drawn from a population of finished runs
 (docs/cross-play.md); run it from the repository root, where the population's folders are.
@@ -43,6 +46,7 @@ examples:
   iamarl train --env C2-fixed --algo iatrpo --seed 0
   iamarl train --env R2 --algo matrpo --seed 1 --config trainers/configs/R2-matrpo.toml --set iterations=50
   iamarl train --env C2 --algo iatrpo --traffic medium        # -> runs/C2-traffic-iatrpo-s0
+  iamarl train --env C2-fixed --algo iatrpo --traffic medium --teacher  # -> runs/C2-fixed-traffic-iatrpo+teacher-s0
   iamarl train --env C2-fixed --algo iatrpo --partners --seed 10  # -> runs/C2-fixed-iatrpo+partners-s10
   iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 """
@@ -61,12 +65,15 @@ def register(subparsers: Any) -> None:
     p.add_argument("--traffic", metavar="LEVEL",
                    help="train in background traffic of this level (C2, C2-fixed: none, light, medium, heavy) "
                         "with trainers/configs/<env>-traffic-<algo>.toml")
+    p.add_argument("--teacher", action="store_true",
+                   help="with --traffic, IATRPO: imitate the scripted gap-acceptance driver before stage 2's TRPO, "
+                        "with trainers/configs/<env>-traffic-teacher-iatrpo.toml (docs/traffic.md)")
     p.add_argument("--partners", action="store_true",
                    help="IATRPO's partner-robust stage 2 with trainers/configs/<env>-partners-iatrpo.toml "
                         "(its population of partners; docs/cross-play.md)")
     p.add_argument("--run-dir", type=Path,
-                   help="run folder (default: runs/<env>-<algo>-s<seed>, runs/<env>-traffic-<algo>-s<seed> or "
-                        "runs/<env>-iatrpo+partners-s<seed>)")
+                   help="run folder (default: runs/<env>-<algo>-s<seed>, runs/<env>-traffic-<algo>-s<seed>, "
+                        "runs/<env>-traffic-iatrpo+teacher-s<seed> or runs/<env>-iatrpo+partners-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
     p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
     p.add_argument("--no-progress", action="store_true",
@@ -75,7 +82,7 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from trainers.api import partners_config_file, traffic_config_file, train
+    from trainers.api import partners_config_file, traffic_config_file, train, variant_config_file
     from trainers.config import parse_overrides
     from trainers.runfolder import RunError, config_path, is_run_folder, read_config
 
@@ -106,7 +113,10 @@ def run(args: argparse.Namespace) -> int:
                 raise RunError("--traffic cannot change on --resume (the run folder's config has its traffic)")
             overrides.setdefault("env_config", {})["traffic"] = args.traffic
             if config_file is None:
-                config_file = traffic_config_file(env, algo)
+                config_file = (variant_config_file(env, algo, "traffic-teacher") if args.teacher
+                               else traffic_config_file(env, algo))
+        elif args.teacher:
+            raise RunError("--teacher needs --traffic LEVEL (the teacher drives in traffic)")
         if args.partners:
             if args.resume:
                 raise RunError("--partners cannot change on --resume (the run folder's config has its partners)")
@@ -115,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
             if config_file is None:
                 config_file = partners_config_file(env, algo)
         if args.traffic is not None:
-            name = f"{env}-traffic-{algo}-s{seed}"
+            name = f"{env}-traffic-{algo}{'+teacher' if args.teacher else ''}-s{seed}"
         elif args.partners:
             name = f"{env}-{algo}+partners-s{seed}"
         else:

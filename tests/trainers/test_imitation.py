@@ -12,11 +12,13 @@ from lanechange.gap_acceptance import GapAcceptanceDriver
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.config import ConfigError
 from simcore.registry import make_batched
+from trainers.algorithms import get_algorithm
 from trainers.api import train
 from trainers.config import build_config, parse_overrides
 from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate
 from trainers.models import ActorCritic, build_spec, stage2_from_stage1
 from trainers.policy import load_run
+from trainers.runfolder import read_config
 
 SETTINGS = ImitationSettings("gap-acceptance", rounds=2, epochs=3, envs=16, steps=60, minibatch=512)
 
@@ -107,6 +109,11 @@ def test_teacher_levels_are_the_curriculum_then_the_run_level() -> None:
     cfg = build_config(parse_overrides(["env_config.traffic=medium", 'traffic_curriculum=["light", "medium"]',
                                         "curriculum_iterations=[2, 2]", "stage2_teacher=gap-acceptance"]))
     assert cfg.teacher_levels == ("light", "medium")
+    assert get_algorithm("iatrpo").label(cfg) == "iatrpo+teacher"
+    chosen = build_config(parse_overrides(["stage2_teacher=gap-acceptance", 'stage2_teacher_levels=["heavy", "none"]']))
+    assert chosen.teacher_levels == ("heavy", "none")
+    with pytest.raises(ConfigError, match="stage2_teacher_levels"):
+        build_config(parse_overrides(["stage2_teacher=gap-acceptance", 'stage2_teacher_levels=["rush-hour"]']))
 
 
 TINY = {"num_envs": 4, "rollout_steps": 8, "stage1_iterations": 2, "stage2_iterations": 3, "hidden": [16, 16],
@@ -126,3 +133,20 @@ def test_a_run_with_a_teacher_imitates_once_and_resumes_bit_identically(tmp_path
     obs = torch.zeros(5, a.policies[0].obs_dim).normal_(generator=torch.Generator().manual_seed(0)).numpy()
     for pa, pb in zip(a.policies, b.policies, strict=True):
         assert (pa.act(obs) == pb.act(obs)).all()
+
+
+def test_the_teacher_flag_picks_the_teacher_config_and_names_the_run(tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    from iamarl.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    small = ["stage1_iterations=1", "stage2_iterations=1", "curriculum_iterations=[1, 1]", "num_envs=2",
+             "rollout_steps=8", "tensorboard=false", "stage2_teacher_rounds=0", "stage2_teacher_envs=4",
+             "stage2_teacher_steps=10"]
+    argv = ["train", "--env", "C2-fixed", "--algo", "iatrpo", "--traffic", "medium", "--teacher", "--no-progress"]
+    assert main([*argv, *(x for item in small for x in ("--set", item))]) == 0
+    run_dir = tmp_path / "runs" / "C2-fixed-traffic-iatrpo+teacher-s0"
+    assert read_config(run_dir).stage2_teacher == "gap-acceptance"
+    assert (run_dir / "curriculum" / "1-light" / IMITATION_LOG).is_file()
+    assert load_run(run_dir).label == "iatrpo+teacher"
+    assert main(["train", "--env", "C2-fixed", "--algo", "iatrpo", "--teacher"]) == 2  # needs --traffic
