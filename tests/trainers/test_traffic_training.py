@@ -37,7 +37,7 @@ def test_an_env_without_a_traffic_config_is_a_named_error() -> None:
         traffic_config_file("R2", "iatrpo")
     assert sorted(p.name for p in CONFIG_DIR.glob("*-traffic-*.toml")) == [
         "C2-fixed-traffic-iatrpo.toml", "C2-fixed-traffic-matrpo.toml", "C2-fixed-traffic-teacher-iatrpo.toml",
-        "C2-traffic-iatrpo.toml", "C2-traffic-matrpo.toml"]
+        "C2-traffic-iatrpo.toml", "C2-traffic-matrpo.toml", "C2-traffic-teacher-iatrpo.toml"]
 
 
 def test_a_run_in_traffic_resumes_bit_identically(tmp_path: Path) -> None:
