@@ -151,7 +151,7 @@ class SinglePhase(Algorithm, ABC):
     """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
 
     def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        for name in ("stage2_init", "stage2_partners"):
+        for name in ("stage2_init", "stage2_partners", "stage2_teacher"):
             if getattr(cfg, name):
                 raise ConfigError(f"config field {name!r} is for a curriculum's stage 2; {self.name} has one phase "
                                   "(iatrpo has a stage 2)")

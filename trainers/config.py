@@ -215,10 +215,7 @@ class TrainConfig:
             raise ConfigError("config field 'model.share_agents' = true does not combine with "
                               "'schedule.stage2_partners' (partner stacks have per-agent weights)")
 
-    def _check_teacher(self) -> None:
-        if self.algo != "iatrpo":
-            raise ConfigError(f"config field 'schedule.stage2_teacher' = {self.stage2_teacher!r} needs algo = "
-                              f"'iatrpo' (it warm-starts IATRPO's stage-2 MA module), got {self.algo!r}")
+    def _check_teacher(self) -> None:  # (the algorithm's own check: trainers.algorithms, its phases)
         from lanechange.gap_acceptance import GapAcceptanceDriver
 
         for level in self.stage2_teacher_levels:

@@ -94,7 +94,6 @@ def test_imitation_needs_a_stage2_model() -> None:
 
 
 @pytest.mark.parametrize(("overrides", "message"), [
-    (["algo=matrpo", "stage2_teacher=gap-acceptance"], "needs algo = 'iatrpo'"),
     (["env=merge", "stage2_teacher=gap-acceptance"], "straight roads"),
     (["env=R2", "stage2_teacher=gap-acceptance"], "lane changes only"),
     (["stage2_teacher=idm"], "stage2_teacher"),
@@ -103,6 +102,13 @@ def test_imitation_needs_a_stage2_model() -> None:
 def test_bad_teacher_settings_are_named_errors(overrides: list[str], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         build_config(parse_overrides(overrides))
+
+
+@pytest.mark.parametrize("algo", ["matrpo", "independent"])
+def test_a_teacher_for_an_algorithm_without_stage_2_is_a_named_error(tmp_path: Path, algo: str) -> None:
+    cfg = build_config(parse_overrides([f"algo={algo}", "stage2_teacher=gap-acceptance"]))
+    with pytest.raises(ConfigError, match="stage2_teacher"):
+        get_algorithm(algo).phases(cfg, tmp_path)
 
 
 def test_teacher_levels_are_the_curriculum_then_the_run_level() -> None:
