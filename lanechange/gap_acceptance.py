@@ -38,6 +38,7 @@ import numpy as np
 from lanechange.scenario import LaneChangeConfig
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.kinematics import HEADING, V, W, X, Y
+from simcore.scenario import Scenario
 
 
 class GapAcceptanceDriver:
@@ -48,14 +49,20 @@ class GapAcceptanceDriver:
     a lane an earlier car near it is heading for. Call :meth:`restart` for the envs whose
     episode (re)started, then :meth:`act` once per step."""
 
-    def __init__(self, env: BatchedMultiAgentEnv, back_time: float = 1.0, front_time: float = 1.0,
-                 hurry_x: float = 8.0, wait_speed: float = 0.5) -> None:
-        config = getattr(env.scenario, "config", None)
+    @staticmethod
+    def road_of(scenario: Scenario) -> LaneChangeConfig:
+        """``scenario``'s lane-change config; a ValueError unless it is a straight road of full lanes."""
+        config = getattr(scenario, "config", None)
         if not isinstance(config, LaneChangeConfig):
-            raise ValueError(f"GapAcceptanceDriver drives the lane changes only, not {env.scenario.name!r}")
+            raise ValueError(f"GapAcceptanceDriver drives the lane changes only, not {scenario.name!r}")
         if config.curvature != 0.0 or len(config.road_segments) > 1:
             raise ValueError("GapAcceptanceDriver drives straight roads of full lanes only; this scenario has "
                              f"curvature = {config.curvature} and road segments {config.road_segments!r}")
+        return config
+
+    def __init__(self, env: BatchedMultiAgentEnv, back_time: float = 1.0, front_time: float = 1.0,
+                 hurry_x: float = 8.0, wait_speed: float = 0.5) -> None:
+        config = self.road_of(env.scenario)
         self.env = env
         self.back_time, self.front_time, self.hurry_x = back_time, front_time, hurry_x
         self.lane_width = float(config.lane_width)

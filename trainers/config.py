@@ -47,7 +47,7 @@ from typing import Any
 import tomli_w
 
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
-from simcore.registry import ENVIRONMENTS, make_batched, make_scenario
+from simcore.registry import ENVIRONMENTS, make_scenario
 from trainers.algorithms import ALGORITHMS
 from trainers.model_spec import MA_MODULES, SET_POOLS
 
@@ -218,16 +218,19 @@ class TrainConfig:
     def _check_teacher(self) -> None:  # (the algorithm's own check: trainers.algorithms, its phases)
         from lanechange.gap_acceptance import GapAcceptanceDriver
 
-        for level in self.stage2_teacher_levels:
+        self._check_levels("schedule.stage2_teacher_levels", self.stage2_teacher_levels)
+        try:
+            GapAcceptanceDriver.road_of(make_scenario(self.env, **self.env_config))
+        except ValueError as error:
+            raise ConfigError(f"config field 'schedule.stage2_teacher' = {self.stage2_teacher!r}: {error}") from None
+
+    def _check_levels(self, field_name: str, levels: Sequence[str]) -> None:
+        """Each of ``levels`` is a traffic level of this env's scenario file (a named error for ``field_name``)."""
+        for level in levels:
             try:
                 make_scenario(self.env, **{**self.env_config, "traffic": level})
             except ConfigError as error:
-                raise ConfigError(f"config field 'schedule.stage2_teacher_levels' level {level!r}: {error}") from None
-
-        try:
-            GapAcceptanceDriver(make_batched(self.env, 1, seed=0, **self.env_config))
-        except ValueError as error:
-            raise ConfigError(f"config field 'schedule.stage2_teacher' = {self.stage2_teacher!r}: {error}") from None
+                raise ConfigError(f"config field '{field_name}' level {level!r}: {error}") from None
 
     @property
     def teacher_levels(self) -> tuple[str | None, ...]:
@@ -246,11 +249,7 @@ class TrainConfig:
         if len(counts) != len(levels):
             raise ConfigError(f"config field 'TrainConfig.curriculum_iterations' = {list(counts)} must give one "
                               f"iteration count per traffic_curriculum level ({len(levels)}: {list(levels)})")
-        for level in levels:
-            try:
-                make_scenario(self.env, **{**self.env_config, "traffic": level})
-            except ConfigError as error:
-                raise ConfigError(f"config field 'TrainConfig.traffic_curriculum' level {level!r}: {error}") from None
+        self._check_levels("TrainConfig.traffic_curriculum", levels)
 
     @property
     def curriculum(self) -> tuple[tuple[str, int], ...]:

@@ -112,8 +112,7 @@ def imitate(
     level (autoreset on). Returns one record per round (also written to ``log_path``)."""
     if model.base is None:
         raise ValueError("imitation trains the MA module of an IATRPO stage-2 model (one with a frozen SA base)")
-    probe = make_env(levels[0], 0)
-    n, d = probe.num_agents, probe.layout.size
+    n, d = model.spec.num_agents, model.spec.obs_dim  # the envs' agents and observation size
     per_round = len(levels) * settings.steps * settings.envs
     total = (settings.rounds + 1) * per_round
     obs_rows = torch.zeros(total, n, d)
