@@ -10,6 +10,7 @@ policies' numbers come from ``benchmarks/traffic_behaviour.py``. Used in docs/tr
 ("A scripted driver, and imitating it")::
 
     .venv/bin/python benchmarks/traffic_gap_acceptance.py --env C2-fixed --episodes 1000 --alone
+    .venv/bin/python benchmarks/traffic_gap_acceptance.py --env C2 --episodes 1000 --late-slope 0.45 --hurry-x 12
 """
 
 from __future__ import annotations
@@ -52,9 +53,11 @@ def main() -> None:
                         help="a car waiting for a gap slows to this speed (units/s; 1 = v_max: it does not slow)")
     parser.add_argument("--alone", action="store_true", help="also drive each car alone (the other absent)")
     parser.add_argument("--hurry-x", type=float, default=8.0, help="x past which a car not in its goal lane slows")
+    parser.add_argument("--late-slope", type=float, default=0.0,
+                        help="lateral distance per unit of x left past which a car runs late (0: never)")
     args = parser.parse_args()
     print(f"{args.env}, {args.episodes} episodes per level and car, back {args.back_time} s, "
-          f"front {args.front_time} s, hurry past x = {args.hurry_x}, learned_car_lanes "
+          f"front {args.front_time} s, hurry past x = {args.hurry_x}, late slope {args.late_slope}, learned_car_lanes "
           f"{args.learned_car_lanes or 'of the file'}\n")
     keys = ("success", "car reached", "traffic collision", "road collision", "car-car collision", "timeout")
     print("| level | cars | " + " | ".join(keys) + " |")
@@ -67,7 +70,7 @@ def main() -> None:
         for name, indices in slots:
             env = BatchedMultiAgentEnv(scenario, args.episodes, seed=0, autoreset=False, agent_indices=indices)
             row = drive(env, back_time=args.back_time, front_time=args.front_time, hurry_x=args.hurry_x,
-                        wait_speed=args.wait_speed)
+                        wait_speed=args.wait_speed, late_slope=args.late_slope)
             print(f"| {level} | {name} | " + " | ".join(f"{100 * row[k]:.1f} %" for k in keys) + " |")
 
 if __name__ == "__main__":

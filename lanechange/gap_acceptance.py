@@ -13,6 +13,12 @@ seen), vectorised over the envs:
 * **waiting**: a car whose next lane is blocked slows to ``wait_speed`` (so the traffic, faster
   than the learned cars, passes it and brings a gap sooner), and past ``hurry_x`` a car not yet
   in its goal lane slows to half speed before the road ends;
+* **running late** (with ``late_slope`` > 0): a car whose lateral distance to its goal per unit of
+  x left to it exceeds ``late_slope`` chains its lane changes (it may begin the next one within
+  0.4 lane widths of the current lane's centre instead of 0.15) and steers up to a heading of
+  ``arctan(1.5 * slope)``, at most 1 rad, instead of 0.5 rad: on C2 a car that starts late on the
+  road with three lanes to cross needs more than 0.5 rad (``tan 0.5 = 0.55`` units across per unit
+  along) to reach its goal before the road ends;
 * **braking**: full brake when a slower road user ahead in a lane its footprint overlaps is
   within one second at the car's speed plus both half-lengths;
 * **steering**: a cascade on the lateral error (heading reference, steering reference, then the
@@ -22,7 +28,9 @@ seen), vectorised over the envs:
   it has begun (its centre still in its lane) into a lane an earlier car took.
 
 On C2-fixed it reaches 100 / 95.6 / 90.1 / 79.9 % (both cars) at none / light / medium / heavy
-batched traffic (``benchmarks/traffic_gap_acceptance.py``). It is what
+batched traffic (``benchmarks/traffic_gap_acceptance.py``). On C2 the defaults reach 93.1 % with no
+traffic and 50.6 % at heavy; with ``late_slope = 0.45`` and no hurrying (``hurry_x`` past the road
+end) 99.7 / 95.4 / 90.2 / 86.4 % (docs/traffic.md, "Running late, on C2"). It is what
 ``stage2_teacher = "gap-acceptance"`` imitates (:mod:`trainers.imitation`): a privileged expert
 whose behaviour the observation-based MA module learns by DAgger.
 
@@ -61,10 +69,15 @@ class GapAcceptanceDriver:
         return config
 
     def __init__(self, env: BatchedMultiAgentEnv, back_time: float = 1.0, front_time: float = 1.0,
-                 hurry_x: float = 8.0, wait_speed: float = 0.5) -> None:
+                 hurry_x: float = 8.0, wait_speed: float = 0.5, late_slope: float = 0.0) -> None:
         config = self.road_of(env.scenario)
+        for name, value in (("back_time", back_time), ("front_time", front_time), ("wait_speed", wait_speed),
+                            ("late_slope", late_slope)):
+            if not np.isfinite(value) or value < 0.0:
+                raise ValueError(f"GapAcceptanceDriver {name} must be a finite number >= 0, got {value!r}")
         self.env = env
         self.back_time, self.front_time, self.hurry_x = back_time, front_time, hurry_x
+        self.late_slope = late_slope
         self.lane_width = float(config.lane_width)
         e, n = env.num_envs, env.num_agents
         shape = config.shape
@@ -105,7 +118,14 @@ class GapAcceptanceDriver:
         closing_on_ahead = np.maximum(0.0, car[..., None, V] - users[:, None, :, V])
         in_window = ((dx > -(reach + closing_from_behind * self.back_time))
                      & (dx < reach + closing_on_ahead * self.front_time))
-        centred = np.abs(car[..., Y] - (target + 0.5) * lw) < 0.15 * lw
+        if self.late_slope:  # running late: chain the lane changes, steer harder (module docstring)
+            slope = np.abs(env.goals[..., 1] - car[..., Y]) / np.maximum(env.goals[..., 0] - car[..., X] - 0.2, 0.1)
+            late_now = slope > self.late_slope
+            centred = np.abs(car[..., Y] - (target + 0.5) * lw) < np.where(late_now, 0.4, 0.15) * lw
+            max_heading: np.ndarray | float = np.clip(np.arctan(1.5 * slope), 0.5, 1.0)
+        else:
+            centred = np.abs(car[..., Y] - (target + 0.5) * lw) < 0.15 * lw
+            max_heading = 0.5
         wants = centred & (target != goal_lane)
         candidate = target + self.step_dir
         lane_gap = np.abs(users[:, None, :, Y] - (candidate[..., None] + 0.5) * lw)
@@ -122,7 +142,7 @@ class GapAcceptanceDriver:
                 target[:, k] = np.where(taken & (own_lane[:, k] != target[:, k]), own_lane[:, k], target[:, k])
             target[:, k] = np.where(wants[:, k] & ~blocked[:, k], candidate[:, k], target[:, k])
         # steering: lateral error -> heading reference -> steering reference -> steering-rate command
-        heading_ref = np.clip(1.5 * ((target + 0.5) * lw - car[..., Y]), -0.5, 0.5)
+        heading_ref = np.clip(1.5 * ((target + 0.5) * lw - car[..., Y]), -max_heading, max_heading)
         w_ref = np.clip(2.5 * (heading_ref - car[..., HEADING]), -1.0, 1.0)
         actions = self.actions
         actions[..., 1] = np.clip(5.0 * (w_ref - car[..., W]), -1.0, 1.0)

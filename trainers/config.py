@@ -14,7 +14,8 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
                           #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward,
-                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps, _levels), traffic_curriculum, ...
+                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps, _levels, _hurry_x, _late_slope),
+                          #   traffic_curriculum, ...
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
@@ -113,6 +114,13 @@ class TrainConfig:
         256, 1, None, doc="iatrpo with stage2_teacher: batched envs per traffic level and round"))
     stage2_teacher_steps: int = _in("schedule", bounded(
         400, 1, None, doc="iatrpo with stage2_teacher: steps per traffic level and round"))
+    stage2_teacher_hurry_x: float = _in("schedule", bounded(
+        8.0, 0.0, None, doc="iatrpo with stage2_teacher gap-acceptance: x past which the driver slows a car not yet in "
+                            "its goal lane to half speed (at or past the road's length: never)"))
+    stage2_teacher_late_slope: float = _in("schedule", bounded(
+        0.0, 0.0, None, doc="iatrpo with stage2_teacher gap-acceptance: lateral distance to the goal per unit of x "
+                            "left past which the driver runs late, chaining its lane changes and steering up to "
+                            "1 rad (lanechange/gap_acceptance.py); 0: never"))
     stage2_teacher_levels: tuple[str, ...] = _in("schedule", field(default=(), metadata={
         "doc": "iatrpo with stage2_teacher: the traffic levels the DAgger rounds drive, each in every round; "
                "empty: the curriculum's levels, then the run's own"}))
@@ -211,6 +219,11 @@ class TrainConfig:
                               "'schedule.stage2_partners' (it is the learner's reward in a partner env)")
         if self.stage2_teacher:
             self._check_teacher()
+        else:
+            for name, default in (("stage2_teacher_hurry_x", 8.0), ("stage2_teacher_late_slope", 0.0)):
+                if getattr(self, name) != default:
+                    raise ConfigError(f"config field 'schedule.{name}' = {getattr(self, name)} needs "
+                                      "'schedule.stage2_teacher' (it is a setting of the teacher's driver)")
         if self.share_agents and self.stage2_partners:
             raise ConfigError("config field 'model.share_agents' = true does not combine with "
                               "'schedule.stage2_partners' (partner stacks have per-agent weights)")

@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -63,12 +63,13 @@ class Teacher(Protocol):
     def act(self) -> np.ndarray: ...
 
 
-def make_teacher(name: str, env: BatchedMultiAgentEnv) -> Teacher:
-    """The teacher ``name`` (one of :data:`TEACHERS`) driving ``env``."""
+def make_teacher(name: str, env: BatchedMultiAgentEnv, options: Mapping[str, float] | None = None) -> Teacher:
+    """The teacher ``name`` (one of :data:`TEACHERS`) driving ``env``, with ``options`` (its keyword arguments,
+    e.g. :class:`~lanechange.gap_acceptance.GapAcceptanceDriver`'s ``hurry_x`` and ``late_slope``)."""
     if name == "gap-acceptance":
         from lanechange.gap_acceptance import GapAcceptanceDriver
 
-        return GapAcceptanceDriver(env)
+        return GapAcceptanceDriver(env, **(options or {}))
     raise ValueError(f"stage2_teacher must be one of {list(TEACHERS)}, got {name!r}")
 
 
@@ -83,6 +84,8 @@ class ImitationSettings:
     steps: int = 400
     lr: float = 1e-3
     minibatch: int = 4096
+    options: Mapping[str, float] = field(default_factory=dict)
+    """The teacher's keyword arguments (:func:`make_teacher`); empty: its defaults."""
 
 
 def imitation_seeds(seed: int, round_: int, level: int) -> tuple[int, int]:
@@ -127,7 +130,7 @@ def imitate(
             env_seed, _ = imitation_seeds(seed, round_, k)
             env = make_env(level, env_seed)
             obs, _ = env.reset(seed=env_seed)
-            teacher = make_teacher(settings.teacher, env)
+            teacher = make_teacher(settings.teacher, env, settings.options)
             ended: list[np.ndarray] = []
             for _ in range(settings.steps):
                 label = teacher.act()
@@ -153,7 +156,8 @@ def imitate(
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)
         if log_path is not None:
-            payload = {"settings": asdict(settings), "levels": list(levels), "rounds": records}
+            payload = {"settings": {**asdict(settings), "options": dict(settings.options)}, "levels": list(levels),
+                       "rounds": records}
             atomic_write_bytes(log_path, (json.dumps(payload, indent=1) + "\n").encode())
     return records
 

@@ -208,7 +208,9 @@ def train_phase(
         imitate(model, lambda level, seed: _teacher_env(cfg, level, seed), cfg.teacher_levels,
                 ImitationSettings(cfg.stage2_teacher, rounds=cfg.stage2_teacher_rounds,
                                   epochs=cfg.stage2_teacher_epochs, envs=cfg.stage2_teacher_envs,
-                                  steps=cfg.stage2_teacher_steps),
+                                  steps=cfg.stage2_teacher_steps,
+                                  options={"hurry_x": cfg.stage2_teacher_hurry_x,
+                                           "late_slope": cfg.stage2_teacher_late_slope}),
                 cfg.seed, phase.directory / IMITATION_LOG)
     if metrics is not None:
         metrics.truncate(phase.offset + start)

@@ -15,7 +15,7 @@ from simcore.registry import make_batched
 from trainers.algorithms import get_algorithm
 from trainers.api import train
 from trainers.config import build_config, parse_overrides
-from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate
+from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate, make_teacher
 from trainers.models import ActorCritic, build_spec, stage2_from_stage1
 from trainers.policy import load_run
 from trainers.runfolder import read_config
@@ -98,6 +98,9 @@ def test_imitation_needs_a_stage2_model() -> None:
     (["env=R2", "stage2_teacher=gap-acceptance"], "lane changes only"),
     (["stage2_teacher=idm"], "stage2_teacher"),
     (["stage2_teacher=gap-acceptance", "stage2_teacher_rounds=-1"], "stage2_teacher_rounds"),
+    (["stage2_teacher=gap-acceptance", "stage2_teacher_late_slope=-1"], "stage2_teacher_late_slope"),
+    (["stage2_teacher_late_slope=0.45"], "stage2_teacher_late_slope.*needs 'schedule.stage2_teacher'"),
+    (["stage2_teacher_hurry_x=12"], "stage2_teacher_hurry_x.*needs 'schedule.stage2_teacher'"),
 ])
 def test_bad_teacher_settings_are_named_errors(overrides: list[str], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
@@ -139,6 +142,15 @@ def test_a_run_with_a_teacher_imitates_once_and_resumes_bit_identically(tmp_path
     obs = torch.zeros(5, a.policies[0].obs_dim).normal_(generator=torch.Generator().manual_seed(0)).numpy()
     for pa, pb in zip(a.policies, b.policies, strict=True):
         assert (pa.act(obs) == pb.act(obs)).all()
+
+
+def test_the_driver_settings_of_the_config_reach_the_teacher(tmp_path: Path) -> None:
+    late = {**TINY, "stage2_teacher_rounds": 0, "stage2_iterations": 1, "stage2_teacher_late_slope": 0.45,
+            "stage2_teacher_hurry_x": 12.0}
+    run = train("C2-fixed", "iatrpo", 0, tmp_path / "late", late, progress=False)
+    assert json.loads((run / IMITATION_LOG).read_text())["settings"]["options"] == {"hurry_x": 12.0, "late_slope": 0.45}
+    driver = make_teacher("gap-acceptance", _make_env("light", 0), {"late_slope": 0.45, "hurry_x": 12.0})
+    assert isinstance(driver, GapAcceptanceDriver) and (driver.late_slope, driver.hurry_x) == (0.45, 12.0)
 
 
 def test_the_teacher_flag_picks_the_teacher_config_and_names_the_run(tmp_path: Path,
