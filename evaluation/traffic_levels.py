@@ -36,6 +36,11 @@ COLUMNS = ("run", "env", "algo", "seed", "trained", "world", "level", "episodes"
            "collision_road", "collision_traffic", "collision_car", "timeout")
 
 
+def algo_of(run: Run) -> str:
+    """How ``run`` was trained, as reports name it: its label (e.g. ``iatrpo+teacher``), else its algorithm."""
+    return str(getattr(run, "label", "") or run.algo)
+
+
 def trained_in(run: Run) -> str:
     """The traffic level ``run`` was trained in, or ``"empty road"``."""
     level = run.env_config.get("traffic")
@@ -55,7 +60,7 @@ def traffic_level_rows(
             if outcomes.broken_traffic is not None:
                 broke = broke | np.asarray(outcomes.broken_traffic)
             rows.append({
-                "run": str(run.run_dir), "env": run.env_name, "algo": run.algo, "seed": run.seed,
+                "run": str(run.run_dir), "env": run.env_name, "algo": algo_of(run), "seed": run.seed,
                 "trained": trained_in(run), "world": "batched", "level": level, "episodes": episodes,
                 "success": m["success"], "collision_any": float(broke.any(axis=1).mean()),
                 "collision_road": m["collision_course_any"], "collision_traffic": m.get("collision_traffic_any", 0.0),
@@ -69,7 +74,7 @@ def sumo_level_rows(run: Run, results: Sequence[Any]) -> list[dict[str, Any]]:
     rows = []
     for r in results:
         rows.append({
-            "run": str(run.run_dir), "env": run.env_name, "algo": run.algo, "seed": run.seed,
+            "run": str(run.run_dir), "env": run.env_name, "algo": algo_of(run), "seed": run.seed,
             "trained": trained_in(run), "world": "sumo", "level": r.level, "episodes": r.episodes,
             "success": r.success, "collision_any": r.collision_any, "collision_road": r.collision_course,
             "collision_traffic": r.collision_traffic, "collision_car": r.collision_agent,

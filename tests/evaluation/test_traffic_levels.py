@@ -102,6 +102,21 @@ def test_sumo_rows_sit_beside_the_batched_ones_with_the_gap(tmp_path: Path) -> N
     assert paths["figure"].stat().st_size > 0 and "sumo" in paths["csv"].read_text()
 
 
+def test_rows_name_a_run_by_its_label_so_teacher_runs_stand_apart() -> None:
+    from types import SimpleNamespace
+
+    from evaluation.traffic_levels import summary_table, sumo_level_rows
+
+    result = SimpleNamespace(level="light", episodes=10, success=0.5, collision_any=0.5, collision_course=0.0,
+                             collision_traffic=0.5, collision_agent=0.0)
+    plain = SimpleNamespace(run_dir=Path("a"), env_name="C2", algo="iatrpo", seed=0, env_config={"traffic": "medium"})
+    teacher = SimpleNamespace(**{**vars(plain), "run_dir": Path("b"), "label": "iatrpo+teacher"})
+    rows = sumo_level_rows(plain, [result]) + sumo_level_rows(teacher, [result])
+    assert [row["algo"] for row in rows] == ["iatrpo", "iatrpo+teacher"]
+    table = "\n".join(summary_table(rows, ["light"]))
+    assert "| C2 | iatrpo | medium | sumo |" in table and "| C2 | iatrpo+teacher | medium | sumo |" in table
+
+
 def test_sumo_without_traffic_levels_is_a_named_error(tmp_path: Path) -> None:
     from iamarl.cli import main
 
