@@ -118,14 +118,13 @@ class GapAcceptanceDriver:
         closing_on_ahead = np.maximum(0.0, car[..., None, V] - users[:, None, :, V])
         in_window = ((dx > -(reach + closing_from_behind * self.back_time))
                      & (dx < reach + closing_on_ahead * self.front_time))
+        tolerance: np.ndarray | float = 0.15  # how near its lane's centre a car may begin its next change
+        max_heading: np.ndarray | float = 0.5
         if self.late_slope:  # running late: chain the lane changes, steer harder (module docstring)
             slope = np.abs(env.goals[..., 1] - car[..., Y]) / np.maximum(env.goals[..., 0] - car[..., X] - 0.2, 0.1)
-            late_now = slope > self.late_slope
-            centred = np.abs(car[..., Y] - (target + 0.5) * lw) < np.where(late_now, 0.4, 0.15) * lw
-            max_heading: np.ndarray | float = np.clip(np.arctan(1.5 * slope), 0.5, 1.0)
-        else:
-            centred = np.abs(car[..., Y] - (target + 0.5) * lw) < 0.15 * lw
-            max_heading = 0.5
+            tolerance = np.where(slope > self.late_slope, 0.4, 0.15)
+            max_heading = np.clip(np.arctan(1.5 * slope), 0.5, 1.0)
+        centred = np.abs(car[..., Y] - (target + 0.5) * lw) < tolerance * lw
         wants = centred & (target != goal_lane)
         candidate = target + self.step_dir
         lane_gap = np.abs(users[:, None, :, Y] - (candidate[..., None] + 0.5) * lw)

@@ -220,8 +220,8 @@ class TrainConfig:
         if self.stage2_teacher:
             self._check_teacher()
         else:
-            for name, default in (("stage2_teacher_hurry_x", 8.0), ("stage2_teacher_late_slope", 0.0)):
-                if getattr(self, name) != default:
+            for name in ("stage2_teacher_hurry_x", "stage2_teacher_late_slope"):
+                if getattr(self, name) != self.__dataclass_fields__[name].default:
                     raise ConfigError(f"config field 'schedule.{name}' = {getattr(self, name)} needs "
                                       "'schedule.stage2_teacher' (it is a setting of the teacher's driver)")
         if self.share_agents and self.stage2_partners:

@@ -156,8 +156,7 @@ def imitate(
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)
         if log_path is not None:
-            payload = {"settings": {**asdict(settings), "options": dict(settings.options)}, "levels": list(levels),
-                       "rounds": records}
+            payload = {"settings": asdict(settings), "levels": list(levels), "rounds": records}
             atomic_write_bytes(log_path, (json.dumps(payload, indent=1) + "\n").encode())
     return records
 
