@@ -4,7 +4,10 @@
 (see :mod:`tests.fixtures.trajectories`). On the same kind of CPU with the same numpy
 (and SUMO) release every array must come back bit for bit. Elsewhere float rounding of
 numpy's (and SUMO's) maths may differ in the last bits, so there the floats are compared
-to 1e-6 and the episode events exactly; a SUMO case recorded with another SUMO release is
+to 1e-6 and the episode events exactly, except the batched traffic cases: there a last-bit
+difference in a learned car's position can flip a lane change (MOBIL's thresholds) and the
+traffic then takes another course, so they replay only on the CPU kind and numpy that
+recorded them (skipped elsewhere, saying so). A SUMO case recorded with another SUMO release is
 skipped (SUMO's traffic model, not only rounding, changes between releases).
 """
 
@@ -25,6 +28,9 @@ def test_recorded_trajectories_replay(case: str) -> None:
         pytest.importorskip("libsumo")
         if str(RECORDED["meta/sumo"]) != sumo_version():
             pytest.skip(f"recorded with SUMO {RECORDED['meta/sumo']}, installed {sumo_version()}")
+    if case.startswith("batched-traffic/") and not SAME_MACHINE:
+        pytest.skip(f"recorded on {RECORDED['meta/cpu']} with numpy {RECORDED['meta/numpy']}; traffic replays bit for "
+                    "bit only there (a last-bit difference can flip a lane change)")
     replay = cases()[case]()
     recorded = {key.split("/", 2)[2]: RECORDED[key] for key in RECORDED.files if key.startswith(case + "/")}
     assert set(replay) == set(recorded)
