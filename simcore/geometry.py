@@ -5,6 +5,13 @@ All functions broadcast over leading axes, so the same code tests agent pairs
 Boxes use the separating-axis test on their four edge normals. Written by hand because
 a batched numpy SAT is a dozen lines and no field library offers it without per-object
 Python loops (shapely, highway-env's ``utils.are_polygons_intersecting``).
+
+The box and circle-box tests are written once per pair and compiled (numba) twice: as
+numpy ufuncs (:func:`boxes_overlap`, :func:`circle_box_overlap`, which broadcast like any
+ufunc) and as scalar functions for compiled loops (:func:`box_overlaps`,
+:func:`circle_box_overlaps`). :func:`entity_hits`, the agents-versus-traffic test of every
+world step, is one such loop: the numpy version it replaced made a dozen passes over all
+``E x N x M`` pairs and cost more than the empty-road world's whole step.
 """
 
 from __future__ import annotations
@@ -12,6 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from simcore.config import bounded, choice
@@ -202,29 +210,49 @@ def circles_overlap(
     return (xa - xb) ** 2 + (ya - yb) ** 2 < radius_sum * radius_sum
 
 
-def boxes_overlap(
-    xa: np.ndarray,
-    ya: np.ndarray,
-    ha: np.ndarray,
-    xb: np.ndarray,
-    yb: np.ndarray,
-    hb: np.ndarray,
-    half_length_a: float | np.ndarray,
-    half_width_a: float | np.ndarray,
-    half_length_b: float | np.ndarray,
-    half_width_b: float | np.ndarray,
-) -> np.ndarray:
-    """Separating-axis test for oriented boxes a and b (all arguments broadcast)."""
+def _box_pair(
+    xa: float, ya: float, ha: float, xb: float, yb: float, hb: float,
+    half_length_a: float, half_width_a: float, half_length_b: float, half_width_b: float,
+) -> bool:  # fmt: skip
+    """Separating-axis test of oriented boxes a and b (one pair)."""
     dx, dy = xb - xa, yb - ya
-    ca, sa, cb, sb = np.cos(ha), np.sin(ha), np.cos(hb), np.sin(hb)
+    ca, sa, cb, sb = math.cos(ha), math.sin(ha), math.cos(hb), math.sin(hb)
     # projections of the other box's axes on each candidate axis
-    cos_diff = np.abs(ca * cb + sa * sb)  # |u_a . u_b| = |v_a . v_b|
-    sin_diff = np.abs(ca * sb - sa * cb)  # |u_a . v_b| = |v_a . u_b|
-    overlap = np.abs(dx * ca + dy * sa) <= half_length_a + half_length_b * cos_diff + half_width_b * sin_diff
-    overlap &= np.abs(-dx * sa + dy * ca) <= half_width_a + half_length_b * sin_diff + half_width_b * cos_diff
-    overlap &= np.abs(dx * cb + dy * sb) <= half_length_b + half_length_a * cos_diff + half_width_a * sin_diff
-    overlap &= np.abs(-dx * sb + dy * cb) <= half_width_b + half_length_a * sin_diff + half_width_a * cos_diff
-    return overlap
+    cos_diff = abs(ca * cb + sa * sb)  # |u_a . u_b| = |v_a . v_b|
+    sin_diff = abs(ca * sb - sa * cb)  # |u_a . v_b| = |v_a . u_b|
+    return (
+        abs(dx * ca + dy * sa) <= half_length_a + half_length_b * cos_diff + half_width_b * sin_diff
+        and abs(-dx * sa + dy * ca) <= half_width_a + half_length_b * sin_diff + half_width_b * cos_diff
+        and abs(dx * cb + dy * sb) <= half_length_b + half_length_a * cos_diff + half_width_a * sin_diff
+        and abs(-dx * sb + dy * cb) <= half_width_b + half_length_a * sin_diff + half_width_a * cos_diff
+    )
+
+
+def _circle_box_pair(
+    cx: float, cy: float, radius: float, bx: float, by: float, bh: float, half_length: float, half_width: float
+) -> bool:
+    """Circle (centre cx, cy) against an oriented box (one pair): the box point nearest the
+    centre, found in the box's frame, is within ``radius``."""
+    dx, dy = cx - bx, cy - by
+    c, s = math.cos(bh), math.sin(bh)
+    u = dx * c + dy * s
+    v = -dx * s + dy * c
+    gap_u = u - min(max(u, -half_length), half_length)
+    gap_v = v - min(max(v, -half_width), half_width)
+    return gap_u * gap_u + gap_v * gap_v < radius * radius
+
+
+box_overlaps = numba.njit(cache=True)(_box_pair)
+"""Compiled :func:`_box_pair`, for compiled loops."""
+circle_box_overlaps = numba.njit(cache=True)(_circle_box_pair)
+"""Compiled :func:`_circle_box_pair`, for compiled loops."""
+
+boxes_overlap = numba.vectorize(["b1(f8, f8, f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)(_box_pair)
+"""``boxes_overlap(xa, ya, ha, xb, yb, hb, half_length_a, half_width_a, half_length_b, half_width_b)``:
+the separating-axis test of oriented boxes a and b, a ufunc (all arguments broadcast)."""
+circle_box_overlap = numba.vectorize(["b1(f8, f8, f8, f8, f8, f8, f8, f8)"], cache=True)(_circle_box_pair)
+"""``circle_box_overlap(cx, cy, radius, bx, by, bh, half_length, half_width)``: circles against
+oriented boxes, a ufunc (all arguments broadcast)."""
 
 
 def pairwise_overlap(x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: ShapeConfig) -> np.ndarray:
@@ -248,27 +276,6 @@ def pairwise_overlap(x: np.ndarray, y: np.ndarray, heading: np.ndarray, shape: S
     return hit
 
 
-def circle_box_overlap(
-    cx: np.ndarray,
-    cy: np.ndarray,
-    radius: float,
-    bx: np.ndarray,
-    by: np.ndarray,
-    bh: np.ndarray,
-    half_length: float | np.ndarray,
-    half_width: float | np.ndarray,
-) -> np.ndarray:
-    """True where circles (centre cx, cy) overlap oriented boxes (all arguments broadcast):
-    the box point nearest the centre, found in the box's frame, is within ``radius``."""
-    dx, dy = cx - bx, cy - by
-    c, s = np.cos(bh), np.sin(bh)
-    u = dx * c + dy * s
-    v = -dx * s + dy * c
-    gap_u = u - np.clip(u, -half_length, half_length)
-    gap_v = v - np.clip(v, -half_width, half_width)
-    return gap_u * gap_u + gap_v * gap_v < radius * radius
-
-
 def entity_hits(
     state: np.ndarray,
     moving: np.ndarray,
@@ -284,40 +291,48 @@ def entity_hits(
         state: ``[E, N, 5]`` agents; moving: ``[E, N]``.
         entity_state: ``[E, M, 5]``; half_length, half_width, mask: ``[E, M]``.
 
-    Only pairs whose bounding circles touch go to the exact test (an exact prefilter:
-    two footprints can only overlap if their circumscribed circles do), so the cost is
-    one distance per pair plus the exact test of the few near pairs.
+    One compiled loop over the pairs (no temporaries). Only pairs whose bounding circles
+    touch go to the exact test (an exact prefilter: two footprints can only overlap if
+    their circumscribed circles do), so the cost is one distance per pair plus the exact
+    test of the few near pairs; an agent's loop stops at its first hit.
     """
     hits = np.zeros(moving.shape, dtype=bool)
     if mask.shape[-1] == 0:
         return hits
-    x, y, heading = state[..., 0], state[..., 1], state[..., 4]
-    ex, ey, eh = entity_state[..., 0], entity_state[..., 1], entity_state[..., 4]
-    dx = x[:, :, None] - ex[:, None, :]
-    dy = y[:, :, None] - ey[:, None, :]
-    if shape.kind == "circle":
-        agent_radius = shape.radius
-    else:
-        hl, hw = 0.5 * shape.length, 0.5 * shape.width
-        agent_radius = float(np.hypot(hl, hw))
-    reach = np.hypot(half_length, half_width)
-    reach += agent_radius
-    reach *= reach
-    dx2 = dx * dx
-    dx2 += dy * dy
-    near = dx2 <= reach[:, None, :]
-    near &= mask[:, None, :]
-    near &= moving[:, :, None]
-    if not near.any():
-        return hits
-    e, i, j = np.nonzero(near)
-    if shape.kind == "circle":
-        overlap = circle_box_overlap(
-            x[e, i], y[e, i], shape.radius, ex[e, j], ey[e, j], eh[e, j], half_length[e, j], half_width[e, j]
-        )
-    else:
-        overlap = boxes_overlap(
-            x[e, i], y[e, i], heading[e, i], ex[e, j], ey[e, j], eh[e, j], hl, hw, half_length[e, j], half_width[e, j]
-        )
-    hits[e[overlap], i[overlap]] = True
+    circle = shape.kind == "circle"
+    hl, hw = 0.5 * shape.length, 0.5 * shape.width
+    agent_radius = shape.radius if circle else float(np.hypot(hl, hw))
+    _entity_hits_into(
+        hits, state, moving, entity_state, half_length, half_width, mask, circle, shape.radius, hl, hw, agent_radius
+    )
     return hits
+
+
+@numba.njit(cache=True)
+def _entity_hits_into(
+    hits: np.ndarray, state: np.ndarray, moving: np.ndarray, entity_state: np.ndarray, half_length: np.ndarray,
+    half_width: np.ndarray, mask: np.ndarray, circle: bool, radius: float, hl: float, hw: float, agent_radius: float,
+) -> None:  # fmt: skip
+    """:func:`entity_hits`' loop over every env, moving agent and present entity."""
+    e_count, n = moving.shape
+    m = mask.shape[1]
+    for e in range(e_count):
+        for i in range(n):
+            if not moving[e, i]:
+                continue
+            x, y, heading = state[e, i, 0], state[e, i, 1], state[e, i, 4]
+            for j in range(m):
+                if not mask[e, j]:
+                    continue
+                ex, ey, eh = entity_state[e, j, 0], entity_state[e, j, 1], entity_state[e, j, 4]
+                dx, dy = x - ex, y - ey
+                reach = np.hypot(half_length[e, j], half_width[e, j]) + agent_radius
+                if dx * dx + dy * dy > reach * reach:
+                    continue
+                if circle:
+                    hit = circle_box_overlaps(x, y, radius, ex, ey, eh, half_length[e, j], half_width[e, j])
+                else:
+                    hit = box_overlaps(x, y, heading, ex, ey, eh, hl, hw, half_length[e, j], half_width[e, j])
+                if hit:
+                    hits[e, i] = True
+                    break

@@ -90,6 +90,14 @@ from simcore.entities import EntityBatch, EntityError, EntityProvider
 from simcore.geometry import boxes_overlap
 from simcore.kinematics import HEADING, V, X, Y
 from simcore.road_frame import RoadFrame, RoadFrameError, check_curvature
+from simcore.traffic_kernels import (
+    NO_GAP,
+    PARAMS,
+    closed_into,
+    follow_and_change,
+    idm_into,
+    walls_ahead_into,
+)
 
 TRAFFIC_SEED_STREAM = 0x7AFF1C
 """Second word of the provider's seed (``default_rng([seed, TRAFFIC_SEED_STREAM])``)."""
@@ -97,8 +105,6 @@ TRAFFIC_SEED_STREAM = 0x7AFF1C
 SPEED_FACTOR_BOUNDS = (0.2, 2.0)
 """SUMO's default bounds of a vehicle's speed factor."""
 
-_NO_GAP = 1.0e9
-"""Gap to an absent leader (the IDM interaction term is then ~0)."""
 _IDM_PARAMS = ("accel", "inv_v0", "delta", "time_headway", "min_gap", "inv_two_sqrt_ab", "emergency_decel")
 _MOBIL_PARAMS = ("politeness", "threshold", "keep_right", "safe_decel")
 
@@ -296,30 +302,6 @@ class TrafficConfig:
         return max(1, n + (n + 3) // 4 + self.lanes) if n or any(self.lane_inflow) else 0
 
 
-def _idm(
-    v: np.ndarray, gap: np.ndarray, dv: np.ndarray, p: dict[str, np.ndarray], delta4: bool
-) -> np.ndarray:
-    """IDM acceleration for speeds ``v``, gaps ``gap`` (bumper to bumper) and approach
-    rates ``dv = v - v_leader``; ``p`` holds the matching parameter arrays."""
-    ratio = v * p["inv_v0"]
-    if delta4:
-        ratio *= ratio
-        ratio *= ratio
-    else:
-        ratio = ratio ** p["delta"]
-    desired = v * p["time_headway"]
-    desired += v * dv * p["inv_two_sqrt_ab"]
-    np.maximum(desired, 0.0, out=desired)
-    desired += p["min_gap"]
-    desired /= np.maximum(gap, 1e-6)
-    desired *= desired
-    acc = 1.0 - ratio
-    acc -= desired
-    acc *= p["accel"]
-    np.maximum(acc, -p["emergency_decel"], out=acc)
-    return acc
-
-
 class BatchedTraffic(EntityProvider):
     """Background traffic of a straight or curved multi-lane road for every env (module docstring).
 
@@ -330,8 +312,7 @@ class BatchedTraffic(EntityProvider):
         seed: seeds the provider's generator (the world re-seeds it with its own seed).
     """
 
-    PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
-              "inv_two_sqrt_ab", "politeness", "threshold", "keep_right", "safe_decel")  # fmt: skip
+    PARAMS = PARAMS
 
     def __init__(
         self, config: TrafficConfig, agent_half_length: float, agent_half_width: float, *, seed: int | None = None
@@ -395,19 +376,19 @@ class BatchedTraffic(EntityProvider):
     def _wall_ahead(self, lane: np.ndarray, front: np.ndarray) -> np.ndarray:
         """Where ``lane`` closes next ahead of a front at ``front``: the start of its first closed
         stretch not yet passed (inf: none). A front already inside one gets that stretch's start
-        behind it (a negative gap: the IDM brakes at its floor). The loop runs over the road's
-        few stretches, not over vehicles."""
-        wall = np.full(np.shape(front), np.inf)
-        for j in range(self._wall_from.shape[1]):
-            start, end = self._wall_from[lane, j], self._wall_to[lane, j]
-            np.minimum(wall, np.where(end > front, start, np.inf), out=wall)
+        behind it (a negative gap: the IDM brakes at its floor)."""
+        lane_b, front_b = np.broadcast_arrays(np.asarray(lane, dtype=np.int64), np.asarray(front, dtype=np.float64))
+        wall = np.empty(front_b.shape)
+        walls_ahead_into(wall.reshape(-1), self._wall_from, self._wall_to, lane_b.ravel(), front_b.ravel())
         return wall
 
     def _closed_at(self, lane: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
         """``lane`` is closed somewhere over ``[low, high]``."""
-        closed = np.zeros(np.shape(low), dtype=bool)
-        for j in range(self._wall_from.shape[1]):
-            closed |= (self._wall_from[lane, j] <= high) & (self._wall_to[lane, j] > low)
+        lane_b, low_b, high_b = np.broadcast_arrays(
+            np.asarray(lane, dtype=np.int64), np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+        )
+        closed = np.empty(low_b.shape, dtype=bool)
+        closed_into(closed.reshape(-1), self._wall_from, self._wall_to, lane_b.ravel(), low_b.ravel(), high_b.ravel())
         return closed
 
     @staticmethod
@@ -422,8 +403,6 @@ class BatchedTraffic(EntityProvider):
         self._param_rows = np.ones((len(self.PARAMS), e, m))
         self._param_flat = self._param_rows.reshape(len(self.PARAMS), e * m)
         self.params = {name: self._param_rows[i] for i, name in enumerate(self.PARAMS)}
-        # the same values slot by slot ([E * M, len(PARAMS)]), so a few slots' parameters are one gather
-        self._param_by_slot = np.ones((e * m, len(self.PARAMS)))
         self.v0 = np.ones((e, m))
         self.next_arrival = np.full((e, lanes), np.inf)
         self.pending_type = np.zeros((e, lanes), dtype=np.int64)
@@ -438,7 +417,7 @@ class BatchedTraffic(EntityProvider):
         self._px_flat = np.zeros(e * p + 1)
         self._pv_flat = np.zeros(e * p + 1)
         self._phl_flat = np.zeros(e * p + 1)
-        self._px_flat[-1] = _NO_GAP
+        self._px_flat[-1] = NO_GAP
         self._px, self._pv, self._phl = (a[:-1].reshape(e, p) for a in (self._px_flat, self._pv_flat, self._phl_flat))
         self._phl[:, m:] = self.agent_half_length
         self._phantom = e * p
@@ -452,18 +431,15 @@ class BatchedTraffic(EntityProvider):
         lowest = float(self._lane_start[:-1].min())
         self._width = float(self._lane_end[:-1].max()) - lowest + 64.0
         self._key_offset = lowest - 16.0
-        self._group_base = (np.arange(e) * (lanes + 1))[:, None]
-        self._row_base = (np.arange(e) * p)[:, None]
-        self._positions = np.broadcast_to(np.arange(p), (e, p))
+        # each env's order of its pool by (lane, x), kept from step to step (the sort's warm start)
+        self._order = np.tile(np.arange(p, dtype=np.int64), (e, 1))
         self._phase = np.arange(m) % self._check_every
-        self._leader_of = np.zeros(e * p, dtype=np.int64)
-        self._lead_sorted = np.zeros((e, p), dtype=np.int64)
-        self._lead_sorted[:, -1] = self._phantom
-        self._pos = np.zeros(e * p, dtype=np.int64)
         self._tail = np.zeros((e, lanes + 1), dtype=np.int64)
-        self._first = np.ones((e, p), dtype=bool)
+        self._acc = np.zeros((e, m))
+        # each slot's position in the lanes below and above at its road s (curved roads' lane changes)
+        self._x_below, self._x_above = (np.zeros((e, m) if self._curved else (1, 1)) for _ in range(2))
 
-    _STATE_ARRAYS = ("_px_flat", "_pv_flat", "_phl_flat", "_plane", "_param_rows", "_param_by_slot", "v0",
+    _STATE_ARRAYS = ("_px_flat", "_pv_flat", "_phl_flat", "_plane", "_param_rows", "v0",
                      "next_arrival", "pending_type", "pending_factor")  # fmt: skip
 
     def get_state(self) -> dict[str, Any]:
@@ -486,6 +462,8 @@ class BatchedTraffic(EntityProvider):
         if self._num_envs == 0:
             raise EntityError("restore the traffic state after the world's reset (the provider allocates there)")
         for name, value in state["arrays"].items():
+            if name == "_param_by_slot":  # saved before 2026-12-24: a copy of _param_rows, no longer kept
+                continue
             current = getattr(self, name)
             value = np.asarray(value)
             if value.shape != current.shape:
@@ -534,8 +512,6 @@ class BatchedTraffic(EntityProvider):
                 self.params[name][env, slot] = 1.0 / v0
             else:
                 self.params[name][env, slot] = t[name][kind]
-        flat = (np.asarray(env) * self.capacity + np.asarray(slot)).ravel()
-        self._param_by_slot[flat] = self._param_flat[:, flat].T
         return v0
 
     def place(
@@ -683,8 +659,8 @@ class BatchedTraffic(EntityProvider):
         s = out.state
         mask = out.mask
         self.steps += 1
-        # ---- the pool: traffic slots (its own arrays) then the moving learned cars, sorted by (env, lane, x)
-        px, pv, plane, key = self._px, self._pv, self._plane, self._key
+        # ---- the pool: traffic slots (its own arrays) then the moving learned cars
+        px, pv, plane = self._px, self._pv, self._plane
         n = state.shape[1]
         cars = slice(m, m + n)
         if self._curved:  # road coordinates of the cars, their lane's length and the road's heading
@@ -700,48 +676,23 @@ class BatchedTraffic(EntityProvider):
         px[:, cars] = self.frame.lane_position(car_lane.astype(np.int64), road_s) if self._curved else road_s
         if self._footprint:
             self._footprint_lanes(road_s, across, heading, car_lane, m, n)
-        np.add(plane, self._group_base, out=key)
-        key *= self._width
-        key += px
-        key -= self._key_offset
-        order = np.argsort(key, axis=1)
-        order += self._row_base  # flat pool indices, sorted
-        sg = plane.ravel()[order]
-        # the leader of sorted position q is q + 1 in the same present lane, else the phantom
-        lead = self._lead_sorted
-        same = sg[:, 1:] == sg[:, :-1]
-        same &= sg[:, :-1] < lanes
-        np.copyto(lead[:, :-1], order[:, 1:])
-        np.copyto(lead[:, :-1], self._phantom, where=~same)
-        leader_of = self._leader_of
-        leader_of[order] = lead
-        # each lane's last road user: the first of its run (absent group ``lanes`` included)
-        tail = self._tail
-        tail.fill(self._phantom)
-        first = self._first
-        np.not_equal(sg[:, 1:], sg[:, :-1], out=first[:, 1:])
-        te, tq = np.nonzero(first)
-        tail[te, sg[te, tq]] = order[te, tq]
-        li = leader_of.reshape(px.shape)[:, :m]
-        x, v, hl = self.x, self.v, self.hl
-        gap = self._px_flat[li]
-        gap -= self._phl_flat[li]
-        gap -= x
-        gap -= hl
-        dv = v - self._pv_flat[li]
-        walls = None
-        if self._narrow:  # the start of a closed stretch ahead: a standing leader
-            front = x + hl
-            wall_gap = self._wall_ahead(self.lane, front)
-            wall_gap -= front
-            wall_led = wall_gap < gap
-            np.copyto(gap, wall_gap, where=wall_led)
-            np.copyto(dv, v, where=wall_led)
-            walls = wall_led, wall_gap
-        acc = _idm(v, gap, dv, self.params, self._delta4)
-        if c.lane_change and lanes > 1:
-            self._lane_changes(order, sg, gap, li, acc, mask, m, out, walls)
+        changing = c.lane_change and lanes > 1
+        if self._curved and changing:  # every slot's position in the lanes beside it, at its road s
+            frame, lane = self.frame, self.lane
+            at = frame.road_position(lane, self.x)
+            self._x_below[...] = frame.lane_position(np.clip(lane - 1, 0, lanes - 1), at)
+            self._x_above[...] = frame.lane_position(np.clip(lane + 1, 0, lanes - 1), at)
+        # ---- car following and lane changes, env by env (simcore/traffic_kernels.py)
+        acc = self._acc
+        strategic = self._narrow and c.strategic_bias > 0.0
+        self.stats["lane_changes"] += follow_and_change(
+            self._px_flat, self._pv_flat, self._phl_flat, plane, mask, self._param_rows, self._key, self._order,
+            self._tail, acc, s[..., Y], self._x_below, self._x_above, self._wall_from, self._wall_to, lanes,
+            self._width, self._key_offset, c.lane_width, self._delta4, self._narrow, self._curved, changing,
+            self._phase, self.steps % self._check_every, strategic, c.strategic_bias, c.strategic_lookahead,
+        )  # fmt: skip
         # ---- integrate (Euler, as SUMO's default)
+        x, v, hl = self.x, self.v, self.hl
         acc *= c.dt
         v += acc
         np.maximum(v, 0.0, out=v)
@@ -786,175 +737,6 @@ class BatchedTraffic(EntityProvider):
             self._px[:, second] = self._px[:, m : m + n]
         self._pv[:, second] = self._pv[:, m : m + n]
 
-    def _lane_changes(
-        self, order: np.ndarray, sg: np.ndarray, gap: np.ndarray, li: np.ndarray, acc: np.ndarray,
-        mask: np.ndarray, m: int, out: EntityBatch,
-        walls: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> None:  # fmt: skip
-        """MOBIL for this step's candidates (a staggered 1 / interval of the slots); at most
-        one change per env per step. Updates ``self.lane``, ``out`` y and ``acc`` in place.
-        ``walls`` (lane drops): the vehicles whose leader is the start of a closed stretch
-        (standing) and each vehicle's distance to its lane's next closed stretch; the target
-        lane's closed stretch leads the same way there. The new follower's present
-        acceleration leaves the walls out (MOBIL's politeness term). Strategic changes (as
-        SUMO's LC2013 leaves a lane that does not continue): a vehicle whose lane ends within
-        ``strategic_lookahead`` is a candidate every step, a change to a lane that ends later
-        gains ``strategic_bias`` (under MOBIL's safety criterion as every change), and no vehicle
-        changes to a lane that ends sooner than its own within the lookahead."""
-        c = self.config
-        lanes = c.lanes
-        cand = mask & (self._phase == self.steps % self._check_every)
-        leaving = None
-        if walls is not None and c.strategic_bias > 0.0:
-            leaving = mask & (walls[1] < c.strategic_lookahead)
-            cand |= leaving
-        ce, cm = np.nonzero(cand)
-        if len(ce) == 0:
-            return
-        e, p = sg.shape
-        fx, fv, fhl = self._px_flat, self._pv_flat, self._phl_flat
-        flat_order = order.ravel()
-        flat_key = self._key.ravel()[flat_order]  # sorted keys, one run per (env, lane)
-        flat_g = sg.ravel()
-        pos = self._pos
-        pos[flat_order] = self._positions.ravel()  # sorted position of each pool member (within its row)
-        flat_acc = acc.ravel()
-        rows = self._param_flat
-        accel, inv_v0 = self.PARAMS.index("accel"), self.PARAMS.index("inv_v0")
-
-        def held(slots: np.ndarray) -> np.ndarray:
-            """How much the leader holds each slot back: free-road minus actual acceleration."""
-            ratio = self.v.ravel()[slots] * rows[inv_v0, slots]
-            ratio *= ratio
-            return rows[accel, slots] * (1.0 - ratio * ratio) - flat_acc[slots]
-
-        def followers(ce: np.ndarray, cm: np.ndarray) -> tuple[np.ndarray, ...]:
-            me = ce * p + cm  # pool indices
-            cflat = ce * p + pos[me]  # sorted indices
-            lane = self.lane[ce, cm]
-            prev = np.maximum(cflat - 1, 0)
-            fo = flat_order[prev]  # the old follower: sorted predecessor in the same lane
-            fo_traffic = (pos[me] > 0) & (flat_g[prev] == lane) & (fo - ce * p < m)
-            ci = ce * m + cm
-            fi = np.where(fo_traffic, ce * m + (fo - ce * p), ci)
-            return me, lane, fo, fo_traffic, ci, fi
-
-        me, lane, fo, fo_traffic, ci, fi = followers(ce, cm)
-        # only vehicles held back (or holding their follower back) can gain more than the
-        # threshold by a change (a vehicle's acceleration is at most its free-road one); with
-        # a keep-right bias, every vehicle off lane 0 is considered
-        gain = held(ci) + rows[self.PARAMS.index("politeness"), ci] * np.where(fo_traffic, held(fi), 0.0)
-        gain += rows[self.PARAMS.index("keep_right"), ci] * (lane > 0)
-        keep = gain > rows[self.PARAMS.index("threshold"), ci]
-        if leaving is not None:
-            keep |= leaving[ce, cm]
-        if not keep.any():
-            return
-        ce, cm = ce[keep], cm[keep]
-        me, lane, fo, fo_traffic, ci, fi = followers(ce, cm)
-        x, v, hl = fx[me], fv[me], fhl[me]
-        params = self._gather_params(ci)
-        acc_now = flat_acc[ci]
-        lead_gap = gap.ravel()[ci]
-        leader = li.ravel()[ci]
-        gap_after = 2.0 * hl + lead_gap + (x - hl - fx[fo] - fhl[fo])
-        f_speed = fv[fo]
-        leader_speed = fv[leader] if walls is None else np.where(walls[0].ravel()[ci], 0.0, fv[leader])
-        acc_fo_after = _idm(f_speed, gap_after, f_speed - leader_speed, self._gather_params(fi), self._delta4)
-        old_term = np.where(fo_traffic, acc_fo_after - flat_acc[fi], 0.0)
-        # both neighbour lanes in one pass: the first C entries look right (lane - 1), the next C left
-        count = len(ce)
-        d = np.repeat([-1, 1], count)
-        ce2, x2, v2, hl2, ci2 = (np.concatenate((a, a)) for a in (ce, x, v, hl, ci))
-        params2 = {k: np.concatenate((a, a)) for k, a in params.items()}
-        target = np.concatenate((lane, lane)) + d
-        top = e * p - 1
-        valid = (target >= 0) & (target < lanes)
-        if self._curved:  # the same road s (the same angle on the arc) in the target lane's length
-            frame = self.frame
-            x2 = frame.lane_position(np.clip(target, 0, lanes - 1), frame.road_position(target - d, x2))
-        base = (ce2 * (lanes + 1) + np.clip(target, 0, lanes - 1)) * self._width
-        idx = np.searchsorted(flat_key, base + (x2 - self._key_offset))
-        ahead = np.minimum(idx, top)
-        behind = np.maximum(idx - 1, 0)
-        has_nl = (idx <= top) & (flat_key[ahead] >= base) & (flat_key[ahead] < base + self._width)
-        has_nf = (idx > 0) & (flat_key[behind] >= base) & (flat_key[behind] < base + self._width)
-        nl = np.where(has_nl, flat_order[ahead], self._phantom)
-        nf = flat_order[behind]
-        gap_front = fx[nl] - fhl[nl] - x2 - hl2
-        gap_back = np.where(has_nf, x2 - hl2 - fx[nf] - fhl[nf], _NO_GAP)
-        new_leader_speed = fv[nl]
-        incentive_bias = None
-        if self._narrow:  # the target lane's closed stretch: no change into it, and it leads when nearer
-            in_range = np.clip(target, 0, lanes - 1)
-            valid &= ~self._closed_at(in_range, x2 - hl2, x2 + hl2)
-            wall_gap = self._wall_ahead(in_range, x2 + hl2) - (x2 + hl2)
-            walled = wall_gap < gap_front
-            gap_front = np.where(walled, wall_gap, gap_front)
-            new_leader_speed = np.where(walled, 0.0, new_leader_speed)
-            if leaving is not None and walls is not None:
-                incentive_bias, sooner = self._strategic_terms(walls[1].ravel()[ci], wall_gap)
-                valid &= ~sooner
-        acc_self = _idm(v2, gap_front, v2 - new_leader_speed, params2, self._delta4)
-        nf_traffic = has_nf & (nf - ce2 * p < m)
-        nparams = self._gather_params(np.where(nf_traffic, ce2 * m + (nf - ce2 * p), ci2))
-        nf_speed = fv[nf]
-        acc_nf_after = _idm(nf_speed, gap_back, nf_speed - v2, nparams, self._delta4)
-        gap_nf_now = fx[nl] - fhl[nl] - fx[nf] - fhl[nf]
-        acc_nf_now = _idm(nf_speed, gap_nf_now, nf_speed - fv[nl], nparams, self._delta4)
-        safe = valid & (gap_front > 0.0) & (gap_back > 0.0) & (acc_self >= -params2["safe_decel"])
-        safe &= ~has_nf | (acc_nf_after >= -params2["safe_decel"])
-        new_term = np.where(nf_traffic, acc_nf_after - acc_nf_now, 0.0)
-        incentive = acc_self - np.concatenate((acc_now, acc_now))
-        incentive += params2["politeness"] * (new_term + np.concatenate((old_term, old_term)))
-        incentive -= params2["keep_right"] * d + params2["threshold"]
-        if incentive_bias is not None:
-            incentive += incentive_bias
-        eligible = safe & (incentive > 0.0)
-        incentive[~eligible] = -np.inf
-        right, left = incentive[:count], incentive[count:]
-        go_left = left > right  # a tie goes right
-        best = np.where(go_left, left, right)
-        best_lane = np.where(go_left, target[count:], target[:count])
-        best_acc = np.where(go_left, acc_self[count:], acc_self[:count])
-        go = np.flatnonzero(np.isfinite(best))
-        if len(go) == 0:
-            return
-        # one change per env: the largest incentive (candidates come in env order)
-        order_go = go[np.lexsort((-best[go], ce[go]))]
-        first = np.concatenate(([True], ce[order_go][1:] != ce[order_go][:-1]))
-        k = order_go[first]
-        rows, slots = ce[k], cm[k]
-        self.lane[rows, slots] = best_lane[k]
-        if self._curved:  # the world position is written after the integration
-            self.x[rows, slots] = x2[np.where(go_left[k], k + count, k)]
-        else:
-            out.state[rows, slots, Y] = (best_lane[k] + 0.5) * c.lane_width
-        acc[rows, slots] = best_acc[k]
-        # a changer behind the target lane's last road user becomes its last (for the arrivals)
-        tail = self._tail[rows, best_lane[k]]
-        rear = fx[me[k]] - fhl[me[k]]
-        behind = (tail == self._phantom) | (rear < fx[tail] - fhl[tail])
-        self._tail[rows[behind], best_lane[k][behind]] = me[k][behind]
-        self.stats["lane_changes"] += len(k)
-
-    def _strategic_terms(self, own_wall: np.ndarray, target_wall: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The strategic part of each (candidate, target lane) pair (``_lane_changes``; the
-        candidates' distances to their own lane's end, then the targets' for the right and the
-        left lanes), where the sooner of the two ends lies within ``strategic_lookahead``: the
-        incentive bias, ``strategic_bias`` towards a lane that ends later (else 0), and whether
-        the target lane ends sooner (the change is not made, as SUMO keeps to the lanes that
-        continue)."""
-        c = self.config
-        own = np.concatenate((own_wall, own_wall))
-        near = np.minimum(own, target_wall) < c.strategic_lookahead
-        return np.where(near & (target_wall > own), c.strategic_bias, 0.0), near & (target_wall < own)
-
-    def _gather_params(self, flat_slots: np.ndarray) -> dict[str, np.ndarray]:
-        """Every parameter of the slots ``flat_slots`` (indices into the flattened ``[E, M]``), in one gather."""
-        rows = self._param_by_slot[flat_slots]
-        return {name: rows[:, i] for i, name in enumerate(self.PARAMS)}
-
     def _arrivals(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
         """Advance the arrival clocks and insert the arrivals that have room (module docstring)."""
         c = self.config
@@ -973,10 +755,9 @@ class BatchedTraffic(EntityProvider):
         last_v = self._pv_flat[tail]
         start = self._lane_start[due_l]
         gap = last_rear - (start + length)
-        p = {name: t[name][kind] for name in ("accel", "time_headway", "min_gap", "delta", "inv_two_sqrt_ab",
-                                               "emergency_decel")}  # fmt: skip
-        p["inv_v0"] = 1.0 / v0
-        acc = _idm(v0, gap, v0 - last_v, p, self._delta4)
+        acc = np.empty(len(kind))
+        idm_into(acc, v0, gap, v0 - last_v, t["accel"][kind], 1.0 / v0, t["delta"][kind], t["time_headway"][kind],
+                 t["min_gap"][kind], t["inv_two_sqrt_ab"][kind], t["emergency_decel"][kind], self._delta4)  # fmt: skip
         room = acc >= -t["decel"][kind]
         # free slots: the rank-th inserting lane of an env takes that env's rank-th free slot
         inserted_before = np.cumsum(room)
