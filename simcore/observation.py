@@ -35,11 +35,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from simcore.kinematics import HEADING, STATE_DIM, X, Y
-
-FEW_ROWS = 32
-"""Up to this many (env, agent) rows, :func:`assemble_observations` uses strided multi-column
-operations (fewer numpy calls); above it, column-by-column ones (measured faster there)."""
+from simcore.kinematics import STATE_DIM, X, Y
+from simcore.observation_kernels import nearest_into, observations_into
 
 OWN_DIM = 6
 GOAL_DIM = 4
@@ -120,41 +117,31 @@ def select_others(
             dy = state[..., slots, Y] - state[..., :, None, Y]
             present = present & (dx * dx + dy * dy <= radius * radius)
         return np.broadcast_to(slots, (*state.shape[:-2], n, n - 1)), present
-    nearest, visible = _nearest_visible(state, visible, num_others, state if pool is None else pool, radius, n)
-    nearest.sort(axis=-1)  # listed in pool order
-    return nearest, np.take_along_axis(visible, nearest, axis=-1)
-
-
-@lru_cache(maxsize=64)
-def _unseen_rank(n: int, size: int, agents: int) -> np.ndarray:
-    """``[N, size]`` the sort key of a road user an agent does not see: ``inf`` for the other
-    agents (the first ``agents`` of the pool), ``nan`` (sorted after ``inf``) for the agent
-    itself and the entities, so that unseen other agents fill the slots left over before
-    anything else does, as in the agents-only layout where each keeps its own slot."""
-    rank = np.full((n, size), np.nan)
-    rank[:, :agents] = np.inf
-    if agents:
-        rank[np.arange(n), np.arange(n)] = np.nan
-    rank.flags.writeable = False
-    return rank
+    return _nearest_visible(state, visible, num_others, state if pool is None else pool, radius, n, by_index=True)
 
 
 def _nearest_visible(
-    state: np.ndarray, visible: np.ndarray, k: int, pool: np.ndarray, radius: float | None, agents: int = 0
-) -> tuple[np.ndarray, np.ndarray]:
-    """Indices ``[E, N, k]`` into ``pool`` of each agent's k nearest visible road users
-    (within ``radius``), nearest first, and ``visible`` limited to the radius. ``agents``:
-    how many road users at the start of ``pool`` are the N agents themselves (0: none);
-    the unseen other agents among them come next, before the agent itself and the unseen
-    entities (:func:`_unseen_rank`)."""
-    dx = pool[..., None, :, X] - state[..., :, None, X]
-    dy = pool[..., None, :, Y] - state[..., :, None, Y]
-    squared = dx * dx + dy * dy
-    if radius is not None:
-        visible = visible & (squared <= radius * radius)
-    unseen = _unseen_rank(state.shape[-2], pool.shape[-2], agents) if agents else np.inf
-    dist = np.where(visible, squared, unseen)
-    return np.argsort(dist, axis=-1, kind="stable")[..., :k], visible
+    state: np.ndarray, visible: np.ndarray, k: int, pool: np.ndarray, radius: float | None, agents: int = 0,
+    by_index: bool = False, shift: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Indices ``[..., N, k]`` into ``pool`` (plus ``shift``) of each agent's k nearest visible
+    road users (within ``radius``), nearest first (``by_index``: in pool order), and whether
+    each is seen (:func:`simcore.observation_kernels.nearest_into`). ``agents``: how many road
+    users at the start of ``pool`` are the N agents themselves (0: none); the unseen other
+    agents among them come next, before the agent itself and the unseen entities, so that
+    unseen other agents fill the slots left over before anything else does, as in the
+    agents-only layout where each keeps its own slot."""
+    lead, n, p = state.shape[:-2], state.shape[-2], pool.shape[-2]
+    flat_state = state.reshape(-1, n, STATE_DIM)
+    rows = flat_state.shape[0]
+    index = np.empty((rows, n, k), dtype=np.int64)
+    present = np.empty((rows, n, k), dtype=bool)
+    seen = np.empty((rows, n, p), dtype=bool)
+    nearest_into(
+        index, present, flat_state, visible.reshape(rows, n, p), pool.reshape(rows, p, STATE_DIM), 0, k,
+        np.inf if radius is None else float(radius), agents, by_index, seen, shift,
+    )  # fmt: skip
+    return index.reshape(*lead, n, k), present.reshape(*lead, n, k)
 
 
 def _agents_then_nearest_entities(
@@ -167,18 +154,8 @@ def _agents_then_nearest_entities(
     k = num_others - (n - 1)
     if k == 0:
         return agent_index, agent_present
-    nearest, seen = _nearest_visible(state, visible[..., n:], k, pool[..., n:, :], radius)
-    present = np.take_along_axis(seen, nearest, axis=-1)
-    nearest += n
+    nearest, present = _nearest_visible(state, visible[..., n:], k, pool[..., n:, :], radius, shift=n)
     return np.concatenate((agent_index, nearest), axis=-1), np.concatenate((agent_present, present), axis=-1)
-
-
-@lru_cache(maxsize=64)
-def _observer_index(n: int, k: int) -> np.ndarray:
-    """``[N * K]``: the observer of each flattened (agent, slot) entry."""
-    index = np.repeat(np.arange(n), k)
-    index.flags.writeable = False
-    return index
 
 
 @lru_cache(maxsize=64)
@@ -300,81 +277,30 @@ def assemble_observations(
     hides the others farther than it, and ``agent_slots`` says whether the other agents
     keep fixed slots (see :func:`select_others`).
 
-    Implementation note: for many (env, agent) rows numpy is slow on operations whose
-    innermost axis is short (the 5 state columns, the K slots), so everything is computed
-    column by column on arrays that flatten to one long axis; for few rows (at most
-    :data:`FEW_ROWS`, e.g. the one-env hosts) the cost is per call instead, so neighbouring
-    columns that line up (x, y, v, w are columns 0-3 of both the state and the
-    observation) go in one strided operation. Both give the same values (copies and
-    elementwise arithmetic). For K > 1 the others part is assembled in a contiguous block
-    that is copied into ``out`` once.
+    The selection (:func:`select_others`) and the writing of every row are compiled loops
+    (:mod:`simcore.observation_kernels`); ``scratch`` is not needed by them and is accepted
+    for the callers that pass one to :func:`write_observations`.
     """
-    scratch = scratch if scratch is not None else ObservationScratch()
-    lead = state.shape[:-1]
-    batch, n = lead[:-1], lead[-1]
-    k = layout.num_others
-    noisy = own_noise
-    noisy += state
-    few = noisy.shape[0] * n <= FEW_ROWS if batch else True  # few (env, agent) rows: strided ops
-
-    def columns(first: int, count: int) -> list[int | slice]:
-        """Columns ``first .. first + count - 1``: one strided block (few rows) or one by one."""
-        if few:
-            return [slice(first, first + count)]
-        return list(range(first, first + count))
-
-    for out_col, col in zip(columns(0, 4), columns(X, 4), strict=True):  # x, y, v, w
-        out[..., out_col] = noisy[..., col]
-    np.cos(noisy[..., HEADING], out=out[..., 4])
-    np.sin(noisy[..., HEADING], out=out[..., 5])
-    for goal_col, offset_col, g, col in zip(columns(6, 2), columns(8, 2), columns(0, 2), columns(X, 2), strict=True):
-        out[..., goal_col] = goals[..., g]
-        np.subtract(goals[..., g], noisy[..., col], out=out[..., offset_col])
-    if k == 0:
-        return
-    m = n * k  # (agent, slot) entries, flattened
-    noise = others_noise
-    if pool is None and k == n - 1 and radius is None:  # fixed slots
+    n, k = state.shape[-2], layout.num_others
+    if k and pool is None and k == n - 1 and radius is None:  # fixed slots
         slots, flat = _fixed_slot_index(n)
-        present = visible.reshape(*batch, n * n)[..., flat]
-        seen_index: np.ndarray | None = None
-    else:
-        if not visible.any():  # nobody sees anybody (a solo world): every slot is empty, +0.0
-            out[..., OWN_DIM + GOAL_DIM :] = 0.0
-            return
-        nearest, present = select_others(state, visible, k, pool, radius, agent_slots)
-        seen_index = nearest.reshape(*batch, m)
-        present = present.reshape(*batch, m)
-    observer = _observer_index(n, k)
-    # with one slot the others part of ``out`` is itself a [.., N, 7] array whose columns
-    # flatten to one axis, so it is written in place; otherwise in a contiguous block
-    direct = k == 1
-    source = state if pool is None else pool
-    block = out[..., OWN_DIM + GOAL_DIM :] if direct else scratch.get("block", (*batch, m, OTHER_DIM))
+        present = visible.reshape(*state.shape[:-2], n * n)[..., flat].reshape(*state.shape[:-1], k)
+        index = np.broadcast_to(slots.reshape(n, k), (*state.shape[:-1], k))
+    elif k and visible.any():
+        index, present = select_others(state, visible, k, pool, radius, agent_slots)
+    else:  # no slots, or nobody sees anybody (a solo world): every slot is empty, +0.0
+        index, present = np.zeros((*state.shape[:-1], k), np.int64), np.zeros((*state.shape[:-1], k), bool)
+    observations_into(
+        _env_rows(out), _env_rows(state), _env_rows(goals), _env_rows(own_noise), _env_rows(pool if pool is not None
+        else state), _env_rows(index), _env_rows(present), _env_rows(others_noise), k > 0 and not visible.any(),
+    )  # fmt: skip
 
-    def gather(cols: int | slice) -> np.ndarray:
-        """The observed others' true state columns ``cols`` for every (agent, slot) entry
-        (fancy indexing: faster than ``np.take`` here, especially with ``out=``)."""
-        if seen_index is None:
-            return state[..., slots, cols]
-        if isinstance(cols, slice):
-            return np.take_along_axis(source[..., cols], seen_index[..., None], axis=-2)
-        return np.take_along_axis(source[..., cols], seen_index, axis=-1)
 
-    for col in columns(X, 4):
-        np.add(gather(col), noise[..., col], out=block[..., col])
-    for col in columns(X, 2):  # positions relative to the observer's noisy own position
-        block[..., col] -= noisy[..., observer, col]
-    heading = gather(HEADING)
-    heading += noise[..., HEADING]
-    np.cos(heading, out=block[..., 4])
-    np.sin(heading, out=block[..., 5])
-    # empty slots are all zero: scale each column by the present flag (cheaper than masking)
-    flag = block[..., PRESENT]
-    flag[...] = present
-    if not flag.all():
-        scale = flag[..., None] if few else flag
-        for col in columns(0, 6):
-            block[..., col] *= scale
-    if not direct:
-        out[..., OWN_DIM + GOAL_DIM :] = block.reshape(*lead, k * OTHER_DIM)
+def _env_rows(array: np.ndarray) -> np.ndarray:
+    """``array [..., A, B]`` as ``[R, A, B]`` (one leading axis), a view of it (so writes reach it)."""
+    if array.ndim == 3:
+        return array
+    rows = array.reshape(-1, *array.shape[-2:])
+    if not np.shares_memory(rows, array):
+        raise ValueError(f"an array of shape {array.shape} and strides {array.strides} has no [R, A, B] view")
+    return rows

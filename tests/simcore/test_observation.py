@@ -7,7 +7,6 @@ import pytest
 
 from simcore.kinematics import STATE_DIM
 from simcore.observation import (
-    FEW_ROWS,
     GOAL_DIM,
     OTHER_DIM,
     OWN_DIM,
@@ -193,13 +192,11 @@ def test_scratch_and_split_calls_give_identical_results() -> None:
 
 
 @pytest.mark.parametrize(("n", "k", "entities"), [(2, 1, 0), (3, 2, 0), (3, 1, 0), (2, 3, 4)])
-def test_few_row_and_many_row_assembly_give_the_same_bits(n: int, k: int, entities: int) -> None:
-    """A batch above FEW_ROWS (column-by-column operations) and each of its envs alone
-    (strided multi-column operations) give bit-identical observations, with and without
-    a pool of other road users."""
+def test_a_batch_and_each_of_its_envs_alone_give_the_same_bits(n: int, k: int, entities: int) -> None:
+    """A batch of envs and each of its envs alone give bit-identical observations, with and
+    without a pool of other road users."""
     rng = np.random.default_rng(n * 10 + k + entities)
-    e = FEW_ROWS // n + 3
-    assert e * n > FEW_ROWS
+    e = 19
     state = rng.uniform(-3, 3, size=(e, n, STATE_DIM))
     goals = rng.uniform(-3, 3, size=(e, n, 2))
     p = n + entities
