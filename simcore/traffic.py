@@ -93,9 +93,10 @@ from simcore.road_frame import RoadFrame, RoadFrameError, check_curvature
 from simcore.traffic_kernels import (
     NO_GAP,
     PARAMS,
+    arrivals_into,
     closed_into,
     follow_and_change,
-    idm_into,
+    set_vehicles_into,
     walls_ahead_into,
 )
 
@@ -336,6 +337,9 @@ class BatchedTraffic(EntityProvider):
                      "safe_decel"):  # fmt: skip
             self._table[name] = np.array([getattr(t, name) for t in types]) if types else np.ones(1)
         self._table["inv_two_sqrt_ab"] = 1.0 / (2.0 * np.sqrt(self._table["accel"] * self._table["decel"]))
+        # [len(PARAMS), types]: each type's parameters (inv_v0, per vehicle, is set from its own desired speed)
+        self._type_params = np.stack([np.zeros_like(self._table["accel"]) if name == "inv_v0" else self._table[name]
+                                      for name in self.PARAMS])  # fmt: skip
         self._lane_counts = np.array(config.lane_counts, dtype=np.int64)
         self._inflow = np.array(config.lane_inflow, dtype=np.float64)
         self._narrow = bool(config.narrowings)
@@ -401,7 +405,6 @@ class BatchedTraffic(EntityProvider):
         self._num_envs, self._num_agents = e, n
         # the parameters of every slot, one [E, M] row per name of PARAMS (gathered together)
         self._param_rows = np.ones((len(self.PARAMS), e, m))
-        self._param_flat = self._param_rows.reshape(len(self.PARAMS), e * m)
         self.params = {name: self._param_rows[i] for i, name in enumerate(self.PARAMS)}
         self.v0 = np.ones((e, m))
         self.next_arrival = np.full((e, lanes), np.inf)
@@ -436,6 +439,10 @@ class BatchedTraffic(EntityProvider):
         self._phase = np.arange(m) % self._check_every
         self._tail = np.zeros((e, lanes + 1), dtype=np.int64)
         self._acc = np.zeros((e, m))
+        # the arrivals' output: the (env, lane) of each done arrival, the (env, slot) of each inserted one, counts
+        self._arrival_done = np.zeros((e * lanes, 2), dtype=np.int64)
+        self._arrival_inserted = np.zeros((e * lanes, 2), dtype=np.int64)
+        self._arrival_counts = np.zeros(4, dtype=np.int64)
         # each slot's position in the lanes below and above at its road s (curved roads' lane changes)
         self._x_below, self._x_above = (np.zeros((e, m) if self._curved else (1, 1)) for _ in range(2))
 
@@ -504,15 +511,13 @@ class BatchedTraffic(EntityProvider):
 
     def _set_vehicles(self, env: np.ndarray, slot: np.ndarray, kind: np.ndarray, factor: np.ndarray) -> np.ndarray:
         """Store the parameters of new vehicles at ``(env, slot)``; returns their desired speeds."""
-        t = self._table
-        v0 = np.minimum(t["max_speed"][kind], self.config.speed_limit * factor)
-        self.v0[env, slot] = v0
-        for name in self.PARAMS:
-            if name == "inv_v0":
-                self.params[name][env, slot] = 1.0 / v0
-            else:
-                self.params[name][env, slot] = t[name][kind]
-        return v0
+        shape = np.broadcast_shapes(np.shape(env), np.shape(slot), np.shape(kind), np.shape(factor))
+        env, slot, kind, factor = (np.broadcast_to(a, shape).ravel() for a in (env, slot, kind, factor))
+        v0 = np.empty(len(env))
+        set_vehicles_into(self._param_rows, self.v0, v0, env.astype(np.int64), slot.astype(np.int64),
+                          kind.astype(np.int64), factor.astype(np.float64), self._type_params,
+                          self._table["max_speed"], float(self.config.speed_limit))  # fmt: skip
+        return v0.reshape(shape)
 
     def place(
         self,
@@ -682,35 +687,19 @@ class BatchedTraffic(EntityProvider):
             at = frame.road_position(lane, self.x)
             self._x_below[...] = frame.lane_position(np.clip(lane - 1, 0, lanes - 1), at)
             self._x_above[...] = frame.lane_position(np.clip(lane + 1, 0, lanes - 1), at)
-        # ---- car following and lane changes, env by env (simcore/traffic_kernels.py)
-        acc = self._acc
-        strategic = self._narrow and c.strategic_bias > 0.0
-        self.stats["lane_changes"] += follow_and_change(
+        # ---- car following, lane changes, the Euler update (SUMO's default) and the exits, env by env
+        # (simcore/traffic_kernels.py)
+        changes, exits = follow_and_change(
             self._px_flat, self._pv_flat, self._phl_flat, plane, mask, self._param_rows, self._key, self._order,
-            self._tail, acc, s[..., Y], self._x_below, self._x_above, self._wall_from, self._wall_to, lanes,
-            self._width, self._key_offset, c.lane_width, self._delta4, self._narrow, self._curved, changing,
-            self._phase, self.steps % self._check_every, strategic, c.strategic_bias, c.strategic_lookahead,
+            self._tail, self._acc, s, self._x_below, self._x_above, self._wall_from, self._wall_to, self._lane_end,
+            lanes, self._width, self._key_offset, c.lane_width, c.dt, self._delta4, self._narrow, self._curved,
+            changing, self._phase, self.steps % self._check_every, self._narrow and c.strategic_bias > 0.0,
+            c.strategic_bias, c.strategic_lookahead,
         )  # fmt: skip
-        # ---- integrate (Euler, as SUMO's default)
-        x, v, hl = self.x, self.v, self.hl
-        acc *= c.dt
-        v += acc
-        np.maximum(v, 0.0, out=v)
-        acc[...] = v
-        acc *= c.dt
-        x += acc
-        s[..., V] = v
+        self.stats["lane_changes"] += changes
+        self.stats["exited"] += exits
         if self._curved:
-            s[..., X], s[..., Y], s[..., HEADING] = self.frame.lane_to_world(self.lane, x)
-        else:
-            s[..., X] = x
-        # ---- exits
-        gone = x - hl > (self._lane_end[self.lane] if self._curved else c.road_end)
-        gone &= mask
-        if gone.any():
-            self.stats["exited"] += int(np.count_nonzero(gone))
-            mask &= ~gone
-            self.lane[gone] = lanes
+            s[..., X], s[..., Y], s[..., HEADING] = self.frame.lane_to_world(self.lane, self.x)
         self._arrivals(state, moving, out)
 
     def _footprint_lanes(
@@ -738,61 +727,33 @@ class BatchedTraffic(EntityProvider):
         self._pv[:, second] = self._pv[:, m : m + n]
 
     def _arrivals(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
-        """Advance the arrival clocks and insert the arrivals that have room (module docstring)."""
-        c = self.config
-        self.next_arrival -= c.dt
-        due_e, due_l = np.nonzero(self.next_arrival <= 0.0)
-        if len(due_e) == 0:
+        """Advance the arrival clocks and insert the arrivals that have room (module docstring;
+        :func:`simcore.traffic_kernels.arrivals_into`), then draw the next vehicle and clock of
+        each lane whose arrival entered or was dropped."""
+        c, t = self.config, self._table
+        counts = self._arrival_counts
+        counts[:] = 0
+        n_done = arrivals_into(
+            self.next_arrival, self.pending_type, self.pending_factor, self._tail, self._px_flat, self._pv_flat,
+            self._phl_flat, self._plane, out.mask, self._param_rows, self.v0, out.state, out.half_length,
+            out.half_width, self._type_params, t["length"], t["width"], t["max_speed"], self._lane_start,
+            float(c.speed_limit), c.lane_width, c.dt, c.max_depart_delay, self._delta4, self._curved,
+            self._arrival_done, self._arrival_inserted, counts,
+        )  # fmt: skip
+        if n_done == 0:
             return
-        t = self._table
-        kind = self.pending_type[due_e, due_l]
-        factor = self.pending_factor[due_e, due_l]
-        length = t["length"][kind]
-        v0 = np.minimum(t["max_speed"][kind], c.speed_limit * factor)
-        # the last road user of the lane (the first of its sorted run this step), where it is now
-        tail = self._tail[due_e, due_l]
-        last_rear = self._px_flat[tail] - self._phl_flat[tail]  # the phantom: far ahead
-        last_v = self._pv_flat[tail]
-        start = self._lane_start[due_l]
-        gap = last_rear - (start + length)
-        acc = np.empty(len(kind))
-        idm_into(acc, v0, gap, v0 - last_v, t["accel"][kind], 1.0 / v0, t["delta"][kind], t["time_headway"][kind],
-                 t["min_gap"][kind], t["inv_two_sqrt_ab"][kind], t["emergency_decel"][kind], self._delta4)  # fmt: skip
-        room = acc >= -t["decel"][kind]
-        # free slots: the rank-th inserting lane of an env takes that env's rank-th free slot
-        inserted_before = np.cumsum(room)
-        first = np.searchsorted(due_e, due_e, side="left")
-        rank = inserted_before - 1 - np.where(first > 0, inserted_before[np.maximum(first - 1, 0)], 0)
-        cum_free = np.cumsum(~out.mask[due_e], axis=1)
-        has_slot = cum_free[:, -1] > rank
-        insert = room & has_slot
-        if insert.any():
-            slot = np.argmax(cum_free > rank[:, None], axis=1)
-            ie, il, islot, ik = due_e[insert], due_l[insert], slot[insert], kind[insert]
-            self._set_vehicles(ie, islot, ik, factor[insert])
-            self.lane[ie, islot] = il
-            centre = start[insert] + 0.5 * length[insert]
-            self.x[ie, islot] = centre
-            self.v[ie, islot] = v0[insert]
-            self.hl[ie, islot] = 0.5 * length[insert]
+        entered, blocked, no_slot, inserted = (int(count) for count in counts)
+        self.stats["entered"] += entered
+        self.stats["dropped_blocked"] += blocked
+        self.stats["dropped_no_slot"] += no_slot
+        if self._curved and inserted:
+            ie, islot = self._arrival_inserted[:inserted].T
             new = out.state[ie, islot]
-            new[:, X], new[:, Y], new[:, HEADING] = self._to_world(il, centre)
-            new[:, V] = v0[insert]
-            new[:, 3] = 0.0
+            new[:, X], new[:, Y], new[:, HEADING] = self._to_world(self.lane[ie, islot], self.x[ie, islot])
             out.state[ie, islot] = new
-            out.half_length[ie, islot] = 0.5 * length[insert]
-            out.half_width[ie, islot] = 0.5 * t["width"][ik]
-            out.mask[ie, islot] = True
-            self.stats["entered"] += int(np.count_nonzero(insert))
-        drop = ~insert & (self.next_arrival[due_e, due_l] < -c.max_depart_delay)
-        if drop.any():
-            self.stats["dropped_blocked"] += int(np.count_nonzero(drop & ~room))
-            self.stats["dropped_no_slot"] += int(np.count_nonzero(drop & room))
-        done = insert | drop
-        if done.any():
-            de, dl = due_e[done], due_l[done]
-            self.next_arrival[de, dl] += self._headway(dl)
-            self.pending_type[de, dl], self.pending_factor[de, dl] = self._draw_types((len(de),))
+        de, dl = self._arrival_done[:n_done].T
+        self.next_arrival[de, dl] += self._headway(dl)
+        self.pending_type[de, dl], self.pending_factor[de, dl] = self._draw_types((len(de),))
 
     def _headway(self, lane: np.ndarray) -> np.ndarray:
         """Time from one arrival to the next in each of ``lane`` (lanes with an inflow)."""

@@ -7,7 +7,8 @@ of the flat pool arrays): sort the env's road users by ``(lane, x)``, find each 
 leader (the next road user of its lane) and each lane's last road user, the gaps, the lane
 drops' standing walls, the IDM accelerations, and MOBIL's lane changes (at most one per env).
 :func:`idm`, :func:`wall_ahead` and :func:`closed_at` are the scalar rules they share with the
-arrivals and the episode start (:func:`idm_into`, :func:`walls_ahead_into`, :func:`closed_into`).
+arrivals and the episode start (:func:`arrivals_into`, :func:`set_vehicles_into`,
+:func:`walls_ahead_into`, :func:`closed_into`).
 The model is documented in :mod:`simcore.traffic`.
 
 Why compiled (numba) and not numpy: the same step written with numpy was about a hundred
@@ -29,6 +30,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+
+from simcore.kinematics import V, X, Y
 
 PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
           "inv_two_sqrt_ab", "politeness", "threshold", "keep_right", "safe_decel")  # fmt: skip
@@ -64,18 +67,6 @@ def idm(
     acc -= desired
     acc *= accel
     return acc if acc >= -emergency_decel else -emergency_decel
-
-
-@numba.njit(cache=True)
-def idm_into(
-    out: np.ndarray, v: np.ndarray, gap: np.ndarray, dv: np.ndarray, accel: np.ndarray, inv_v0: np.ndarray,
-    delta: np.ndarray, time_headway: np.ndarray, min_gap: np.ndarray, inv_two_sqrt_ab: np.ndarray,
-    emergency_decel: np.ndarray, delta4: bool,
-) -> None:  # fmt: skip
-    """:func:`idm` of 1-d arrays (one vehicle per entry) into ``out``."""
-    for i in range(out.shape[0]):
-        out[i] = idm(v[i], gap[i], dv[i], accel[i], inv_v0[i], delta[i], time_headway[i], min_gap[i],
-                     inv_two_sqrt_ab[i], emergency_decel[i], delta4)  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -148,23 +139,27 @@ def _search(key: np.ndarray, order: np.ndarray, e: int, value: float) -> int:
 @numba.njit(cache=True)
 def follow_and_change(
     px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
-    key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, y: np.ndarray,
-    x_below: np.ndarray, x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray,
-    lanes: int, width: float, key_offset: float, lane_width: float, delta4: bool, narrow: bool, curved: bool,
-    change: bool, phase: np.ndarray, step_phase: int, strategic: bool, strategic_bias: float,
+    key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray,
+    x_below: np.ndarray, x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lane_end: np.ndarray,
+    lanes: int, width: float, key_offset: float, lane_width: float, dt: float, delta4: bool, narrow: bool,
+    curved: bool, change: bool, phase: np.ndarray, step_phase: int, strategic: bool, strategic_bias: float,
     strategic_lookahead: float,
-) -> int:  # fmt: skip
-    """One step's car following and lane changes of every env; returns the number of changes.
+) -> tuple[int, int]:  # fmt: skip
+    """One step of every env's traffic but the arrivals: car following, lane changes, the Euler
+    update (SUMO's default: ``v' = max(0, v + acc dt)``, ``x' = x + v' dt``) and the exits
+    (a present vehicle whose rear passed its lane's end ``lane_end[lane]`` leaves: its slot is
+    freed in ``mask`` and ``plane``). Returns the numbers of lane changes and of exits.
 
     Pool (``P`` road users per env, the ``M`` traffic slots first): ``px, pv, phl`` flat
     ``[E * P + 1]`` positions along their lane, speeds along x and half lengths, the last entry
     the phantom leader (far ahead, standing); ``plane [E, P]`` lanes (``lanes``: absent).
     Traffic slots: ``mask [E, M]`` present, ``prm [len(PARAMS), E, M]`` parameters.
-    Written: ``acc [E, M]`` the IDM accelerations (the changers' in their new lane), ``tail
-    [E, lanes + 1]`` each lane's last road user (flat pool index; the phantom when none), a
-    changer's lane in ``plane`` and then its y (straight road: ``y [E, M]``, the lane centre)
-    or its position along the new lane (curved: in ``px``). Scratch: ``key [E, P]``; ``order
-    [E, P]`` each env's sort order (kept for the next step's warm start).
+    Written: the slots' new positions and speeds in ``px, pv``; ``tail [E, lanes + 1]`` each
+    lane's last road user before the update (flat pool index; the phantom when none), a
+    changer's lane in ``plane`` and, on a curved road, its position along the new lane; the
+    entity batch's ``world [E, M, 5]`` speeds and, on a straight road, x and a changer's y (the
+    lane centre; a curved road's world positions are the caller's). Scratch: ``acc [E, M]``,
+    ``key [E, P]``; ``order [E, P]`` each env's sort order (kept for the next step's warm start).
     Curved road: ``x_below, x_above [E, M]`` each slot's position in the lane below and above
     at its road s (unused on a straight road). Lane drops (``narrow``): ``wall_from,
     wall_to`` the closed stretches. MOBIL (``change``): slots with ``phase == step_phase``
@@ -181,7 +176,7 @@ def follow_and_change(
     wall_gap = np.full(m, np.inf)
     wall_led = np.zeros(m, np.bool_)
     side_incentive, side_x, side_acc = np.empty(2), np.empty(2), np.empty(2)  # right, left
-    changes = 0
+    changes = exits = 0
     for e in range(e_count):
         base = e * p
         # ---- keys and the sort by (lane, x), warm-started from the last step's order
@@ -237,122 +232,267 @@ def follow_and_change(
                     dv = v
             gap[i] = g_
             acc[e, i] = _idm_of(prm, e, i, v, g_, dv, delta4)
-        if not change:
-            continue
-        # ---- MOBIL: each candidate's best side, the env's largest incentive changes
-        best_incentive = -np.inf
-        chosen, chosen_lane, chosen_x, chosen_acc = -1, 0, 0.0, 0.0
+        if change:
+            changes += _change_lanes(
+                e, px, pv, phl, plane, mask, prm, key, order, tail, acc, world, x_below, x_above, wall_from, wall_to,
+                lanes, width, key_offset, lane_width, delta4, narrow, curved, phase, step_phase, strategic,
+                strategic_bias, strategic_lookahead, pos, leader, gap, wall_gap, wall_led, side_incentive, side_x,
+                side_acc,
+            )  # fmt: skip
+        # ---- the Euler update and the exits
         for i in range(m):
-            if not mask[e, i]:
-                continue
-            leaving = strategic and wall_gap[i] < strategic_lookahead
-            if phase[i] != step_phase and not leaving:
-                continue
             me = base + i
-            lane = plane[e, i]
-            x, v, hl = px[me], pv[me], phl[me]
-            acc_now = acc[e, i]
-            q = pos[i]
-            fo_traffic = False
-            fi = i
-            if q > 0:
-                prev = order[e, q - 1]
-                if plane[e, prev] == lane and prev < m:
-                    fo_traffic = True
-                    fi = prev
-            # only vehicles held back (or holding their follower back) can gain more than the
-            # threshold (a vehicle's acceleration is at most its free-road one); with a
-            # keep-right bias, every vehicle off lane 0 is considered
-            gain = _held(prm, e, i, v, acc_now) + prm[POLITENESS, e, i] * (
-                _held(prm, e, fi, pv[base + fi], acc[e, fi]) if fo_traffic else 0.0
-            )
-            gain += prm[KEEP_RIGHT, e, i] * (1.0 if lane > 0 else 0.0)
-            if not (gain > prm[THRESHOLD, e, i] or leaving):
-                continue
-            old_term = 0.0
-            if fo_traffic:
-                fo = base + fi
-                gap_after = 2.0 * hl + gap[i] + (x - hl - px[fo] - phl[fo])
-                f_speed = pv[fo]
-                leader_speed = 0.0 if (narrow and wall_led[i]) else pv[leader[i]]
-                old_term = _idm_of(prm, e, fi, f_speed, gap_after, f_speed - leader_speed, delta4) - acc[e, fi]
-            side_incentive[0] = side_incentive[1] = -np.inf
-            for side in range(2):  # right (lane - 1) first: a tie goes right
-                d = 2 * side - 1
-                target = lane + d
-                if target < 0 or target >= lanes:
-                    continue
-                x2 = x
-                if curved:
-                    x2 = x_above[e, i] if d > 0 else x_below[e, i]
-                base_key = float(e * gb + target) * width
-                idx = _search(key, order, e, base_key + (x2 - key_offset))
-                has_nl = idx < p and key[e, order[e, idx]] >= base_key and key[e, order[e, idx]] < base_key + width
-                has_nf = (
-                    idx > 0 and key[e, order[e, idx - 1]] >= base_key and key[e, order[e, idx - 1]] < base_key + width
-                )
-                nl = base + order[e, idx] if has_nl else phantom
-                gap_front = px[nl] - phl[nl] - x2 - hl
-                gap_back = NO_GAP
-                nf = phantom
-                if has_nf:
-                    nf = base + order[e, idx - 1]
-                    gap_back = x2 - hl - px[nf] - phl[nf]
-                new_leader_speed = pv[nl]
-                valid = True
-                bias = 0.0
-                if narrow:  # no change into the target lane's closed stretch; it leads when nearer
-                    valid = not closed_at(wall_from, wall_to, target, x2 - hl, x2 + hl)
-                    wg = wall_ahead(wall_from, wall_to, target, x2 + hl) - (x2 + hl)
-                    if wg < gap_front:
-                        gap_front = wg
-                        new_leader_speed = 0.0
-                    if strategic:
-                        own = wall_gap[i]
-                        near = (own if own <= wg else wg) < strategic_lookahead
-                        if near and wg > own:
-                            bias = strategic_bias
-                        if near and wg < own:
-                            valid = False
-                acc_self = _idm_of(prm, e, i, v, gap_front, v - new_leader_speed, delta4)
-                safe = valid and gap_front > 0.0 and gap_back > 0.0 and acc_self >= -prm[SAFE_DECEL, e, i]
-                new_term = 0.0
-                if has_nf:
-                    nf_slot = nf - base
-                    owner = nf_slot if nf_slot < m else i  # a learned follower: the changer's parameters
-                    nf_speed = pv[nf]
-                    acc_nf_after = _idm_of(prm, e, owner, nf_speed, gap_back, nf_speed - v, delta4)
-                    safe = safe and acc_nf_after >= -prm[SAFE_DECEL, e, i]
-                    if nf_slot < m:
-                        gap_nf_now = px[nl] - phl[nl] - px[nf] - phl[nf]
-                        acc_nf_now = _idm_of(prm, e, owner, nf_speed, gap_nf_now, nf_speed - pv[nl], delta4)
-                        new_term = acc_nf_after - acc_nf_now
-                incentive = acc_self - acc_now
-                incentive += prm[POLITENESS, e, i] * (new_term + old_term)
-                incentive -= prm[KEEP_RIGHT, e, i] * d + prm[THRESHOLD, e, i]
-                if narrow and strategic:
-                    incentive += bias
-                if safe and incentive > 0.0:
-                    side_incentive[side] = incentive
-                    side_x[side] = x2
-                    side_acc[side] = acc_self
-            go = 1 if side_incentive[1] > side_incentive[0] else 0
-            if side_incentive[go] > best_incentive:
-                best_incentive = side_incentive[go]
-                chosen, chosen_lane, chosen_x, chosen_acc = i, lane + 2 * go - 1, side_x[go], side_acc[go]
-        if chosen < 0:
+            a = acc[e, i] * dt
+            v = pv[me] + a
+            if v < 0.0:
+                v = 0.0
+            pv[me] = v
+            px[me] += v * dt
+            world[e, i, V] = v
+            if not curved:
+                world[e, i, X] = px[me]
+            if mask[e, i] and px[me] - phl[me] > lane_end[plane[e, i]]:
+                mask[e, i] = False
+                plane[e, i] = lanes
+                exits += 1
+    return changes, exits
+
+
+@numba.njit(cache=True)
+def _change_lanes(
+    e: int, px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
+    key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray, x_below: np.ndarray,
+    x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lanes: int, width: float, key_offset: float,
+    lane_width: float, delta4: bool, narrow: bool, curved: bool, phase: np.ndarray, step_phase: int,
+    strategic: bool, strategic_bias: float, strategic_lookahead: float, pos: np.ndarray, leader: np.ndarray,
+    gap: np.ndarray, wall_gap: np.ndarray, wall_led: np.ndarray, side_incentive: np.ndarray, side_x: np.ndarray,
+    side_acc: np.ndarray,
+) -> int:  # fmt: skip
+    """MOBIL in env ``e`` (:func:`follow_and_change`, with its per-env scratch: each slot's sorted
+    position ``pos``, ``leader``, ``gap``, lane-drop ``wall_gap`` and whether the wall leads,
+    ``wall_led``): each candidate's best side, then the env's largest incentive changes.
+    Returns 1 if a vehicle changed lanes, else 0."""
+    p = plane.shape[1]
+    m = mask.shape[1]
+    phantom = plane.shape[0] * p
+    gb = lanes + 1
+    base = e * p
+    # ---- MOBIL: each candidate's best side, the env's largest incentive changes
+    best_incentive = -np.inf
+    chosen, chosen_lane, chosen_x, chosen_acc = -1, 0, 0.0, 0.0
+    for i in range(m):
+        if not mask[e, i]:
             continue
-        me = base + chosen
-        plane[e, chosen] = chosen_lane
-        if curved:  # the world position is written after the integration
-            px[me] = chosen_x
-        else:
-            y[e, chosen] = (chosen_lane + 0.5) * lane_width
-        acc[e, chosen] = chosen_acc
-        # a changer behind the target lane's last road user becomes its last (for the arrivals)
-        last = tail[e, chosen_lane]
-        rear = px[me] - phl[me]
-        if last == phantom or rear < px[last] - phl[last]:
-            tail[e, chosen_lane] = me
-        changes += 1
-    return changes
+        leaving = strategic and wall_gap[i] < strategic_lookahead
+        if phase[i] != step_phase and not leaving:
+            continue
+        me = base + i
+        lane = plane[e, i]
+        x, v, hl = px[me], pv[me], phl[me]
+        acc_now = acc[e, i]
+        q = pos[i]
+        fo_traffic = False
+        fi = i
+        if q > 0:
+            prev = order[e, q - 1]
+            if plane[e, prev] == lane and prev < m:
+                fo_traffic = True
+                fi = prev
+        # only vehicles held back (or holding their follower back) can gain more than the
+        # threshold (a vehicle's acceleration is at most its free-road one); with a
+        # keep-right bias, every vehicle off lane 0 is considered
+        gain = _held(prm, e, i, v, acc_now) + prm[POLITENESS, e, i] * (
+            _held(prm, e, fi, pv[base + fi], acc[e, fi]) if fo_traffic else 0.0
+        )
+        gain += prm[KEEP_RIGHT, e, i] * (1.0 if lane > 0 else 0.0)
+        if not (gain > prm[THRESHOLD, e, i] or leaving):
+            continue
+        old_term = 0.0
+        if fo_traffic:
+            fo = base + fi
+            gap_after = 2.0 * hl + gap[i] + (x - hl - px[fo] - phl[fo])
+            f_speed = pv[fo]
+            leader_speed = 0.0 if (narrow and wall_led[i]) else pv[leader[i]]
+            old_term = _idm_of(prm, e, fi, f_speed, gap_after, f_speed - leader_speed, delta4) - acc[e, fi]
+        side_incentive[0] = side_incentive[1] = -np.inf
+        for side in range(2):  # right (lane - 1) first: a tie goes right
+            d = 2 * side - 1
+            target = lane + d
+            if target < 0 or target >= lanes:
+                continue
+            x2 = x
+            if curved:
+                x2 = x_above[e, i] if d > 0 else x_below[e, i]
+            base_key = float(e * gb + target) * width
+            idx = _search(key, order, e, base_key + (x2 - key_offset))
+            has_nl = idx < p and key[e, order[e, idx]] >= base_key and key[e, order[e, idx]] < base_key + width
+            has_nf = (
+                idx > 0 and key[e, order[e, idx - 1]] >= base_key and key[e, order[e, idx - 1]] < base_key + width
+            )
+            nl = base + order[e, idx] if has_nl else phantom
+            gap_front = px[nl] - phl[nl] - x2 - hl
+            gap_back = NO_GAP
+            nf = phantom
+            if has_nf:
+                nf = base + order[e, idx - 1]
+                gap_back = x2 - hl - px[nf] - phl[nf]
+            new_leader_speed = pv[nl]
+            valid = True
+            bias = 0.0
+            if narrow:  # no change into the target lane's closed stretch; it leads when nearer
+                valid = not closed_at(wall_from, wall_to, target, x2 - hl, x2 + hl)
+                wg = wall_ahead(wall_from, wall_to, target, x2 + hl) - (x2 + hl)
+                if wg < gap_front:
+                    gap_front = wg
+                    new_leader_speed = 0.0
+                if strategic:
+                    own = wall_gap[i]
+                    near = (own if own <= wg else wg) < strategic_lookahead
+                    if near and wg > own:
+                        bias = strategic_bias
+                    if near and wg < own:
+                        valid = False
+            acc_self = _idm_of(prm, e, i, v, gap_front, v - new_leader_speed, delta4)
+            safe = valid and gap_front > 0.0 and gap_back > 0.0 and acc_self >= -prm[SAFE_DECEL, e, i]
+            new_term = 0.0
+            if has_nf:
+                nf_slot = nf - base
+                owner = nf_slot if nf_slot < m else i  # a learned follower: the changer's parameters
+                nf_speed = pv[nf]
+                acc_nf_after = _idm_of(prm, e, owner, nf_speed, gap_back, nf_speed - v, delta4)
+                safe = safe and acc_nf_after >= -prm[SAFE_DECEL, e, i]
+                if nf_slot < m:
+                    gap_nf_now = px[nl] - phl[nl] - px[nf] - phl[nf]
+                    acc_nf_now = _idm_of(prm, e, owner, nf_speed, gap_nf_now, nf_speed - pv[nl], delta4)
+                    new_term = acc_nf_after - acc_nf_now
+            incentive = acc_self - acc_now
+            incentive += prm[POLITENESS, e, i] * (new_term + old_term)
+            incentive -= prm[KEEP_RIGHT, e, i] * d + prm[THRESHOLD, e, i]
+            if narrow and strategic:
+                incentive += bias
+            if safe and incentive > 0.0:
+                side_incentive[side] = incentive
+                side_x[side] = x2
+                side_acc[side] = acc_self
+        go = 1 if side_incentive[1] > side_incentive[0] else 0
+        if side_incentive[go] > best_incentive:
+            best_incentive = side_incentive[go]
+            chosen, chosen_lane, chosen_x, chosen_acc = i, lane + 2 * go - 1, side_x[go], side_acc[go]
+    if chosen < 0:
+        return 0
+    me = base + chosen
+    plane[e, chosen] = chosen_lane
+    if curved:  # the world position is the caller's, after the update
+        px[me] = chosen_x
+    else:
+        world[e, chosen, Y] = (chosen_lane + 0.5) * lane_width
+    acc[e, chosen] = chosen_acc
+    # a changer behind the target lane's last road user becomes its last (for the arrivals)
+    last = tail[e, chosen_lane]
+    rear = px[me] - phl[me]
+    if last == phantom or rear < px[last] - phl[last]:
+        tail[e, chosen_lane] = me
+    return 1
+
+
+@numba.njit(cache=True)
+def set_vehicles_into(
+    prm: np.ndarray, v0_out: np.ndarray, desired: np.ndarray, env: np.ndarray, slot: np.ndarray, kind: np.ndarray,
+    factor: np.ndarray, type_params: np.ndarray, max_speed: np.ndarray, speed_limit: float,
+) -> None:  # fmt: skip
+    """Store the parameters of new vehicles of types ``kind`` with speed factors ``factor`` at
+    slots ``(env, slot)`` (1-d arrays): their rows of ``type_params [len(PARAMS), types]``, the
+    desired speed ``min(max_speed, speed_limit * factor)`` into ``v0_out [E, M]`` and
+    ``desired`` (one per vehicle), and its inverse as ``inv_v0``."""
+    for q in range(env.shape[0]):
+        e, s, k = env[q], slot[q], kind[q]
+        cap = max_speed[k]
+        v0 = speed_limit * factor[q]
+        if cap <= v0:
+            v0 = cap
+        desired[q] = v0
+        v0_out[e, s] = v0
+        for r in range(type_params.shape[0]):
+            prm[r, e, s] = 1.0 / v0 if r == INV_V0 else type_params[r, k]
+
+
+@numba.njit(cache=True)
+def arrivals_into(
+    next_arrival: np.ndarray, pending_type: np.ndarray, pending_factor: np.ndarray, tail: np.ndarray,
+    px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
+    v0_out: np.ndarray, world: np.ndarray, half_length: np.ndarray, half_width: np.ndarray,
+    type_params: np.ndarray, length: np.ndarray, width: np.ndarray, max_speed: np.ndarray, lane_start: np.ndarray,
+    speed_limit: float, lane_width: float, dt: float, max_depart_delay: float, delta4: bool, curved: bool,
+    done: np.ndarray, inserted: np.ndarray, counts: np.ndarray,
+) -> int:  # fmt: skip
+    """Advance every arrival clock ``next_arrival [E, lanes]`` by ``dt`` and insert the due
+    arrivals that have room (:mod:`simcore.traffic`: the IDM of the pending vehicle, at its
+    desired speed with its rear at the lane's start, brakes no harder than its ``decel``
+    behind the lane's last road user ``tail``); the rank-th inserting lane of an env takes the
+    env's rank-th free slot (in slot order). An arrival waiting longer than
+    ``max_depart_delay`` is dropped. Writes the new vehicles into the pool, the parameters and
+    the entity batch (``world``: on a straight road x, y, v, w, heading; on a curved one v and
+    w, the caller converts the positions), each done arrival's ``(env, lane)`` into ``done``
+    (inserted or dropped: it needs a new pending vehicle and clock) and each inserted one's
+    ``(env, slot)`` into ``inserted``. ``counts``: entered, dropped blocked, dropped with no
+    slot, inserted (added to). Returns the number of done arrivals."""
+    e_count, lanes = next_arrival.shape
+    p = plane.shape[1]
+    m = mask.shape[1]
+    desired = np.empty(1)
+    one_e, one_s, one_k, one_f = np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1)
+    n_done = 0
+    for e in range(e_count):
+        free = 0  # the next slot to look at for a free one
+        for lane in range(lanes):
+            next_arrival[e, lane] -= dt
+            if not next_arrival[e, lane] <= 0.0:
+                continue
+            k = pending_type[e, lane]
+            cap = max_speed[k]
+            v0 = speed_limit * pending_factor[e, lane]
+            if cap <= v0:
+                v0 = cap
+            last = tail[e, lane]
+            last_rear = px[last] - phl[last]  # the phantom: far ahead
+            start = lane_start[lane]
+            gap = last_rear - (start + length[k])
+            acc = idm(v0, gap, v0 - pv[last], type_params[ACCEL, k], 1.0 / v0, type_params[DELTA, k],
+                      type_params[TIME_HEADWAY, k], type_params[MIN_GAP, k], type_params[INV_TWO_SQRT_AB, k],
+                      type_params[EMERGENCY_DECEL, k], delta4)  # fmt: skip
+            room = acc >= -type_params[DECEL, k]
+            slot = -1
+            if room:
+                while free < m and mask[e, free]:
+                    free += 1
+                if free < m:
+                    slot = free
+                    free += 1
+            if slot >= 0:
+                one_e[0], one_s[0], one_k[0], one_f[0] = e, slot, k, pending_factor[e, lane]
+                set_vehicles_into(prm, v0_out, desired, one_e, one_s, one_k, one_f, type_params, max_speed, speed_limit)
+                me = e * p + slot
+                plane[e, slot] = lane
+                centre = start + 0.5 * length[k]
+                px[me] = centre
+                pv[me] = desired[0]
+                phl[me] = 0.5 * length[k]
+                if not curved:
+                    world[e, slot, X] = centre
+                    world[e, slot, Y] = (lane + 0.5) * lane_width
+                    world[e, slot, 4] = 0.0
+                world[e, slot, V] = desired[0]
+                world[e, slot, 3] = 0.0
+                half_length[e, slot] = 0.5 * length[k]
+                half_width[e, slot] = 0.5 * width[k]
+                mask[e, slot] = True
+                inserted[counts[3], 0], inserted[counts[3], 1] = e, slot
+                counts[3] += 1
+                counts[0] += 1
+            elif next_arrival[e, lane] < -max_depart_delay:
+                counts[2 if room else 1] += 1
+            else:
+                continue
+            done[n_done, 0], done[n_done, 1] = e, lane
+            n_done += 1
+    return n_done
