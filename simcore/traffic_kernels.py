@@ -170,12 +170,12 @@ def follow_and_change(
     m = mask.shape[1]
     phantom = e_count * p
     gb = lanes + 1
-    pos = np.empty(p, np.int64)
-    leader = np.empty(m, np.int64)
-    gap = np.empty(m)
-    wall_gap = np.full(m, np.inf)
-    wall_led = np.zeros(m, np.bool_)
-    side_incentive, side_x, side_acc = np.empty(2), np.empty(2), np.empty(2)  # right, left
+    # per env and slot: sorted position, leader, gap, the lane drop's wall gap, whether the wall leads
+    pos = np.empty((e_count, p), np.int64)
+    leader = np.empty((e_count, m), np.int64)
+    gap = np.empty((e_count, m))
+    wall_gap = np.full((e_count, m), np.inf)
+    wall_led = np.zeros((e_count, m), np.bool_)
     changes = exits = 0
     for e in range(e_count):
         base = e * p
@@ -201,7 +201,7 @@ def follow_and_change(
         for q in range(p):
             j = order[e, q]
             g = plane[e, j]
-            pos[j] = q
+            pos[e, j] = q
             if g != last_group:
                 tail[e, g] = base + j
                 last_group = g
@@ -211,11 +211,11 @@ def follow_and_change(
                     nxt = order[e, q + 1]
                     if plane[e, nxt] == g:
                         lead = base + nxt
-                leader[j] = lead
+                leader[e, j] = lead
         # ---- gaps, walls, IDM of every slot
         for i in range(m):
             me = base + i
-            li = leader[i]
+            li = leader[e, i]
             x, v, hl = px[me], pv[me], phl[me]
             g_ = px[li]
             g_ -= phl[li]
@@ -225,21 +225,22 @@ def follow_and_change(
             if narrow:
                 front = x + hl
                 wg = wall_ahead(wall_from, wall_to, plane[e, i], front) - front
-                wall_gap[i] = wg
-                wall_led[i] = wg < g_
-                if wall_led[i]:
+                wall_gap[e, i] = wg
+                wall_led[e, i] = wg < g_
+                if wall_led[e, i]:
                     g_ = wg
                     dv = v
-            gap[i] = g_
+            gap[e, i] = g_
             acc[e, i] = _idm_of(prm, e, i, v, g_, dv, delta4)
-        if change:
-            changes += _change_lanes(
-                e, px, pv, phl, plane, mask, prm, key, order, tail, acc, world, x_below, x_above, wall_from, wall_to,
-                lanes, width, key_offset, lane_width, delta4, narrow, curved, phase, step_phase, strategic,
-                strategic_bias, strategic_lookahead, pos, leader, gap, wall_gap, wall_led, side_incentive, side_x,
-                side_acc,
-            )  # fmt: skip
-        # ---- the Euler update and the exits
+    if change:
+        changes = _change_lanes(
+            px, pv, phl, plane, mask, prm, key, order, tail, acc, world, x_below, x_above, wall_from, wall_to, lanes,
+            width, key_offset, lane_width, delta4, narrow, curved, phase, step_phase, strategic, strategic_bias,
+            strategic_lookahead, pos, leader, gap, wall_gap, wall_led,
+        )  # fmt: skip
+    # ---- the Euler update and the exits
+    for e in range(e_count):
+        base = e * p
         for i in range(m):
             me = base + i
             a = acc[e, i] * dt
@@ -260,139 +261,143 @@ def follow_and_change(
 
 @numba.njit(cache=True)
 def _change_lanes(
-    e: int, px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
+    px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
     key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray, x_below: np.ndarray,
     x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lanes: int, width: float, key_offset: float,
     lane_width: float, delta4: bool, narrow: bool, curved: bool, phase: np.ndarray, step_phase: int,
     strategic: bool, strategic_bias: float, strategic_lookahead: float, pos: np.ndarray, leader: np.ndarray,
-    gap: np.ndarray, wall_gap: np.ndarray, wall_led: np.ndarray, side_incentive: np.ndarray, side_x: np.ndarray,
-    side_acc: np.ndarray,
+    gap: np.ndarray, wall_gap: np.ndarray, wall_led: np.ndarray,
 ) -> int:  # fmt: skip
-    """MOBIL in env ``e`` (:func:`follow_and_change`, with its per-env scratch: each slot's sorted
+    """MOBIL in every env (:func:`follow_and_change`, with its scratch: each slot's sorted
     position ``pos``, ``leader``, ``gap``, lane-drop ``wall_gap`` and whether the wall leads,
-    ``wall_led``): each candidate's best side, then the env's largest incentive changes.
-    Returns 1 if a vehicle changed lanes, else 0."""
-    p = plane.shape[1]
+    ``wall_led``, all ``[E, ...]``): each candidate's best side, then the env's largest
+    incentive changes. Returns the number of changes. (One call for all envs: a call per env
+    would pass every array again, with its reference counting, each time.)"""
+    e_count, p = plane.shape
     m = mask.shape[1]
-    phantom = plane.shape[0] * p
+    phantom = e_count * p
     gb = lanes + 1
-    base = e * p
-    # ---- MOBIL: each candidate's best side, the env's largest incentive changes
-    best_incentive = -np.inf
-    chosen, chosen_lane, chosen_x, chosen_acc = -1, 0, 0.0, 0.0
-    for i in range(m):
-        if not mask[e, i]:
-            continue
-        leaving = strategic and wall_gap[i] < strategic_lookahead
-        if phase[i] != step_phase and not leaving:
-            continue
-        me = base + i
-        lane = plane[e, i]
-        x, v, hl = px[me], pv[me], phl[me]
-        acc_now = acc[e, i]
-        q = pos[i]
-        fo_traffic = False
-        fi = i
-        if q > 0:
-            prev = order[e, q - 1]
-            if plane[e, prev] == lane and prev < m:
-                fo_traffic = True
-                fi = prev
-        # only vehicles held back (or holding their follower back) can gain more than the
-        # threshold (a vehicle's acceleration is at most its free-road one); with a
-        # keep-right bias, every vehicle off lane 0 is considered
-        gain = _held(prm, e, i, v, acc_now) + prm[POLITENESS, e, i] * (
-            _held(prm, e, fi, pv[base + fi], acc[e, fi]) if fo_traffic else 0.0
-        )
-        gain += prm[KEEP_RIGHT, e, i] * (1.0 if lane > 0 else 0.0)
-        if not (gain > prm[THRESHOLD, e, i] or leaving):
-            continue
-        old_term = 0.0
-        if fo_traffic:
-            fo = base + fi
-            gap_after = 2.0 * hl + gap[i] + (x - hl - px[fo] - phl[fo])
-            f_speed = pv[fo]
-            leader_speed = 0.0 if (narrow and wall_led[i]) else pv[leader[i]]
-            old_term = _idm_of(prm, e, fi, f_speed, gap_after, f_speed - leader_speed, delta4) - acc[e, fi]
-        side_incentive[0] = side_incentive[1] = -np.inf
-        for side in range(2):  # right (lane - 1) first: a tie goes right
-            d = 2 * side - 1
-            target = lane + d
-            if target < 0 or target >= lanes:
+    side_incentive, side_x, side_acc = np.empty(2), np.empty(2), np.empty(2)  # right, left
+    changes = 0
+    for e in range(e_count):
+        base = e * p
+        # ---- MOBIL: each candidate's best side, the env's largest incentive changes
+        best_incentive = -np.inf
+        chosen, chosen_lane, chosen_x, chosen_acc = -1, 0, 0.0, 0.0
+        for i in range(m):
+            if not mask[e, i]:
                 continue
-            x2 = x
-            if curved:
-                x2 = x_above[e, i] if d > 0 else x_below[e, i]
-            base_key = float(e * gb + target) * width
-            idx = _search(key, order, e, base_key + (x2 - key_offset))
-            has_nl = idx < p and key[e, order[e, idx]] >= base_key and key[e, order[e, idx]] < base_key + width
-            has_nf = (
-                idx > 0 and key[e, order[e, idx - 1]] >= base_key and key[e, order[e, idx - 1]] < base_key + width
+            leaving = strategic and wall_gap[e, i] < strategic_lookahead
+            if phase[i] != step_phase and not leaving:
+                continue
+            me = base + i
+            lane = plane[e, i]
+            x, v, hl = px[me], pv[me], phl[me]
+            acc_now = acc[e, i]
+            q = pos[e, i]
+            fo_traffic = False
+            fi = i
+            if q > 0:
+                prev = order[e, q - 1]
+                if plane[e, prev] == lane and prev < m:
+                    fo_traffic = True
+                    fi = prev
+            # only vehicles held back (or holding their follower back) can gain more than the
+            # threshold (a vehicle's acceleration is at most its free-road one); with a
+            # keep-right bias, every vehicle off lane 0 is considered
+            gain = _held(prm, e, i, v, acc_now) + prm[POLITENESS, e, i] * (
+                _held(prm, e, fi, pv[base + fi], acc[e, fi]) if fo_traffic else 0.0
             )
-            nl = base + order[e, idx] if has_nl else phantom
-            gap_front = px[nl] - phl[nl] - x2 - hl
-            gap_back = NO_GAP
-            nf = phantom
-            if has_nf:
-                nf = base + order[e, idx - 1]
-                gap_back = x2 - hl - px[nf] - phl[nf]
-            new_leader_speed = pv[nl]
-            valid = True
-            bias = 0.0
-            if narrow:  # no change into the target lane's closed stretch; it leads when nearer
-                valid = not closed_at(wall_from, wall_to, target, x2 - hl, x2 + hl)
-                wg = wall_ahead(wall_from, wall_to, target, x2 + hl) - (x2 + hl)
-                if wg < gap_front:
-                    gap_front = wg
-                    new_leader_speed = 0.0
-                if strategic:
-                    own = wall_gap[i]
-                    near = (own if own <= wg else wg) < strategic_lookahead
-                    if near and wg > own:
-                        bias = strategic_bias
-                    if near and wg < own:
-                        valid = False
-            acc_self = _idm_of(prm, e, i, v, gap_front, v - new_leader_speed, delta4)
-            safe = valid and gap_front > 0.0 and gap_back > 0.0 and acc_self >= -prm[SAFE_DECEL, e, i]
-            new_term = 0.0
-            if has_nf:
-                nf_slot = nf - base
-                owner = nf_slot if nf_slot < m else i  # a learned follower: the changer's parameters
-                nf_speed = pv[nf]
-                acc_nf_after = _idm_of(prm, e, owner, nf_speed, gap_back, nf_speed - v, delta4)
-                safe = safe and acc_nf_after >= -prm[SAFE_DECEL, e, i]
-                if nf_slot < m:
-                    gap_nf_now = px[nl] - phl[nl] - px[nf] - phl[nf]
-                    acc_nf_now = _idm_of(prm, e, owner, nf_speed, gap_nf_now, nf_speed - pv[nl], delta4)
-                    new_term = acc_nf_after - acc_nf_now
-            incentive = acc_self - acc_now
-            incentive += prm[POLITENESS, e, i] * (new_term + old_term)
-            incentive -= prm[KEEP_RIGHT, e, i] * d + prm[THRESHOLD, e, i]
-            if narrow and strategic:
-                incentive += bias
-            if safe and incentive > 0.0:
-                side_incentive[side] = incentive
-                side_x[side] = x2
-                side_acc[side] = acc_self
-        go = 1 if side_incentive[1] > side_incentive[0] else 0
-        if side_incentive[go] > best_incentive:
-            best_incentive = side_incentive[go]
-            chosen, chosen_lane, chosen_x, chosen_acc = i, lane + 2 * go - 1, side_x[go], side_acc[go]
-    if chosen < 0:
-        return 0
-    me = base + chosen
-    plane[e, chosen] = chosen_lane
-    if curved:  # the world position is the caller's, after the update
-        px[me] = chosen_x
-    else:
-        world[e, chosen, Y] = (chosen_lane + 0.5) * lane_width
-    acc[e, chosen] = chosen_acc
-    # a changer behind the target lane's last road user becomes its last (for the arrivals)
-    last = tail[e, chosen_lane]
-    rear = px[me] - phl[me]
-    if last == phantom or rear < px[last] - phl[last]:
-        tail[e, chosen_lane] = me
-    return 1
+            gain += prm[KEEP_RIGHT, e, i] * (1.0 if lane > 0 else 0.0)
+            if not (gain > prm[THRESHOLD, e, i] or leaving):
+                continue
+            old_term = 0.0
+            if fo_traffic:
+                fo = base + fi
+                gap_after = 2.0 * hl + gap[e, i] + (x - hl - px[fo] - phl[fo])
+                f_speed = pv[fo]
+                leader_speed = 0.0 if (narrow and wall_led[e, i]) else pv[leader[e, i]]
+                old_term = _idm_of(prm, e, fi, f_speed, gap_after, f_speed - leader_speed, delta4) - acc[e, fi]
+            side_incentive[0] = side_incentive[1] = -np.inf
+            for side in range(2):  # right (lane - 1) first: a tie goes right
+                d = 2 * side - 1
+                target = lane + d
+                if target < 0 or target >= lanes:
+                    continue
+                x2 = x
+                if curved:
+                    x2 = x_above[e, i] if d > 0 else x_below[e, i]
+                base_key = float(e * gb + target) * width
+                idx = _search(key, order, e, base_key + (x2 - key_offset))
+                has_nl = idx < p and key[e, order[e, idx]] >= base_key and key[e, order[e, idx]] < base_key + width
+                has_nf = (
+                    idx > 0 and key[e, order[e, idx - 1]] >= base_key and key[e, order[e, idx - 1]] < base_key + width
+                )
+                nl = base + order[e, idx] if has_nl else phantom
+                gap_front = px[nl] - phl[nl] - x2 - hl
+                gap_back = NO_GAP
+                nf = phantom
+                if has_nf:
+                    nf = base + order[e, idx - 1]
+                    gap_back = x2 - hl - px[nf] - phl[nf]
+                new_leader_speed = pv[nl]
+                valid = True
+                bias = 0.0
+                if narrow:  # no change into the target lane's closed stretch; it leads when nearer
+                    valid = not closed_at(wall_from, wall_to, target, x2 - hl, x2 + hl)
+                    wg = wall_ahead(wall_from, wall_to, target, x2 + hl) - (x2 + hl)
+                    if wg < gap_front:
+                        gap_front = wg
+                        new_leader_speed = 0.0
+                    if strategic:
+                        own = wall_gap[e, i]
+                        near = (own if own <= wg else wg) < strategic_lookahead
+                        if near and wg > own:
+                            bias = strategic_bias
+                        if near and wg < own:
+                            valid = False
+                acc_self = _idm_of(prm, e, i, v, gap_front, v - new_leader_speed, delta4)
+                safe = valid and gap_front > 0.0 and gap_back > 0.0 and acc_self >= -prm[SAFE_DECEL, e, i]
+                new_term = 0.0
+                if has_nf:
+                    nf_slot = nf - base
+                    owner = nf_slot if nf_slot < m else i  # a learned follower: the changer's parameters
+                    nf_speed = pv[nf]
+                    acc_nf_after = _idm_of(prm, e, owner, nf_speed, gap_back, nf_speed - v, delta4)
+                    safe = safe and acc_nf_after >= -prm[SAFE_DECEL, e, i]
+                    if nf_slot < m:
+                        gap_nf_now = px[nl] - phl[nl] - px[nf] - phl[nf]
+                        acc_nf_now = _idm_of(prm, e, owner, nf_speed, gap_nf_now, nf_speed - pv[nl], delta4)
+                        new_term = acc_nf_after - acc_nf_now
+                incentive = acc_self - acc_now
+                incentive += prm[POLITENESS, e, i] * (new_term + old_term)
+                incentive -= prm[KEEP_RIGHT, e, i] * d + prm[THRESHOLD, e, i]
+                if narrow and strategic:
+                    incentive += bias
+                if safe and incentive > 0.0:
+                    side_incentive[side] = incentive
+                    side_x[side] = x2
+                    side_acc[side] = acc_self
+            go = 1 if side_incentive[1] > side_incentive[0] else 0
+            if side_incentive[go] > best_incentive:
+                best_incentive = side_incentive[go]
+                chosen, chosen_lane, chosen_x, chosen_acc = i, lane + 2 * go - 1, side_x[go], side_acc[go]
+        if chosen < 0:
+            continue
+        me = base + chosen
+        plane[e, chosen] = chosen_lane
+        if curved:  # the world position is the caller's, after the update
+            px[me] = chosen_x
+        else:
+            world[e, chosen, Y] = (chosen_lane + 0.5) * lane_width
+        acc[e, chosen] = chosen_acc
+        # a changer behind the target lane's last road user becomes its last (for the arrivals)
+        last = tail[e, chosen_lane]
+        rear = px[me] - phl[me]
+        if last == phantom or rear < px[last] - phl[last]:
+            tail[e, chosen_lane] = me
+        changes += 1
+    return changes
 
 
 @numba.njit(cache=True)
