@@ -439,6 +439,9 @@ class BatchedTraffic(EntityProvider):
         self._phase = np.arange(m) % self._check_every
         self._tail = np.zeros((e, lanes + 1), dtype=np.int64)
         self._acc = np.zeros((e, m))
+        # the step kernel's work arrays: sorted positions, leaders, gaps, lane-drop wall gaps, walls leading
+        self._kernel_scratch = (np.zeros((e, p), dtype=np.int64), np.zeros((e, m), dtype=np.int64), np.zeros((e, m)),
+                                np.full((e, m), np.inf), np.zeros((e, m), dtype=bool))  # fmt: skip
         # the arrivals' output: the (env, lane) of each done arrival, the (env, slot) of each inserted one, counts
         self._arrival_done = np.zeros((e * lanes, 2), dtype=np.int64)
         self._arrival_inserted = np.zeros((e * lanes, 2), dtype=np.int64)
@@ -694,7 +697,7 @@ class BatchedTraffic(EntityProvider):
             self._tail, self._acc, s, self._x_below, self._x_above, self._wall_from, self._wall_to, self._lane_end,
             lanes, self._width, self._key_offset, c.lane_width, c.dt, self._delta4, self._narrow, self._curved,
             changing, self._phase, self.steps % self._check_every, self._narrow and c.strategic_bias > 0.0,
-            c.strategic_bias, c.strategic_lookahead,
+            c.strategic_bias, c.strategic_lookahead, *self._kernel_scratch,
         )  # fmt: skip
         self.stats["lane_changes"] += changes
         self.stats["exited"] += exits

@@ -143,7 +143,8 @@ def follow_and_change(
     x_below: np.ndarray, x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lane_end: np.ndarray,
     lanes: int, width: float, key_offset: float, lane_width: float, dt: float, delta4: bool, narrow: bool,
     curved: bool, change: bool, phase: np.ndarray, step_phase: int, strategic: bool, strategic_bias: float,
-    strategic_lookahead: float,
+    strategic_lookahead: float, pos: np.ndarray, leader: np.ndarray, gap: np.ndarray, wall_gap: np.ndarray,
+    wall_led: np.ndarray,
 ) -> tuple[int, int]:  # fmt: skip
     """One step of every env's traffic but the arrivals: car following, lane changes, the Euler
     update (SUMO's default: ``v' = max(0, v + acc dt)``, ``x' = x + v' dt``) and the exits
@@ -158,8 +159,11 @@ def follow_and_change(
     lane's last road user before the update (flat pool index; the phantom when none), a
     changer's lane in ``plane`` and, on a curved road, its position along the new lane; the
     entity batch's ``world [E, M, 5]`` speeds and, on a straight road, x and a changer's y (the
-    lane centre; a curved road's world positions are the caller's). Scratch: ``acc [E, M]``,
-    ``key [E, P]``; ``order [E, P]`` each env's sort order (kept for the next step's warm start).
+    lane centre; a curved road's world positions are the caller's). Scratch (preallocated by
+    the caller: fresh arrays of this size every step cost page faults): ``acc [E, M]``, ``key
+    [E, P]``, each pool member's sorted position ``pos [E, P]``, each slot's ``leader``, ``gap``,
+    lane-drop ``wall_gap`` and whether that wall leads, ``wall_led`` (``[E, M]``); ``order
+    [E, P]`` each env's sort order (kept for the next step's warm start).
     Curved road: ``x_below, x_above [E, M]`` each slot's position in the lane below and above
     at its road s (unused on a straight road). Lane drops (``narrow``): ``wall_from,
     wall_to`` the closed stretches. MOBIL (``change``): slots with ``phase == step_phase``
@@ -170,12 +174,6 @@ def follow_and_change(
     m = mask.shape[1]
     phantom = e_count * p
     gb = lanes + 1
-    # per env and slot: sorted position, leader, gap, the lane drop's wall gap, whether the wall leads
-    pos = np.empty((e_count, p), np.int64)
-    leader = np.empty((e_count, m), np.int64)
-    gap = np.empty((e_count, m))
-    wall_gap = np.full((e_count, m), np.inf)
-    wall_led = np.zeros((e_count, m), np.bool_)
     changes = exits = 0
     for e in range(e_count):
         base = e * p
