@@ -52,6 +52,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from typing import Any
 
+import numba
 import numpy as np
 
 from simcore.kinematics import HEADING, STATE_DIM, V, X, Y
@@ -145,12 +146,9 @@ class EntityBatch:
                                    ("half_width", hw, expected)):  # fmt: skip
             if array.shape != shape:
                 raise EntityError(f"entity array {name!r} must keep its shape {shape}, got {array.shape}")
-        # the fast path, a few passes: a sum is finite when every term is (a sum that
-        # overflows, or a bad value in an empty slot, gets the exact check below); empty
-        # slots keep a positive size (1 at the start, then whatever was written there)
-        if np.isfinite(self.state.sum() + hl.sum() + hw.sum()) and hl.min() > 0.0 and hw.min() > 0.0:
-            return
         m = self.mask
+        if _masked_slots_valid(self.state, hl, hw, m):  # one compiled pass, stopping at the first bad slot
+            return
         _check_values("entities", self.state[m], hl[m], hw[m], where=np.argwhere(m))
 
     def copy_state(self) -> dict[str, np.ndarray]:
@@ -164,6 +162,22 @@ class EntityBatch:
             if value.shape != current.shape:
                 raise EntityError(f"saved entity array {key!r} has shape {value.shape}, the env has {current.shape}")
             current[...] = value
+
+
+@numba.njit(cache=True)
+def _masked_slots_valid(state: np.ndarray, half_length: np.ndarray, half_width: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether every masked slot holds finite values and positive sizes (:meth:`EntityBatch.check`)."""
+    for e in range(mask.shape[0]):
+        for j in range(mask.shape[1]):
+            if not mask[e, j]:
+                continue
+            if not (half_length[e, j] > 0.0 and half_width[e, j] > 0.0 and np.isfinite(half_length[e, j])
+                    and np.isfinite(half_width[e, j])):  # fmt: skip
+                return False
+            for c in range(state.shape[2]):
+                if not np.isfinite(state[e, j, c]):
+                    return False
+    return True
 
 
 def _check_values(

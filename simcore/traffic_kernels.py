@@ -210,8 +210,11 @@ def follow_and_change(
                     if plane[e, nxt] == g:
                         lead = base + nxt
                 leader[e, j] = lead
-        # ---- gaps, walls, IDM of every slot
+        # ---- gaps, walls, IDM of every present slot (an empty one's values are never read: it
+        # sorts after every lane, so it leads and follows no one, and is rewritten when reused)
         for i in range(m):
+            if not mask[e, i]:
+                continue
             me = base + i
             li = leader[e, i]
             x, v, hl = px[me], pv[me], phl[me]
@@ -240,6 +243,8 @@ def follow_and_change(
     for e in range(e_count):
         base = e * p
         for i in range(m):
+            if not mask[e, i]:
+                continue
             me = base + i
             a = acc[e, i] * dt
             v = pv[me] + a
@@ -250,7 +255,7 @@ def follow_and_change(
             world[e, i, V] = v
             if not curved:
                 world[e, i, X] = px[me]
-            if mask[e, i] and px[me] - phl[me] > lane_end[plane[e, i]]:
+            if px[me] - phl[me] > lane_end[plane[e, i]]:
                 mask[e, i] = False
                 plane[e, i] = lanes
                 exits += 1
