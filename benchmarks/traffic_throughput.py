@@ -21,6 +21,16 @@ with the ratio to the baseline of the same run. Threads are pinned to 1 before n
     .venv/bin/python benchmarks/traffic_throughput.py                 # docs/traffic.md
     .venv/bin/python benchmarks/traffic_throughput.py --num-envs 256 --repeats 3
     .venv/bin/python benchmarks/traffic_throughput.py --curvature 0.08 --seconds 1 --repeats 3
+    .venv/bin/python benchmarks/traffic_throughput.py --against 54bf1a4   # speed-up over a revision
+
+With ``--against REV`` the script instead compares the working tree with git revision ``REV``
+(extracted with ``git archive`` to a temporary directory): the traffic configurations
+(``--configs``, default the medium ones), each timed in a fresh process per block
+(``PYTHONPATH`` at one tree or the other; the block's env built, reset and warmed up 20
+steps, then about ``--seconds`` CPU seconds of steps timed), the two trees alternating
+block by block ``--repeats`` times, so both see the same load; it prints the median rates
+and their ratio. Only ``lanechange.batched_env`` is called in the worker, so any revision
+with batched traffic works.
 """
 
 from __future__ import annotations
@@ -33,8 +43,11 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
 import argparse  # noqa: E402  (the thread settings must precede the numpy import)
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -64,6 +77,71 @@ CONFIGS: dict[str, Callable[[int, int], Any]] = {
 }
 
 
+TRAFFIC_KWARGS: dict[str, dict[str, Any]] = {
+    "medium, unobserved": {"traffic": "medium"},
+    "medium, observed K=4 r=4": {"traffic": "medium", "observe_traffic": True, "num_observed_others": 4,
+                                 "observation_radius": 4.0},
+    "no traffic": {},
+}
+"""The configurations ``--against`` compares (``lanechange.batched_env("C2", ...)`` keyword arguments)."""
+
+_WORKER = """
+import os, sys, time
+for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[var] = "1"
+import json
+import numpy as np
+import lanechange
+kwargs, e, seconds, seed = json.loads(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+env = lanechange.batched_env("C2", e, seed=seed, **kwargs)
+env.reset()
+actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (64, e, 2, 2))
+for k in range(20):
+    env.step(actions[k % 64])
+start, k = time.process_time(), 0
+while time.process_time() - start < seconds:
+    env.step(actions[k % 64])
+    k += 1
+print(k * e / (time.process_time() - start))
+"""
+
+
+def _block_rate(root: Path, kwargs: dict[str, Any], num_envs: int, seconds: float, seed: int) -> float:
+    """One timed block of the C2 env with ``kwargs`` in a fresh process importing the tree at ``root``."""
+    import json
+
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    done = subprocess.run(
+        [sys.executable, "-c", _WORKER, json.dumps(kwargs), str(num_envs), str(seconds), str(seed)],
+        capture_output=True, text=True, env=env, cwd=root, check=True,
+    )  # fmt: skip
+    return float(done.stdout.strip().splitlines()[-1])
+
+
+def compare_against(rev: str, configs: list[str], num_envs: int, seconds: float, repeats: int, seed: int) -> None:
+    """Print the median env-steps/s of each configuration at ``rev`` and in the working tree, and the ratio."""
+    here = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = subprocess.run(["git", "archive", rev], cwd=here, capture_output=True, check=True).stdout
+        subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
+        trees = {rev: Path(tmp), "working tree": here}
+        for root in trees.values():  # compile and cache each tree's kernels before timing
+            _block_rate(root, TRAFFIC_KWARGS[configs[0]], 8, 0.01, seed)
+        rates: dict[tuple[str, str], list[float]] = {}
+        for _ in range(repeats):
+            for name in configs:
+                for label, root in trees.items():
+                    rate = _block_rate(root, TRAFFIC_KWARGS[name], num_envs, seconds, seed)
+                    rates.setdefault((name, label), []).append(rate)
+    print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
+    print(f"num_envs = {num_envs}, {repeats} alternating blocks of ~{seconds:g} CPU s each (one process per "
+          "block), env-steps per CPU second, median")  # fmt: skip
+    print(f"| configuration | at {rev} | working tree | speed-up |\n|---|---:|---:|---:|")
+    for name in configs:
+        old, new = (statistics.median(rates[name, label]) for label in trees)
+        print(f"| {name} | {old:,.0f} | {new:,.0f} | {new / old:.2f}x |")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--num-envs", type=int, default=1024)
@@ -71,7 +149,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--curvature", type=float, default=0.0, help="also the medium traffic on a curved road")
+    parser.add_argument("--against", metavar="REV", help="compare the working tree with this git revision")
+    parser.add_argument("--configs", nargs="+", choices=list(TRAFFIC_KWARGS),
+                        default=["medium, unobserved", "medium, observed K=4 r=4"],
+                        help="the configurations --against compares")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.against:
+        compare_against(args.against, args.configs, args.num_envs, args.seconds, args.repeats, args.seed)
+        return
     e = args.num_envs
     envs = {name: build(e, args.seed) for name, build in CONFIGS.items()}
     if args.curvature:
