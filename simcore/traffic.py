@@ -87,7 +87,6 @@ import numpy as np
 
 from simcore.config import ConfigError, bounded, choice, validate
 from simcore.entities import EntityBatch, EntityError, EntityProvider
-from simcore.geometry import boxes_overlap
 from simcore.kinematics import HEADING, V, X, Y
 from simcore.road_frame import RoadFrame, RoadFrameError, check_curvature
 from simcore.traffic_kernels import (
@@ -96,6 +95,7 @@ from simcore.traffic_kernels import (
     arrivals_into,
     closed_into,
     follow_and_change,
+    place_start_into,
     set_vehicles_into,
     walls_ahead_into,
 )
@@ -608,28 +608,16 @@ class BatchedTraffic(EntityProvider):
         rear = lane_start + u * (span - lane_sum[:, lane_of]) + (before - start_cum)
         x = rear + 0.5 * length
         world_x, y, heading = self._to_world(np.broadcast_to(lane_of, x.shape), x)
-        hit = self._clear_hits(starts, world_x, y, heading, length, t["width"][kind])
-        if self._narrow:
-            hit |= self._closed_at(np.broadcast_to(lane_of, x.shape), rear, rear + length)
-        env = np.repeat(np.asarray(rows), count).reshape(r, count)
-        slot = np.broadcast_to(np.arange(count), (r, count))
-        v0 = self._set_vehicles(env, slot, kind, factor)
-        if self._narrow:  # before a lane drop, no faster than it can stop at the lane's end braking at b
-            room = self._wall_ahead(np.broadcast_to(lane_of, x.shape), rear + length) - (rear + length)
-            room -= t["min_gap"][kind]
-            v0 = np.minimum(v0, np.sqrt(2.0 * t["decel"][kind] * np.maximum(room, 0.0)))
-        self.lane[env, slot] = np.where(hit, c.lanes, lane_of)
-        self.x[env, slot] = x
-        self.v[env, slot] = v0
-        self.hl[env, slot] = 0.5 * length
-        out.state[:, :count, X] = world_x
-        out.state[:, :count, Y] = y
-        out.state[:, :count, V] = v0
-        out.state[:, :count, 3] = 0.0
-        out.state[:, :count, HEADING] = heading
-        out.half_length[:, :count] = 0.5 * length
-        out.half_width[:, :count] = 0.5 * t["width"][kind]
-        out.mask[:, :count] = ~hit
+        behind = c.start_clearance_behind  # the learned cars' start clearance (the SUMO host's rule)
+        clear_half_length = self.agent_half_length + c.start_clearance + 0.5 * behind
+        place_start_into(
+            self._plane, self._px_flat, self._pv_flat, self._phl_flat, self._param_rows, self.v0, out.state,
+            out.half_length, out.half_width, out.mask, np.asarray(rows, dtype=np.int64), lane_of, x, rear,
+            np.broadcast_to(world_x, x.shape), np.broadcast_to(y, x.shape), np.broadcast_to(heading, x.shape), kind,
+            factor, starts, self._type_params, t["length"], t["width"], t["max_speed"], float(c.speed_limit), c.lanes,
+            behind, clear_half_length, self.agent_half_width + c.start_clearance, self._narrow, self._wall_from,
+            self._wall_to,
+        )  # fmt: skip
 
     def _to_world(self, lane: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | float]:
         """World ``x, y`` and heading of lane positions ``x`` in lanes ``lane`` (on a straight
@@ -637,26 +625,6 @@ class BatchedTraffic(EntityProvider):
         if self._curved:
             return self.frame.lane_to_world(lane, x)
         return x, (lane + 0.5) * self.config.lane_width, 0.0
-
-    def _clear_hits(
-        self, starts: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray | float, length: np.ndarray,
-        width: np.ndarray,
-    ) -> np.ndarray:  # fmt: skip
-        """``[R, n]`` vehicles (world centres ``x, y``, headings ``heading``) inside a learned
-        car's start clearance (the SUMO host's rule)."""
-        c = self.config
-        behind = c.start_clearance_behind
-        h = starts[:, :, HEADING][:, :, None]
-        cx = starts[:, :, X][:, :, None] - 0.5 * behind * np.cos(h)
-        cy = starts[:, :, Y][:, :, None] - 0.5 * behind * np.sin(h)
-        yy = np.broadcast_to(y, x.shape)
-        hb = np.broadcast_to(heading, x.shape)[:, None, :]
-        hit = boxes_overlap(
-            cx, cy, h, x[:, None, :], yy[:, None, :], hb,
-            self.agent_half_length + c.start_clearance + 0.5 * behind, self.agent_half_width + c.start_clearance,
-            0.5 * length[:, None, :], 0.5 * width[:, None, :],
-        )  # fmt: skip
-        return np.asarray(hit.any(axis=1), dtype=bool)
 
     def step(self, state: np.ndarray, moving: np.ndarray, out: EntityBatch) -> None:
         c = self.config

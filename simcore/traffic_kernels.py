@@ -28,9 +28,12 @@ back to its user cache directory where that is not writable).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
+from simcore.geometry import box_overlaps
 from simcore.kinematics import V, X, Y
 
 PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
@@ -504,3 +507,69 @@ def arrivals_into(
             done[n_done, 0], done[n_done, 1] = e, lane
             n_done += 1
     return n_done
+
+
+@numba.njit(cache=True)
+def place_start_into(
+    plane: np.ndarray, px: np.ndarray, pv: np.ndarray, phl: np.ndarray, prm: np.ndarray, v0_out: np.ndarray,
+    world: np.ndarray, half_length: np.ndarray, half_width: np.ndarray, mask: np.ndarray, rows: np.ndarray,
+    lane_of: np.ndarray, x: np.ndarray, rear: np.ndarray, world_x: np.ndarray, world_y: np.ndarray,
+    world_heading: np.ndarray, kind: np.ndarray, factor: np.ndarray, starts: np.ndarray, type_params: np.ndarray,
+    length: np.ndarray, width: np.ndarray, max_speed: np.ndarray, speed_limit: float, lanes: int,
+    behind: float, clear_half_length: float, clear_half_width: float, narrow: bool, wall_from: np.ndarray,
+    wall_to: np.ndarray,
+) -> None:  # fmt: skip
+    """Put an episode's starting vehicles into the first ``count`` slots of the envs ``rows``
+    (:meth:`simcore.traffic.BatchedTraffic.reset`): vehicle ``s`` of row ``q`` at lane position
+    ``x[q, s]`` (rear ``rear``) in lane ``lane_of[s]``, world pose ``world_x, world_y,
+    world_heading``, type ``kind`` and speed factor ``factor``. A vehicle inside a learned
+    car's start clearance (``starts [R, N, 5]``: a box of half sizes ``clear_half_length,
+    clear_half_width`` centred ``behind / 2`` behind the car) or, on a lane drop, on a closed
+    stretch is left out (its slot empty); before a lane drop one starts no faster than it can
+    stop at its lane's end braking at its ``decel``. ``world``, ``half_length``,
+    ``half_width``, ``mask``: the ``R`` rows of the entity batch being filled."""
+    r, count = x.shape
+    p = plane.shape[1]
+    n = starts.shape[1]
+    desired = np.empty(1)
+    one_e, one_s, one_k, one_f = np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1)
+    for q in range(r):
+        env = rows[q]
+        for s in range(count):
+            k = kind[q, s]
+            hl, hw = 0.5 * length[k], 0.5 * width[k]
+            hit = False
+            for i in range(n):
+                h = starts[q, i, 4]
+                cx = starts[q, i, X] - 0.5 * behind * math.cos(h)
+                cy = starts[q, i, Y] - 0.5 * behind * math.sin(h)
+                if box_overlaps(cx, cy, h, world_x[q, s], world_y[q, s], world_heading[q, s], clear_half_length,
+                                clear_half_width, hl, hw):  # fmt: skip
+                    hit = True
+                    break
+            lane = lane_of[s]
+            if narrow and closed_at(wall_from, wall_to, lane, rear[q, s], rear[q, s] + length[k]):
+                hit = True
+            one_e[0], one_s[0], one_k[0], one_f[0] = env, s, k, factor[q, s]
+            set_vehicles_into(prm, v0_out, desired, one_e, one_s, one_k, one_f, type_params, max_speed, speed_limit)
+            v0 = desired[0]
+            if narrow:  # before a lane drop, no faster than it can stop at the lane's end braking at b
+                front = rear[q, s] + length[k]
+                room = wall_ahead(wall_from, wall_to, lane, front) - front
+                room -= type_params[MIN_GAP, k]
+                stop = math.sqrt(2.0 * type_params[DECEL, k] * (room if room >= 0.0 else 0.0))
+                if stop < v0:
+                    v0 = stop
+            me = env * p + s
+            plane[env, s] = lanes if hit else lane
+            px[me] = x[q, s]
+            pv[me] = v0
+            phl[me] = hl
+            world[q, s, X] = world_x[q, s]
+            world[q, s, Y] = world_y[q, s]
+            world[q, s, V] = v0
+            world[q, s, 3] = 0.0
+            world[q, s, 4] = world_heading[q, s]
+            half_length[q, s] = hl
+            half_width[q, s] = hw
+            mask[q, s] = not hit
