@@ -1,15 +1,17 @@
-"""Compiled kernels of the batched traffic's step: car following and lane changes, one env at a time.
+"""Compiled kernels of the batched traffic: the step, the arrivals and an episode's start, env by env.
 
 :func:`follow_and_change` does, for every env of the batch, what one step of
 :class:`simcore.traffic.BatchedTraffic` needs from its pool of road users (the traffic slots,
 the learned cars, with footprint lanes their second entries, and the phantom leader at the end
 of the flat pool arrays): sort the env's road users by ``(lane, x)``, find each vehicle's
 leader (the next road user of its lane) and each lane's last road user, the gaps, the lane
-drops' standing walls, the IDM accelerations, and MOBIL's lane changes (at most one per env).
-:func:`idm`, :func:`wall_ahead` and :func:`closed_at` are the scalar rules they share with the
-arrivals and the episode start (:func:`arrivals_into`, :func:`set_vehicles_into`,
-:func:`walls_ahead_into`, :func:`closed_into`).
-The model is documented in :mod:`simcore.traffic`.
+drops' standing walls, the IDM accelerations, MOBIL's lane changes (at most one per env),
+the Euler update and the exits. :func:`arrivals_into` inserts the due arrivals that have
+room, :func:`place_start_into` an episode's starting vehicles, :func:`set_vehicles_into` a
+new vehicle's parameters (for both). :func:`idm`, :func:`wall_ahead` and :func:`closed_at`
+are the scalar rules they share (:func:`walls_ahead_into` and :func:`closed_into` apply the
+last two to arrays). The random draws stay with the provider (numpy), in their order. The
+model is documented in :mod:`simcore.traffic`.
 
 Why compiled (numba) and not numpy: the same step written with numpy was about a hundred
 passes over the ``[E, P]`` pool (1024 envs x 31 road users at medium traffic), each a few
