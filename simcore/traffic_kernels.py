@@ -186,8 +186,9 @@ def follow_and_change(
         for j in range(p):
             k = float(plane[e, j] + e * gb)
             k *= width
-            k += px[base + j]
-            k -= key_offset
+            if plane[e, j] < lanes:  # an absent member (an empty slot, a car not moving) sorts last, wherever it is
+                k += px[base + j]
+                k -= key_offset
             key[e, j] = k
         for a in range(1, p):
             o = order[e, a]

@@ -266,6 +266,36 @@ def test_seeding_is_reproducible() -> None:
     assert not np.array_equal(run(3), run(4))
 
 
+def test_what_an_empty_slot_holds_changes_nothing() -> None:
+    """The compiled step skips empty slots (they lead and follow no one and are rewritten when
+    reused): garbage written into them every step leaves every observable array the same."""
+    import lanechange
+
+    def run(poison: bool) -> list[np.ndarray]:
+        world = lanechange.batched_env("C2", 8, seed=5, traffic="medium", observe_traffic=True, num_observed_others=4,
+                                       observation_radius=4.0)  # fmt: skip
+        world.reset()
+        provider = world.provider
+        assert isinstance(provider, BatchedTraffic)
+        rng = np.random.default_rng(0)
+        actions = rng.uniform(-1.0, 1.0, (120, 8, 2, 2))
+        seen = []
+        for a in actions:
+            if poison:
+                empty = ~world.entities.mask
+                provider.x[empty] = rng.uniform(-1e3, 1e3, int(empty.sum()))
+                provider.v[empty] = rng.uniform(0.0, 1e3, int(empty.sum()))
+            obs, reward, terminated, truncated, _ = world.step(a)
+            mask = world.entities.mask
+            seen += [obs.copy(), reward.copy(), terminated.copy(), truncated.copy(), mask.copy(),
+                     world.entities.state[mask].copy()]  # fmt: skip
+        assert provider.stats["exited"] > 0 and provider.stats["lane_changes"] > 0  # slots were emptied and reused
+        return seen
+
+    for clean, poisoned in zip(run(False), run(True), strict=True):
+        np.testing.assert_array_equal(clean, poisoned)
+
+
 def toy_like(**changes: object):  # type: ignore[no-untyped-def]
     """The toy scenario of two agents (y = 2 and y = 0) without noise."""
     return dataclasses.replace(toy_scenario(2, noise=NoiseConfig(0.0, 0.0, 0.0), max_steps=1000), **changes)
