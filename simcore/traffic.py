@@ -403,9 +403,8 @@ class BatchedTraffic(EntityProvider):
     def _allocate(self, e: int, n: int) -> None:
         m, lanes = self.capacity, self.config.lanes
         self._num_envs, self._num_agents = e, n
-        # the parameters of every slot, one [E, M] row per name of PARAMS (gathered together)
+        # the parameters of every slot, one [E, M] row per name of PARAMS
         self._param_rows = np.ones((len(self.PARAMS), e, m))
-        self.params = {name: self._param_rows[i] for i, name in enumerate(self.PARAMS)}
         self.v0 = np.ones((e, m))
         self.next_arrival = np.full((e, lanes), np.inf)
         self.pending_type = np.zeros((e, lanes), dtype=np.int64)
