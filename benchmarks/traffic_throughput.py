@@ -67,23 +67,22 @@ def static_entities(num_envs: int, seed: int) -> BatchedMultiAgentEnv:
     return BatchedMultiAgentEnv(scenario, num_envs, seed=seed, entities=provider)
 
 
-CONFIGS: dict[str, Callable[[int, int], Any]] = {
-    "no traffic": lambda e, s: lanechange.batched_env("C2", e, seed=s),
-    "medium, unobserved": lambda e, s: lanechange.batched_env("C2", e, seed=s, traffic="medium"),
-    "medium, observed K=4 r=4": lambda e, s: lanechange.batched_env(
-        "C2", e, seed=s, traffic="medium", observe_traffic=True, num_observed_others=4, observation_radius=4.0
-    ),
-    "static 20 entities, observed K=4": static_entities,
-}
-
-
 TRAFFIC_KWARGS: dict[str, dict[str, Any]] = {
+    "no traffic": {},
     "medium, unobserved": {"traffic": "medium"},
     "medium, observed K=4 r=4": {"traffic": "medium", "observe_traffic": True, "num_observed_others": 4,
                                  "observation_radius": 4.0},
-    "no traffic": {},
 }
-"""The configurations ``--against`` compares (``lanechange.batched_env("C2", ...)`` keyword arguments)."""
+"""The C2 configurations (``lanechange.batched_env("C2", ...)`` keyword arguments); ``--against`` compares these."""
+
+CONFIGS: dict[str, Callable[[int, int], Any]] = {
+    **{name: (lambda e, s, kwargs=kwargs: lanechange.batched_env("C2", e, seed=s, **kwargs))
+       for name, kwargs in TRAFFIC_KWARGS.items()},
+    "static 20 entities, observed K=4": static_entities,
+}  # fmt: skip
+
+
+
 
 _WORKER = """
 import os, sys, time

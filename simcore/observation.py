@@ -282,17 +282,20 @@ def assemble_observations(
     for the callers that pass one to :func:`write_observations`.
     """
     n, k = state.shape[-2], layout.num_others
+    empty_others = False  # every slot empty, +0.0: nobody sees anybody (a solo world)
     if k and pool is None and k == n - 1 and radius is None:  # fixed slots
         slots, flat = _fixed_slot_index(n)
         present = visible.reshape(*state.shape[:-2], n * n)[..., flat].reshape(*state.shape[:-1], k)
         index = np.broadcast_to(slots.reshape(n, k), (*state.shape[:-1], k))
-    elif k and visible.any():
-        index, present = select_others(state, visible, k, pool, radius, agent_slots)
-    else:  # no slots, or nobody sees anybody (a solo world): every slot is empty, +0.0
-        index, present = np.zeros((*state.shape[:-1], k), np.int64), np.zeros((*state.shape[:-1], k), bool)
+    else:
+        empty_others = k > 0 and not visible.any()
+        if k and not empty_others:
+            index, present = select_others(state, visible, k, pool, radius, agent_slots)
+        else:
+            index, present = np.zeros((*state.shape[:-1], k), np.int64), np.zeros((*state.shape[:-1], k), bool)
     observations_into(
         _env_rows(out), _env_rows(state), _env_rows(goals), _env_rows(own_noise), _env_rows(pool if pool is not None
-        else state), _env_rows(index), _env_rows(present), _env_rows(others_noise), k > 0 and not visible.any(),
+        else state), _env_rows(index), _env_rows(present), _env_rows(others_noise), empty_others,
     )  # fmt: skip
 
 

@@ -97,7 +97,6 @@ from simcore.traffic_kernels import (
     follow_and_change,
     place_start_into,
     set_vehicles_into,
-    walls_ahead_into,
 )
 
 TRAFFIC_SEED_STREAM = 0x7AFF1C
@@ -106,8 +105,6 @@ TRAFFIC_SEED_STREAM = 0x7AFF1C
 SPEED_FACTOR_BOUNDS = (0.2, 2.0)
 """SUMO's default bounds of a vehicle's speed factor."""
 
-_IDM_PARAMS = ("accel", "inv_v0", "delta", "time_headway", "min_gap", "inv_two_sqrt_ab", "emergency_decel")
-_MOBIL_PARAMS = ("politeness", "threshold", "keep_right", "safe_decel")
 
 
 class TrafficConfigError(ConfigError):
@@ -376,15 +373,6 @@ class BatchedTraffic(EntityProvider):
             for j, (x_from, x_to) in enumerate(sorted(stretches)):
                 starts[lane, j], ends[lane, j] = x_from, x_to
         return starts, ends
-
-    def _wall_ahead(self, lane: np.ndarray, front: np.ndarray) -> np.ndarray:
-        """Where ``lane`` closes next ahead of a front at ``front``: the start of its first closed
-        stretch not yet passed (inf: none). A front already inside one gets that stretch's start
-        behind it (a negative gap: the IDM brakes at its floor)."""
-        lane_b, front_b = np.broadcast_arrays(np.asarray(lane, dtype=np.int64), np.asarray(front, dtype=np.float64))
-        wall = np.empty(front_b.shape)
-        walls_ahead_into(wall.reshape(-1), self._wall_from, self._wall_to, lane_b.ravel(), front_b.ravel())
-        return wall
 
     def _closed_at(self, lane: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
         """``lane`` is closed somewhere over ``[low, high]``."""

@@ -7,11 +7,11 @@ of the flat pool arrays): sort the env's road users by ``(lane, x)``, find each 
 leader (the next road user of its lane) and each lane's last road user, the gaps, the lane
 drops' standing walls, the IDM accelerations, MOBIL's lane changes (at most one per env),
 the Euler update and the exits. :func:`arrivals_into` inserts the due arrivals that have
-room, :func:`place_start_into` an episode's starting vehicles, :func:`set_vehicles_into` a
-new vehicle's parameters (for both). :func:`idm`, :func:`wall_ahead` and :func:`closed_at`
-are the scalar rules they share (:func:`walls_ahead_into` and :func:`closed_into` apply the
-last two to arrays). The random draws stay with the provider (numpy), in their order. The
-model is documented in :mod:`simcore.traffic`.
+room, :func:`place_start_into` an episode's starting vehicles, :func:`set_vehicles_into` the
+parameters of vehicles the provider places itself (all three through one per-vehicle rule).
+:func:`idm`, :func:`wall_ahead` and :func:`closed_at` are the scalar rules they share
+(:func:`closed_into` applies the last to arrays). The random draws stay with the provider
+(numpy), in their order. The model is documented in :mod:`simcore.traffic`.
 
 Why compiled (numba) and not numpy: the same step written with numpy was about a hundred
 passes over the ``[E, P]`` pool (1024 envs x 31 road users at medium traffic), each a few
@@ -93,15 +93,6 @@ def closed_at(wall_from: np.ndarray, wall_to: np.ndarray, lane: int, low: float,
         if wall_from[lane, j] <= high and wall_to[lane, j] > low:
             return True
     return False
-
-
-@numba.njit(cache=True)
-def walls_ahead_into(
-    out: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lane: np.ndarray, front: np.ndarray
-) -> None:
-    """:func:`wall_ahead` of 1-d arrays into ``out``."""
-    for i in range(out.shape[0]):
-        out[i] = wall_ahead(wall_from, wall_to, lane[i], front[i])
 
 
 @numba.njit(cache=True)
@@ -419,15 +410,28 @@ def set_vehicles_into(
     desired speed ``min(max_speed, speed_limit * factor)`` into ``v0_out [E, M]`` and
     ``desired`` (one per vehicle), and its inverse as ``inv_v0``."""
     for q in range(env.shape[0]):
-        e, s, k = env[q], slot[q], kind[q]
-        cap = max_speed[k]
-        v0 = speed_limit * factor[q]
-        if cap <= v0:
-            v0 = cap
-        desired[q] = v0
-        v0_out[e, s] = v0
-        for r in range(type_params.shape[0]):
-            prm[r, e, s] = 1.0 / v0 if r == INV_V0 else type_params[r, k]
+        desired[q] = _set_vehicle(prm, v0_out, env[q], slot[q], kind[q], factor[q], type_params, max_speed,
+                                  speed_limit)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _desired_speed(max_speed: float, speed_limit: float, factor: float) -> float:
+    """A vehicle's desired speed: ``min(max_speed, speed_limit * factor)``."""
+    v0 = speed_limit * factor
+    return max_speed if max_speed <= v0 else v0
+
+
+@numba.njit(cache=True)
+def _set_vehicle(
+    prm: np.ndarray, v0_out: np.ndarray, e: int, s: int, k: int, factor: float, type_params: np.ndarray,
+    max_speed: np.ndarray, speed_limit: float,
+) -> float:  # fmt: skip
+    """:func:`set_vehicles_into` for one vehicle; returns its desired speed."""
+    v0 = _desired_speed(max_speed[k], speed_limit, factor)
+    v0_out[e, s] = v0
+    for r in range(type_params.shape[0]):
+        prm[r, e, s] = 1.0 / v0 if r == INV_V0 else type_params[r, k]
+    return v0
 
 
 @numba.njit(cache=True)
@@ -453,8 +457,6 @@ def arrivals_into(
     e_count, lanes = next_arrival.shape
     p = plane.shape[1]
     m = mask.shape[1]
-    desired = np.empty(1)
-    one_e, one_s, one_k, one_f = np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1)
     n_done = 0
     for e in range(e_count):
         free = 0  # the next slot to look at for a free one
@@ -463,10 +465,7 @@ def arrivals_into(
             if not next_arrival[e, lane] <= 0.0:
                 continue
             k = pending_type[e, lane]
-            cap = max_speed[k]
-            v0 = speed_limit * pending_factor[e, lane]
-            if cap <= v0:
-                v0 = cap
+            v0 = _desired_speed(max_speed[k], speed_limit, pending_factor[e, lane])
             last = tail[e, lane]
             last_rear = px[last] - phl[last]  # the phantom: far ahead
             start = lane_start[lane]
@@ -483,19 +482,18 @@ def arrivals_into(
                     slot = free
                     free += 1
             if slot >= 0:
-                one_e[0], one_s[0], one_k[0], one_f[0] = e, slot, k, pending_factor[e, lane]
-                set_vehicles_into(prm, v0_out, desired, one_e, one_s, one_k, one_f, type_params, max_speed, speed_limit)
+                _set_vehicle(prm, v0_out, e, slot, k, pending_factor[e, lane], type_params, max_speed, speed_limit)
                 me = e * p + slot
                 plane[e, slot] = lane
                 centre = start + 0.5 * length[k]
                 px[me] = centre
-                pv[me] = desired[0]
+                pv[me] = v0
                 phl[me] = 0.5 * length[k]
                 if not curved:
                     world[e, slot, X] = centre
                     world[e, slot, Y] = (lane + 0.5) * lane_width
                     world[e, slot, 4] = 0.0
-                world[e, slot, V] = desired[0]
+                world[e, slot, V] = v0
                 world[e, slot, 3] = 0.0
                 half_length[e, slot] = 0.5 * length[k]
                 half_width[e, slot] = 0.5 * width[k]
@@ -534,8 +532,6 @@ def place_start_into(
     r, count = x.shape
     p = plane.shape[1]
     n = starts.shape[1]
-    desired = np.empty(1)
-    one_e, one_s, one_k, one_f = np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1, np.int64), np.empty(1)
     for q in range(r):
         env = rows[q]
         for s in range(count):
@@ -553,9 +549,7 @@ def place_start_into(
             lane = lane_of[s]
             if narrow and closed_at(wall_from, wall_to, lane, rear[q, s], rear[q, s] + length[k]):
                 hit = True
-            one_e[0], one_s[0], one_k[0], one_f[0] = env, s, k, factor[q, s]
-            set_vehicles_into(prm, v0_out, desired, one_e, one_s, one_k, one_f, type_params, max_speed, speed_limit)
-            v0 = desired[0]
+            v0 = _set_vehicle(prm, v0_out, env, s, k, factor[q, s], type_params, max_speed, speed_limit)
             if narrow:  # before a lane drop, no faster than it can stop at the lane's end braking at b
                 front = rear[q, s] + length[k]
                 room = wall_ahead(wall_from, wall_to, lane, front) - front
