@@ -293,8 +293,11 @@ def entity_hits(
 
     One compiled loop over the pairs (no temporaries). Only pairs whose bounding circles
     touch go to the exact test (an exact prefilter: two footprints can only overlap if
-    their circumscribed circles do), so the cost is one distance per pair plus the exact
-    test of the few near pairs; an agent's loop stops at its first hit.
+    their circumscribed circles do), and the circle test itself only for pairs nearer along
+    x than the sum of the half sizes and the agent's radius (a bound of the circles' reach,
+    so also exact; it spares the ``hypot`` of the many far pairs along a road). The cost is
+    one comparison per pair plus the exact test of the few near pairs; an agent's loop stops
+    at its first hit.
     """
     hits = np.zeros(moving.shape, dtype=bool)
     if mask.shape[-1] == 0:
@@ -326,6 +329,8 @@ def _entity_hits_into(
                     continue
                 ex, ey, eh = entity_state[e, j, 0], entity_state[e, j, 1], entity_state[e, j, 4]
                 dx, dy = x - ex, y - ey
+                if abs(dx) > half_length[e, j] + half_width[e, j] + agent_radius:
+                    continue  # farther apart along x alone than the reach below can be (hypot(a, b) <= a + b)
                 reach = np.hypot(half_length[e, j], half_width[e, j]) + agent_radius
                 if dx * dx + dy * dy > reach * reach:
                     continue
