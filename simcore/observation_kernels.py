@@ -58,10 +58,13 @@ def nearest_into(
             x, y = state[e, i, X], state[e, i, Y]
             filled = 0
             for j in range(p):
-                dx = pool[e, j, X] - x
-                dy = pool[e, j, Y] - y
-                squared = dx * dx + dy * dy
-                see = visible[e, i, j] and squared <= limit
+                see = visible[e, i, j]
+                squared = 0.0
+                if see:  # the distance only of a visible road user (the others' is never read)
+                    dx = pool[e, j, X] - x
+                    dy = pool[e, j, Y] - y
+                    squared = dx * dx + dy * dy
+                    see = squared <= limit
                 seen[e, i, j] = see
                 r = 0 if see else (1 if agents == 0 or (j < agents and j != i) else 2)
                 d = squared if see else 0.0
