@@ -204,3 +204,37 @@ def test_overlaps_rectangles_agrees_with_polygon_reference(x: float, y: float, h
     box = ShapeConfig(kind="box", length=0.6, width=0.3)
     got = overlaps_rectangles(np.array(x), np.array(y), np.array(heading), box, ((6.0, 12.0, 3.0, 4.0),))
     assert bool(got) == grown
+
+
+@pytest.mark.parametrize("shape", [BOX, CIRCLE], ids=["box", "circle"])
+def test_entity_hits_agrees_with_every_pair_tested(shape: ShapeConfig) -> None:
+    """``entity_hits`` skips far pairs by two bounds (the x distance, then the bounding
+    circles); it must find what the exact test of every pair finds, thin and long entities,
+    stopped agents and empty slots included."""
+    from simcore.geometry import circle_box_overlap, entity_hits
+
+    rng = np.random.default_rng(3)
+    e, n, m = 400, 3, 12
+    state = np.zeros((e, n, 5))
+    state[..., 0], state[..., 1] = rng.uniform(0.0, 3.0, (e, n)), rng.uniform(0.0, 1.0, (e, n))
+    state[..., 4] = rng.uniform(-np.pi, np.pi, (e, n))
+    entities = np.zeros((e, m, 5))
+    entities[..., 0], entities[..., 1] = rng.uniform(-1.0, 4.0, (e, m)), rng.uniform(-0.5, 1.5, (e, m))
+    entities[..., 4] = rng.uniform(-np.pi, np.pi, (e, m))
+    half_length = rng.uniform(0.01, 1.2, (e, m))
+    half_width = np.where(rng.random((e, m)) < 0.3, 1e-4, rng.uniform(0.01, 0.4, (e, m)))  # some needles
+    mask = rng.random((e, m)) < 0.8
+    moving = rng.random((e, n)) < 0.9
+    got = entity_hits(state, moving, shape, entities, half_length, half_width, mask)
+
+    a = state[:, :, None, :]
+    b = entities[:, None, :, :]
+    if shape.kind == "circle":
+        pair = circle_box_overlap(a[..., 0], a[..., 1], shape.radius, b[..., 0], b[..., 1], b[..., 4],
+                                  half_length[:, None, :], half_width[:, None, :])  # fmt: skip
+    else:
+        pair = boxes_overlap(a[..., 0], a[..., 1], a[..., 4], b[..., 0], b[..., 1], b[..., 4], 0.5 * shape.length,
+                             0.5 * shape.width, half_length[:, None, :], half_width[:, None, :])  # fmt: skip
+    expected = (pair & mask[:, None, :]).any(axis=2) & moving
+    assert 0 < expected.sum() < expected.size  # both outcomes occur
+    np.testing.assert_array_equal(got, expected)
