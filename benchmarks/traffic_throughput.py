@@ -29,8 +29,8 @@ With ``--against REV`` the script instead compares the working tree with git rev
 (``PYTHONPATH`` at one tree or the other; the block's env built, reset and warmed up 20
 steps, then about ``--seconds`` CPU seconds of steps timed), the two trees alternating
 block by block ``--repeats`` times, so both see the same load; it prints the median rates
-and their ratio. Only ``lanechange.batched_env`` is called in the worker, so any revision
-with batched traffic works.
+and their ratio (with ``--curvature K`` also the medium traffic on the curved road). Only
+``lanechange.batched_env`` is called in the worker, so any revision with batched traffic works.
 """
 
 from __future__ import annotations
@@ -117,20 +117,23 @@ def _block_rate(root: Path, kwargs: dict[str, Any], num_envs: int, seconds: floa
     return float(done.stdout.strip().splitlines()[-1])
 
 
-def compare_against(rev: str, configs: list[str], num_envs: int, seconds: float, repeats: int, seed: int) -> None:
-    """Print the median env-steps/s of each configuration at ``rev`` and in the working tree, and the ratio."""
+def compare_against(
+    rev: str, configs: dict[str, dict[str, Any]], num_envs: int, seconds: float, repeats: int, seed: int
+) -> None:
+    """Print the median env-steps/s of each configuration (name: ``batched_env`` keyword
+    arguments) at ``rev`` and in the working tree, and the ratio."""
     here = Path(__file__).resolve().parent.parent
     with tempfile.TemporaryDirectory() as tmp:
         archive = subprocess.run(["git", "archive", rev], cwd=here, capture_output=True, check=True).stdout
         subprocess.run(["tar", "-x", "-C", tmp], input=archive, check=True)
         trees = {rev: Path(tmp), "working tree": here}
         for root in trees.values():  # compile and cache each tree's kernels before timing
-            _block_rate(root, TRAFFIC_KWARGS[configs[0]], 8, 0.01, seed)
+            _block_rate(root, next(iter(configs.values())), 8, 0.01, seed)
         rates: dict[tuple[str, str], list[float]] = {}
         for _ in range(repeats):
-            for name in configs:
+            for name, kwargs in configs.items():
                 for label, root in trees.items():
-                    rate = _block_rate(root, TRAFFIC_KWARGS[name], num_envs, seconds, seed)
+                    rate = _block_rate(root, kwargs, num_envs, seconds, seed)
                     rates.setdefault((name, label), []).append(rate)
     print(f"uptime: {subprocess.run(['uptime'], capture_output=True, text=True).stdout.strip()}")
     print(f"num_envs = {num_envs}, {repeats} alternating blocks of ~{seconds:g} CPU s each (one process per "
@@ -153,15 +156,18 @@ def main(argv: list[str] | None = None) -> None:
                         default=["medium, unobserved", "medium, observed K=4 r=4"],
                         help="the configurations --against compares")  # fmt: skip
     args = parser.parse_args(argv)
+    curved = f"medium, unobserved, curvature {args.curvature:g}"
+    curved_kwargs = {"traffic": "medium", "curvature": args.curvature}
     if args.against:
-        compare_against(args.against, args.configs, args.num_envs, args.seconds, args.repeats, args.seed)
+        configs = {name: TRAFFIC_KWARGS[name] for name in args.configs}
+        if args.curvature:
+            configs[curved] = curved_kwargs
+        compare_against(args.against, configs, args.num_envs, args.seconds, args.repeats, args.seed)
         return
     e = args.num_envs
     envs = {name: build(e, args.seed) for name, build in CONFIGS.items()}
     if args.curvature:
-        envs[f"medium, unobserved, curvature {args.curvature:g}"] = lanechange.batched_env(
-            "C2", e, seed=args.seed, traffic="medium", curvature=args.curvature
-        )
+        envs[curved] = lanechange.batched_env("C2", e, seed=args.seed, **curved_kwargs)
     actions = np.random.default_rng(args.seed).uniform(-1.0, 1.0, (64, e, 2, 2))
     steps = {}
     for name, env in envs.items():

@@ -26,7 +26,11 @@ Coordinates:
 radius, on the arc or past its end radius (exact for bends up to a half circle).
 
 Every method takes arrays (broadcast) and runs without Python loops; a lane index of
-``lanes`` (the traffic's empty slot) is a lane with ``g = 1``.
+``lanes`` (the traffic's empty slot) is a lane with ``g = 1``. The per-point rules between
+lane length, road ``s`` and world (:func:`lane_length`, :func:`road_length`,
+:func:`lane_point`) are written once as scalar functions and compiled twice with numba: as
+ufuncs for the methods, and as scalar functions for the traffic's compiled step
+(:mod:`simcore.traffic_kernels`), so both give the same bits.
 """
 
 from __future__ import annotations
@@ -34,12 +38,74 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 MAX_BEND = math.pi
 """The largest angle the arc may turn through (a half circle)."""
 MAX_CURVATURE_WIDTH = 0.5
 """The largest ``|curvature| * road width`` (every lane's ``g`` lies in ``[0.5, 1.5]``)."""
+
+
+def _lane_length(g: float, s: float, arc_length: float) -> float:
+    """Lane length of road ``s`` in a lane of scale ``g`` (the lane length per unit of ``s`` on
+    an arc of ``arc_length``)."""
+    return s + (g - 1.0) * min(max(s, 0.0), arc_length)
+
+
+def _road_length(g: float, ell: float, arc_length: float) -> float:
+    """Road ``s`` of lane length ``ell`` in a lane of scale ``g`` (the inverse of :func:`_lane_length`)."""
+    return ell + (1.0 / g - 1.0) * min(max(ell, 0.0), g * arc_length)
+
+
+def _lane_point(radius: float, arc_end: float, ell: float, inv_curvature: float) -> tuple[float, float, float]:
+    """World ``x, y, heading`` of lane length ``ell`` on a lane centre line of signed radius
+    ``radius`` whose arc ends at lane length ``arc_end`` (``inv_curvature``: the road's
+    ``1 / curvature``): on the arc the heading is ``l / radius``; off it the lane runs straight on."""
+    on_arc = min(max(ell, 0.0), arc_end)
+    heading = on_arc / radius
+    along = ell - on_arc
+    cos, sin = math.cos(heading), math.sin(heading)
+    x = radius * sin
+    x += along * cos
+    y = along * sin
+    y -= radius * cos
+    y += inv_curvature
+    return x, y, heading
+
+
+lane_length_at = numba.njit(cache=True)(_lane_length)
+"""Compiled :func:`_lane_length`, for compiled loops."""
+road_length_at = numba.njit(cache=True)(_road_length)
+"""Compiled :func:`_road_length`, for compiled loops."""
+lane_point_at = numba.njit(cache=True)(_lane_point)
+"""Compiled :func:`_lane_point`, for compiled loops."""
+lane_length = numba.vectorize(["f8(f8, f8, f8)"], cache=True)(_lane_length)
+"""``lane_length(g, s, arc_length)``: :func:`_lane_length` as a ufunc (arguments broadcast)."""
+road_length = numba.vectorize(["f8(f8, f8, f8)"], cache=True)(_road_length)
+"""``road_length(g, ell, arc_length)``: :func:`_road_length` as a ufunc (arguments broadcast)."""
+
+
+@numba.njit(cache=True)
+def _lane_points_into(
+    x: np.ndarray, y: np.ndarray, heading: np.ndarray, radius: np.ndarray, arc_end: np.ndarray, ell: np.ndarray,
+    inv_curvature: float,
+) -> None:  # fmt: skip
+    """:func:`_lane_point` of 1-d arrays into ``x, y, heading``."""
+    for i in range(ell.shape[0]):
+        x[i], y[i], heading[i] = lane_point_at(radius[i], arc_end[i], ell[i], inv_curvature)
+
+
+def lane_point(
+    radius: np.ndarray, arc_end: np.ndarray, ell: np.ndarray, inv_curvature: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_lane_point` of arrays (broadcast): world ``x, y, heading``."""
+    radius, arc_end, ell = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (radius, arc_end, ell)))
+    shape = ell.shape
+    x, y, heading = np.empty(shape), np.empty(shape), np.empty(shape)
+    _lane_points_into(x.reshape(-1), y.reshape(-1), heading.reshape(-1), radius.ravel(), arc_end.ravel(), ell.ravel(),
+                      float(inv_curvature))  # fmt: skip
+    return x, y, heading
 
 
 class RoadFrameError(ValueError):
@@ -98,14 +164,20 @@ class RoadFrame:
         out: np.ndarray = self._scale[lane]
         return out
 
+    def lane_tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``[lanes + 1]`` per lane (the empty slot's last): ``g``, the signed radius of its
+        centre line (inf on a straight road) and its lane length at the arc's end."""
+        return self._scale, self._radius, self._arc_end
+
     def lane_position(self, lane: np.ndarray, s: np.ndarray) -> np.ndarray:
         """Lane length ``l`` of road ``s`` in lane ``lane``."""
-        return s + (self.lane_scale(lane) - 1.0) * np.clip(s, 0.0, self.arc_length)
+        out: np.ndarray = lane_length(self.lane_scale(lane), s, self.arc_length)
+        return out
 
     def road_position(self, lane: np.ndarray, ell: np.ndarray) -> np.ndarray:
         """Road ``s`` of lane length ``ell`` in lane ``lane`` (the inverse of :meth:`lane_position`)."""
-        g = self.lane_scale(lane)
-        return ell + (1.0 / g - 1.0) * np.clip(ell, 0.0, g * self.arc_length)
+        out: np.ndarray = road_length(self.lane_scale(lane), ell, self.arc_length)
+        return out
 
     def lane_lengths(self, start: float, end: float) -> np.ndarray:
         """``[lanes]`` lane length of each lane between road ``s = start`` and ``s = end``."""
@@ -138,17 +210,7 @@ class RoadFrame:
         heading is ``l / (R - d)``, and off it the lane length runs on at 1 per unit of ``s``)."""
         if not self.curved:
             return self.to_world(self.road_position(lane, ell), self.lane_centre(lane))
-        on_arc = np.minimum(np.maximum(ell, 0.0), self._arc_end[lane])
-        radius = self._radius[lane]
-        heading = on_arc / radius
-        along = ell - on_arc
-        cos, sin = np.cos(heading), np.sin(heading)
-        x = radius * sin
-        x += along * cos
-        y = along * sin
-        y -= radius * cos
-        y += 1.0 / self.curvature
-        return x, y, heading
+        return lane_point(self._radius[lane], self._arc_end[lane], ell, 1.0 / self.curvature)
 
     def to_road(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Road ``s, d`` of world points ``x, y`` (the inverse of :meth:`to_world`)."""
@@ -197,4 +259,5 @@ def check_curvature(
         )
 
 
-__all__ = ["MAX_BEND", "MAX_CURVATURE_WIDTH", "RoadFrame", "RoadFrameError", "check_curvature"]
+__all__ = ["MAX_BEND", "MAX_CURVATURE_WIDTH", "RoadFrame", "RoadFrameError", "check_curvature", "lane_length",
+           "lane_length_at", "lane_point", "lane_point_at", "road_length", "road_length_at"]

@@ -344,6 +344,10 @@ class BatchedTraffic(EntityProvider):
         # length (road s on a straight road)
         self.frame = config.frame
         self._curved = self.frame.curved
+        # what the compiled step needs of the frame: per-lane g, radius and arc end, the arc's
+        # length and 1 / curvature (unused on a straight road)
+        self._frame_tables = (*self.frame.lane_tables(), float(self.frame.arc_length),
+                              1.0 / self.frame.curvature if self._curved else 0.0)  # fmt: skip
         every_lane = np.arange(config.lanes + 1)  # the last: an empty slot's
         self._lane_start = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_start))
         self._lane_end = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_end))
@@ -433,8 +437,6 @@ class BatchedTraffic(EntityProvider):
         self._arrival_done = np.zeros((e * lanes, 2), dtype=np.int64)
         self._arrival_inserted = np.zeros((e * lanes, 2), dtype=np.int64)
         self._arrival_counts = np.zeros(4, dtype=np.int64)
-        # each slot's position in the lanes below and above at its road s (curved roads' lane changes)
-        self._x_below, self._x_above = (np.zeros((e, m) if self._curved else (1, 1)) for _ in range(2))
 
     _STATE_ARRAYS = ("_px_flat", "_pv_flat", "_phl_flat", "_plane", "_param_rows", "v0",
                      "next_arrival", "pending_type", "pending_factor")  # fmt: skip
@@ -640,24 +642,17 @@ class BatchedTraffic(EntityProvider):
         if self._footprint:
             self._footprint_lanes(road_s, across, heading, car_lane, m, n)
         changing = c.lane_change and lanes > 1
-        if self._curved and changing:  # every slot's position in the lanes beside it, at its road s
-            frame, lane = self.frame, self.lane
-            at = frame.road_position(lane, self.x)
-            self._x_below[...] = frame.lane_position(np.clip(lane - 1, 0, lanes - 1), at)
-            self._x_above[...] = frame.lane_position(np.clip(lane + 1, 0, lanes - 1), at)
         # ---- car following, lane changes, the Euler update (SUMO's default) and the exits, env by env
         # (simcore/traffic_kernels.py)
         changes, exits = follow_and_change(
             self._px_flat, self._pv_flat, self._phl_flat, plane, mask, self._param_rows, self._key, self._order,
-            self._tail, self._acc, s, self._x_below, self._x_above, self._wall_from, self._wall_to, self._lane_end,
+            self._tail, self._acc, s, *self._frame_tables, self._wall_from, self._wall_to, self._lane_end,
             lanes, self._width, self._key_offset, c.lane_width, c.dt, self._delta4, self._narrow, self._curved,
             changing, self._phase, self.steps % self._check_every, self._narrow and c.strategic_bias > 0.0,
             c.strategic_bias, c.strategic_lookahead, *self._kernel_scratch,
         )  # fmt: skip
         self.stats["lane_changes"] += changes
         self.stats["exited"] += exits
-        if self._curved:
-            s[..., X], s[..., Y], s[..., HEADING] = self.frame.lane_to_world(self.lane, self.x)
         self._arrivals(state, moving, out)
 
     def _footprint_lanes(

@@ -36,7 +36,8 @@ import numba
 import numpy as np
 
 from simcore.geometry import box_overlaps
-from simcore.kinematics import V, X, Y
+from simcore.kinematics import HEADING, V, X, Y
+from simcore.road_frame import lane_length_at, lane_point_at, road_length_at
 
 PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
           "inv_two_sqrt_ab", "politeness", "threshold", "keep_right", "safe_decel")  # fmt: skip
@@ -136,7 +137,8 @@ def _search(key: np.ndarray, order: np.ndarray, e: int, value: float) -> int:
 def follow_and_change(
     px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
     key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray,
-    x_below: np.ndarray, x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lane_end: np.ndarray,
+    lane_scale: np.ndarray, lane_radius: np.ndarray, lane_arc_end: np.ndarray, arc_length: float,
+    inv_curvature: float, wall_from: np.ndarray, wall_to: np.ndarray, lane_end: np.ndarray,
     lanes: int, width: float, key_offset: float, lane_width: float, dt: float, delta4: bool, narrow: bool,
     curved: bool, change: bool, phase: np.ndarray, step_phase: int, strategic: bool, strategic_bias: float,
     strategic_lookahead: float, pos: np.ndarray, leader: np.ndarray, gap: np.ndarray, wall_gap: np.ndarray,
@@ -154,14 +156,15 @@ def follow_and_change(
     Written: the slots' new positions and speeds in ``px, pv``; ``tail [E, lanes + 1]`` each
     lane's last road user before the update (flat pool index; the phantom when none), a
     changer's lane in ``plane`` and, on a curved road, its position along the new lane; the
-    entity batch's ``world [E, M, 5]`` speeds and, on a straight road, x and a changer's y (the
-    lane centre; a curved road's world positions are the caller's). Scratch (preallocated by
+    entity batch's ``world [E, M, 5]`` speeds and x (on a straight road, and a changer's y:
+    the lane centre) or the whole world pose (on a curved road). Scratch (preallocated by
     the caller: fresh arrays of this size every step cost page faults): ``acc [E, M]``, ``key
     [E, P]``, each pool member's sorted position ``pos [E, P]``, each slot's ``leader``, ``gap``,
     lane-drop ``wall_gap`` and whether that wall leads, ``wall_led`` (``[E, M]``); ``order
     [E, P]`` each env's sort order (kept for the next step's warm start).
-    Curved road: ``x_below, x_above [E, M]`` each slot's position in the lane below and above
-    at its road s (unused on a straight road). Lane drops (``narrow``): ``wall_from,
+    Curved road (``curved``): the road frame's per-lane tables (:meth:`simcore.road_frame.RoadFrame.lane_tables`:
+    ``lane_scale``, ``lane_radius``, ``lane_arc_end``), its ``arc_length`` and ``1 / curvature``
+    (unused on a straight road). Lane drops (``narrow``): ``wall_from,
     wall_to`` the closed stretches. MOBIL (``change``): slots with ``phase == step_phase``
     are candidates, and with ``strategic`` those whose lane ends within
     ``strategic_lookahead``; ``strategic_bias`` towards a lane that ends later.
@@ -232,8 +235,8 @@ def follow_and_change(
             acc[e, i] = _idm_of(prm, e, i, v, g_, dv, delta4)
     if change:
         changes = _change_lanes(
-            px, pv, phl, plane, mask, prm, key, order, tail, acc, world, x_below, x_above, wall_from, wall_to, lanes,
-            width, key_offset, lane_width, delta4, narrow, curved, phase, step_phase, strategic, strategic_bias,
+            px, pv, phl, plane, mask, prm, key, order, tail, acc, world, lane_scale, arc_length, wall_from, wall_to,
+            lanes, width, key_offset, lane_width, delta4, narrow, curved, phase, step_phase, strategic, strategic_bias,
             strategic_lookahead, pos, leader, gap, wall_gap, wall_led,
         )  # fmt: skip
     # ---- the Euler update and the exits
@@ -250,20 +253,25 @@ def follow_and_change(
             pv[me] = v
             px[me] += v * dt
             world[e, i, V] = v
-            if not curved:
-                world[e, i, X] = px[me]
-            if px[me] - phl[me] > lane_end[plane[e, i]]:
+            lane = plane[e, i]
+            if px[me] - phl[me] > lane_end[lane]:
                 mask[e, i] = False
                 plane[e, i] = lanes
                 exits += 1
+            elif curved:
+                world[e, i, X], world[e, i, Y], world[e, i, HEADING] = lane_point_at(
+                    lane_radius[lane], lane_arc_end[lane], px[me], inv_curvature
+                )
+            else:
+                world[e, i, X] = px[me]
     return changes, exits
 
 
 @numba.njit(cache=True)
 def _change_lanes(
     px: np.ndarray, pv: np.ndarray, phl: np.ndarray, plane: np.ndarray, mask: np.ndarray, prm: np.ndarray,
-    key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray, x_below: np.ndarray,
-    x_above: np.ndarray, wall_from: np.ndarray, wall_to: np.ndarray, lanes: int, width: float, key_offset: float,
+    key: np.ndarray, order: np.ndarray, tail: np.ndarray, acc: np.ndarray, world: np.ndarray, lane_scale: np.ndarray,
+    arc_length: float, wall_from: np.ndarray, wall_to: np.ndarray, lanes: int, width: float, key_offset: float,
     lane_width: float, delta4: bool, narrow: bool, curved: bool, phase: np.ndarray, step_phase: int,
     strategic: bool, strategic_bias: float, strategic_lookahead: float, pos: np.ndarray, leader: np.ndarray,
     gap: np.ndarray, wall_gap: np.ndarray, wall_led: np.ndarray,
@@ -325,8 +333,8 @@ def _change_lanes(
                 if target < 0 or target >= lanes:
                     continue
                 x2 = x
-                if curved:
-                    x2 = x_above[e, i] if d > 0 else x_below[e, i]
+                if curved:  # the same road s (the same angle on the arc) in the target lane
+                    x2 = lane_length_at(lane_scale[target], road_length_at(lane_scale[lane], x, arc_length), arc_length)
                 base_key = float(e * gb + target) * width
                 idx = _search(key, order, e, base_key + (x2 - key_offset))
                 has_nl = idx < p and key[e, order[e, idx]] >= base_key and key[e, order[e, idx]] < base_key + width
@@ -386,7 +394,7 @@ def _change_lanes(
             continue
         me = base + chosen
         plane[e, chosen] = chosen_lane
-        if curved:  # the world position is the caller's, after the update
+        if curved:  # its position along the new lane (the world pose follows in the update)
             px[me] = chosen_x
         else:
             world[e, chosen, Y] = (chosen_lane + 0.5) * lane_width
