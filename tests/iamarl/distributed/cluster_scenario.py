@@ -170,6 +170,8 @@ def main(work: Path) -> None:
     result["interfaces"] = sh("ip", "-o", "link").stdout.splitlines()
     os.environ.update({"RAY_AUTH_MODE": "disabled", "RAY_USAGE_STATS_ENABLED": "0", "PYTHONPATH": str(ROOT),
                        "IAMARL_DEBUG": "0"})
+    # the ``ray`` command beside this interpreter (a venv's bin), also when the venv is not activated
+    os.environ["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"
     temp = f"/tmp/iamarl-ray-{os.getpid()}-{int(time.time())}"
     common = ("--node-ip-address=127.0.0.1", "--num-cpus=1", "--disable-usage-stats", f"--temp-dir={temp}")
     worker: subprocess.Popen[str] | None = None
