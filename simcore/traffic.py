@@ -1,4 +1,4 @@
-"""Batched background traffic: an entity provider that drives every vehicle of every env with numpy.
+"""Batched background traffic: an entity provider that drives every vehicle of every env in one compiled pass.
 
 :class:`BatchedTraffic` is an :class:`~simcore.entities.EntityProvider` for a multi-lane
 road of ``lanes`` lanes from ``road_start`` to ``road_end`` (paper units; the learned cars'
@@ -25,8 +25,8 @@ slots at once, with no Python loop over envs or vehicles:
   across leads in both lanes, so the follower it is leaving does not drive into its rear
   corner; docs/traffic.md compares the two with SUMO). The speed and position
   update is SUMO's default (Euler): ``v' = max(0, v + acc dt)``, ``x' = x + v' dt``.
-  Leaders are found by sorting each env's road users by ``(lane, x)`` (one ``argsort`` along
-  the env axis): the leader of a vehicle is the next one in its lane's run.
+  Leaders are found by sorting each env's road users by ``(lane, x)`` (an insertion sort
+  started from the last step's order): the leader of a vehicle is the next one in its lane's run.
 * **lane changes**: MOBIL (Kesting, Treiber and Helbing 2007). A vehicle considers the
   lanes beside it once every ``lane_change_interval`` (staggered over the slots, as
   highway-env's ``LANE_CHANGE_DELAY`` does): it changes when the gap there is free (no
@@ -68,7 +68,10 @@ slots at once, with no Python loop over envs or vehicles:
 
 Why hand-written: highway-env's ``IDMVehicle`` / MOBIL are per-vehicle Python objects
 (thousands of times too slow for 1024 envs x 20 vehicles per step) and SUMO is one
-simulation per process; this is the same model family, vectorised over the batch.
+simulation per process; this is the same model family, run over the whole batch. The
+per-step loops (the sort, IDM, MOBIL, the update, the arrivals, an episode's placement) are
+numba kernels in :mod:`simcore.traffic_kernels` (why: its docstring); this module holds the
+model's configuration, the random draws and the provider's state.
 
 Random draws come from the provider's own ``numpy`` generator, re-seeded by :meth:`seed`
 (the world calls it with its own seed, at construction and at ``reset(seed=...)``), so the
