@@ -109,7 +109,6 @@ SPEED_FACTOR_BOUNDS = (0.2, 2.0)
 """SUMO's default bounds of a vehicle's speed factor."""
 
 
-
 class TrafficConfigError(ConfigError):
     """The traffic parameters are invalid; the message names the field and its allowed range."""
 
@@ -347,10 +346,10 @@ class BatchedTraffic(EntityProvider):
         # length (road s on a straight road)
         self.frame = config.frame
         self._curved = self.frame.curved
-        # what the compiled step needs of the frame: per-lane g, radius and arc end, the arc's
-        # length and 1 / curvature (unused on a straight road)
-        self._frame_tables = (*self.frame.lane_tables(), float(self.frame.arc_length),
-                              1.0 / self.frame.curvature if self._curved else 0.0)  # fmt: skip
+        # what the compiled step and arrivals need of the frame: per-lane g, radius and arc end,
+        # and 1 / curvature (unused on a straight road)
+        self._lane_scale, self._lane_radius, self._lane_arc_end = self.frame.lane_tables()
+        self._inv_curvature = 1.0 / self.frame.curvature if self._curved else 0.0
         every_lane = np.arange(config.lanes + 1)  # the last: an empty slot's
         self._lane_start = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_start))
         self._lane_end = self.frame.lane_position(every_lane, np.full(config.lanes + 1, config.road_end))
@@ -436,10 +435,9 @@ class BatchedTraffic(EntityProvider):
         # the step kernel's work arrays: sorted positions, leaders, gaps, lane-drop wall gaps, walls leading
         self._kernel_scratch = (np.zeros((e, p), dtype=np.int64), np.zeros((e, m), dtype=np.int64), np.zeros((e, m)),
                                 np.full((e, m), np.inf), np.zeros((e, m), dtype=bool))  # fmt: skip
-        # the arrivals' output: the (env, lane) of each done arrival, the (env, slot) of each inserted one, counts
+        # the arrivals' output: the (env, lane) of each done arrival, and the counts
         self._arrival_done = np.zeros((e * lanes, 2), dtype=np.int64)
-        self._arrival_inserted = np.zeros((e * lanes, 2), dtype=np.int64)
-        self._arrival_counts = np.zeros(4, dtype=np.int64)
+        self._arrival_counts = np.zeros(3, dtype=np.int64)
 
     _STATE_ARRAYS = ("_px_flat", "_pv_flat", "_phl_flat", "_plane", "_param_rows", "v0",
                      "next_arrival", "pending_type", "pending_factor")  # fmt: skip
@@ -649,7 +647,8 @@ class BatchedTraffic(EntityProvider):
         # (simcore/traffic_kernels.py)
         changes, exits = follow_and_change(
             self._px_flat, self._pv_flat, self._phl_flat, plane, mask, self._param_rows, self._key, self._order,
-            self._tail, self._acc, s, *self._frame_tables, self._wall_from, self._wall_to, self._lane_end,
+            self._tail, self._acc, s, self._lane_scale, self._lane_radius, self._lane_arc_end,
+            float(self.frame.arc_length), self._inv_curvature, self._wall_from, self._wall_to, self._lane_end,
             lanes, self._width, self._key_offset, c.lane_width, c.dt, self._delta4, self._narrow, self._curved,
             changing, self._phase, self.steps % self._check_every, self._narrow and c.strategic_bias > 0.0,
             c.strategic_bias, c.strategic_lookahead, *self._kernel_scratch,
@@ -694,19 +693,14 @@ class BatchedTraffic(EntityProvider):
             self._phl_flat, self._plane, out.mask, self._param_rows, self.v0, out.state, out.half_length,
             out.half_width, self._type_params, t["length"], t["width"], t["max_speed"], self._lane_start,
             float(c.speed_limit), c.lane_width, c.dt, c.max_depart_delay, self._delta4, self._curved,
-            self._arrival_done, self._arrival_inserted, counts,
+            self._lane_radius, self._lane_arc_end, self._inv_curvature, self._arrival_done, counts,
         )  # fmt: skip
         if n_done == 0:
             return
-        entered, blocked, no_slot, inserted = (int(count) for count in counts)
+        entered, blocked, no_slot = (int(count) for count in counts)
         self.stats["entered"] += entered
         self.stats["dropped_blocked"] += blocked
         self.stats["dropped_no_slot"] += no_slot
-        if self._curved and inserted:
-            ie, islot = self._arrival_inserted[:inserted].T
-            new = out.state[ie, islot]
-            new[:, X], new[:, Y], new[:, HEADING] = self._to_world(self.lane[ie, islot], self.x[ie, islot])
-            out.state[ie, islot] = new
         de, dl = self._arrival_done[:n_done].T
         self.next_arrival[de, dl] += self._headway(dl)
         self.pending_type[de, dl], self.pending_factor[de, dl] = self._draw_types((len(de),))

@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from simcore.geometry import box_overlaps
-from simcore.kinematics import HEADING, V, X, Y
+from simcore.kinematics import HEADING, V, W, X, Y
 from simcore.road_frame import lane_length_at, lane_point_at, road_length_at
 
 PARAMS = ("accel", "decel", "emergency_decel", "time_headway", "min_gap", "inv_v0", "delta",
@@ -449,7 +449,7 @@ def arrivals_into(
     v0_out: np.ndarray, world: np.ndarray, half_length: np.ndarray, half_width: np.ndarray,
     type_params: np.ndarray, length: np.ndarray, width: np.ndarray, max_speed: np.ndarray, lane_start: np.ndarray,
     speed_limit: float, lane_width: float, dt: float, max_depart_delay: float, delta4: bool, curved: bool,
-    done: np.ndarray, inserted: np.ndarray, counts: np.ndarray,
+    lane_radius: np.ndarray, lane_arc_end: np.ndarray, inv_curvature: float, done: np.ndarray, counts: np.ndarray,
 ) -> int:  # fmt: skip
     """Advance every arrival clock ``next_arrival [E, lanes]`` by ``dt`` and insert the due
     arrivals that have room (:mod:`simcore.traffic`: the IDM of the pending vehicle, at its
@@ -457,11 +457,11 @@ def arrivals_into(
     behind the lane's last road user ``tail``); the rank-th inserting lane of an env takes the
     env's rank-th free slot (in slot order). An arrival waiting longer than
     ``max_depart_delay`` is dropped. Writes the new vehicles into the pool, the parameters and
-    the entity batch (``world``: on a straight road x, y, v, w, heading; on a curved one v and
-    w, the caller converts the positions), each done arrival's ``(env, lane)`` into ``done``
-    (inserted or dropped: it needs a new pending vehicle and clock) and each inserted one's
-    ``(env, slot)`` into ``inserted``. ``counts``: entered, dropped blocked, dropped with no
-    slot, inserted (added to). Returns the number of done arrivals."""
+    the entity batch (``world``: x, y, v, w, heading; on a curved road (``curved``) the pose of
+    the lane point from the frame's ``lane_radius``, ``lane_arc_end`` and ``1 / curvature``, as
+    :func:`follow_and_change` does), and each done arrival's ``(env, lane)`` into ``done``
+    (inserted or dropped: it needs a new pending vehicle and clock). ``counts``: entered,
+    dropped blocked, dropped with no slot (added to). Returns the number of done arrivals."""
     e_count, lanes = next_arrival.shape
     p = plane.shape[1]
     m = mask.shape[1]
@@ -497,17 +497,19 @@ def arrivals_into(
                 px[me] = centre
                 pv[me] = v0
                 phl[me] = 0.5 * length[k]
-                if not curved:
+                if curved:
+                    world[e, slot, X], world[e, slot, Y], world[e, slot, HEADING] = lane_point_at(
+                        lane_radius[lane], lane_arc_end[lane], centre, inv_curvature
+                    )
+                else:
                     world[e, slot, X] = centre
                     world[e, slot, Y] = (lane + 0.5) * lane_width
-                    world[e, slot, 4] = 0.0
+                    world[e, slot, HEADING] = 0.0
                 world[e, slot, V] = v0
-                world[e, slot, 3] = 0.0
+                world[e, slot, W] = 0.0
                 half_length[e, slot] = 0.5 * length[k]
                 half_width[e, slot] = 0.5 * width[k]
                 mask[e, slot] = True
-                inserted[counts[3], 0], inserted[counts[3], 1] = e, slot
-                counts[3] += 1
                 counts[0] += 1
             elif next_arrival[e, lane] < -max_depart_delay:
                 counts[2 if room else 1] += 1
@@ -547,7 +549,7 @@ def place_start_into(
             hl, hw = 0.5 * length[k], 0.5 * width[k]
             hit = False
             for i in range(n):
-                h = starts[q, i, 4]
+                h = starts[q, i, HEADING]
                 cx = starts[q, i, X] - 0.5 * behind * math.cos(h)
                 cy = starts[q, i, Y] - 0.5 * behind * math.sin(h)
                 if box_overlaps(cx, cy, h, world_x[q, s], world_y[q, s], world_heading[q, s], clear_half_length,
@@ -573,8 +575,8 @@ def place_start_into(
             world[q, s, X] = world_x[q, s]
             world[q, s, Y] = world_y[q, s]
             world[q, s, V] = v0
-            world[q, s, 3] = 0.0
-            world[q, s, 4] = world_heading[q, s]
+            world[q, s, W] = 0.0
+            world[q, s, HEADING] = world_heading[q, s]
             half_length[q, s] = hl
             half_width[q, s] = hw
             mask[q, s] = not hit
