@@ -41,6 +41,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUME
     os.environ[_var] = "1"
 
 import argparse  # noqa: E402  (the thread settings must precede the numpy import)
+import json  # noqa: E402
 import statistics  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -82,8 +83,6 @@ CONFIGS: dict[str, Callable[[int, int], Any]] = {
 }  # fmt: skip
 
 
-
-
 _WORKER = """
 import os, sys, time
 for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS"):
@@ -107,8 +106,6 @@ print(k * e / (time.process_time() - start))
 
 def _block_rate(root: Path, kwargs: dict[str, Any], num_envs: int, seconds: float, seed: int) -> float:
     """One timed block of the C2 env with ``kwargs`` in a fresh process importing the tree at ``root``."""
-    import json
-
     env = {**os.environ, "PYTHONPATH": str(root)}
     done = subprocess.run(
         [sys.executable, "-c", _WORKER, json.dumps(kwargs), str(num_envs), str(seconds), str(seed)],
