@@ -14,7 +14,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
                           #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward,
-                          #   stage2_teacher (+ _rounds, _epochs, _envs, _steps, _levels, _hurry_x, _late_slope),
+                          #   stage2_teacher (+ _rounds, _epochs, _fit, _envs, _steps, _levels, _hurry_x, _late_slope),
                           #   traffic_curriculum, ...
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
@@ -53,9 +53,20 @@ from trainers.algorithms import ALGORITHMS
 from trainers.model_spec import MA_MODULES, SET_POOLS
 
 TEACHERS = ("gap-acceptance",)  # schedule.stage2_teacher (trainers/imitation.py); "" for none
+TEACHER_FITS = ("all-rows", "one-round")  # schedule.stage2_teacher_fit (trainers/imitation.py)
+TEACHER_SETTINGS = tuple(f"stage2_teacher_{name}" for name in (
+    "rounds", "epochs", "fit", "envs", "steps", "hurry_x", "late_slope", "levels"))
+"""The schedule fields that only mean something with ``stage2_teacher`` set."""
 PARTNER_REWARDS = ("own", "team", "partner-gains")  # schedule.stage2_partner_reward (the learner in a partner env)
 TOP = ""  # the section of the top-level keys (algo, seed)
 SECTION_ORDER = (TOP, "env", "schedule", "trpo", "model", "runtime")  # as config_to_toml writes them
+
+
+def _default(spec: dataclasses.Field[Any]) -> Any:
+    """A dataclass field's default value (its factory's product for a mutable one)."""
+    if spec.default_factory is not dataclasses.MISSING:
+        return spec.default_factory()
+    return spec.default
 
 
 def _in(section: str, spec: Any, key: str | None = None) -> Any:
@@ -110,6 +121,10 @@ class TrainConfig:
         4, 0, 100, doc="iatrpo with stage2_teacher: DAgger rounds after the teacher's own"))
     stage2_teacher_epochs: int = _in("schedule", bounded(
         6, 1, 1000, doc="iatrpo with stage2_teacher: epochs of the MA actor's fit after each round"))
+    stage2_teacher_fit: str = _in("schedule", choice("all-rows", TEACHER_FITS, doc=(
+        "iatrpo with stage2_teacher: what an epoch of the fit after each round is; all-rows: one pass over "
+        "all rows so far (the fit grows with the rounds); one-round: as many rows as one round adds, drawn "
+        "without replacement from all rows so far (every round's fit costs the same)")))
     stage2_teacher_envs: int = _in("schedule", bounded(
         256, 1, None, doc="iatrpo with stage2_teacher: batched envs per traffic level and round"))
     stage2_teacher_steps: int = _in("schedule", bounded(
@@ -220,10 +235,11 @@ class TrainConfig:
         if self.stage2_teacher:
             self._check_teacher()
         else:
-            for name in ("stage2_teacher_hurry_x", "stage2_teacher_late_slope"):
-                if getattr(self, name) != self.__dataclass_fields__[name].default:
-                    raise ConfigError(f"config field 'schedule.{name}' = {getattr(self, name)} needs "
-                                      "'schedule.stage2_teacher' (it is a setting of the teacher's driver)")
+            for name in TEACHER_SETTINGS:
+                if getattr(self, name) != _default(self.__dataclass_fields__[name]):
+                    raise ConfigError(f"config field 'schedule.{name}' = {getattr(self, name)!r} needs "
+                                      "'schedule.stage2_teacher' (it is a setting of the teacher's DAgger or "
+                                      "driver)")
         if self.share_agents and self.stage2_partners:
             raise ConfigError("config field 'model.share_agents' = true does not combine with "
                               "'schedule.stage2_partners' (partner stacks have per-agent weights)")

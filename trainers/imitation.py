@@ -13,7 +13,12 @@ by DAgger (Ross, Gordon and Bagnell 2011):
   keeps planning from wherever the policy took the car, labels every step;
 * after each round the MA actor is fitted on all rows so far (``epochs`` epochs of Adam,
   learning rate ``lr``, minibatches of ``minibatch`` rows, squared error on the active cars'
-  clipped labels); the actor's observation normaliser takes round 0's rows first.
+  clipped labels); the actor's observation normaliser takes round 0's rows first. With
+  ``fit = "all-rows"`` an epoch is one pass over all rows so far, so round ``r``'s fit costs
+  ``r + 1`` times round 0's; with ``fit = "one-round"`` an epoch is as many rows as one round
+  adds, drawn without replacement from all rows so far (a fresh permutation whenever one is
+  used up), so every round's fit costs the same and ``R`` rounds fit ``R + 1`` rounds' worth
+  of rows instead of ``(R + 1)(R + 2) / 2``.
 
 The teacher reads the world's true states (every road user, no noise); the policy learns to do
 what it does from its own observation (privileged-expert distillation, as in "learning by
@@ -45,7 +50,7 @@ import torch
 
 from simcore.atomic import atomic_write_bytes
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
-from trainers.config import TEACHERS
+from trainers.config import TEACHER_FITS, TEACHERS
 from trainers.models import ActorCritic
 
 IMITATION_LOG = "imitation.json"
@@ -84,8 +89,15 @@ class ImitationSettings:
     steps: int = 400
     lr: float = 1e-3
     minibatch: int = 4096
+    fit: str = "all-rows"
+    """What an epoch of the fit is: ``all-rows`` or ``one-round`` (module docstring)."""
     options: Mapping[str, float] = field(default_factory=dict)
     """The teacher's keyword arguments (:func:`make_teacher`); empty: its defaults."""
+
+
+def _check_fit(fit: str) -> None:
+    if fit not in TEACHER_FITS:
+        raise ValueError(f"ImitationSettings.fit must be one of {list(TEACHER_FITS)}, got {fit!r}")
 
 
 def imitation_seeds(seed: int, round_: int, level: int) -> tuple[int, int]:
@@ -115,6 +127,7 @@ def imitate(
     level (autoreset on). Returns one record per round (also written to ``log_path``)."""
     if model.base is None:
         raise ValueError("imitation trains the MA module of an IATRPO stage-2 model (one with a frozen SA base)")
+    _check_fit(settings.fit)
     n, d = model.spec.num_agents, model.spec.obs_dim  # the envs' agents and observation size
     per_round = len(levels) * settings.steps * settings.envs
     total = (settings.rounds + 1) * per_round
@@ -150,8 +163,9 @@ def imitate(
         if round_ == 0:
             model.update_normalizers(obs_rows[:filled].transpose(0, 1), None, active_rows[:filled].transpose(0, 1))
         _, fit_seed = imitation_seeds(seed, round_, len(levels))
+        epoch_rows = filled if settings.fit == "all-rows" else per_round
         record["squared_error"] = _fit(model, obs_rows[:filled], label_rows[:filled], active_rows[:filled],
-                                       settings, torch.Generator().manual_seed(fit_seed))
+                                       settings, epoch_rows, torch.Generator().manual_seed(fit_seed))
         record["rows"] = filled
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)
@@ -162,16 +176,25 @@ def imitate(
 
 
 def _fit(model: ActorCritic, obs: torch.Tensor, labels: torch.Tensor, active: torch.Tensor,
-         settings: ImitationSettings, generator: torch.Generator) -> float:
-    """``settings.epochs`` epochs of Adam on the squared error of the policy mean; the last epoch's mean error."""
+         settings: ImitationSettings, epoch_rows: int, generator: torch.Generator) -> float:
+    """``settings.epochs`` epochs of ``epoch_rows`` rows each of Adam on the squared error of the policy mean.
+
+    The rows come in minibatches from a stream of random permutations of all ``obs.shape[0]``
+    rows (a minibatch does not straddle two permutations); with ``epoch_rows`` = all rows an epoch
+    is exactly one permutation. Returns the last epoch's mean error."""
     optimizer = torch.optim.Adam(list(model.actor.parameters()), lr=settings.lr)
     rows = obs.shape[0]
+    order, used = torch.empty(0, dtype=torch.long), 0
     error = float("nan")
     for _ in range(settings.epochs):
-        order = torch.randperm(rows, generator=generator)
-        summed, weight = 0.0, 0.0
-        for start in range(0, rows, settings.minibatch):
-            idx = order[start:start + settings.minibatch]
+        summed, weight, taken = 0.0, 0.0, 0
+        while taken < epoch_rows:
+            if used == order.shape[0]:
+                order, used = torch.randperm(rows, generator=generator), 0
+            size = min(settings.minibatch, epoch_rows - taken, rows - used)
+            idx = order[used:used + size]
+            used += size
+            taken += size
             mean, _ = model.mean_log_std(obs[idx].transpose(0, 1))
             w = active[idx].transpose(0, 1).unsqueeze(-1).to(mean.dtype)
             count = w.sum()

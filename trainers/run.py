@@ -207,7 +207,8 @@ def train_phase(
         phase.directory.mkdir(parents=True, exist_ok=True)
         imitate(model, lambda level, seed: _teacher_env(cfg, level, seed), cfg.teacher_levels,
                 ImitationSettings(cfg.stage2_teacher, rounds=cfg.stage2_teacher_rounds,
-                                  epochs=cfg.stage2_teacher_epochs, envs=cfg.stage2_teacher_envs,
+                                  epochs=cfg.stage2_teacher_epochs, fit=cfg.stage2_teacher_fit,
+                                  envs=cfg.stage2_teacher_envs,
                                   steps=cfg.stage2_teacher_steps,
                                   options={"hurry_x": cfg.stage2_teacher_hurry_x,
                                            "late_slope": cfg.stage2_teacher_late_slope}),

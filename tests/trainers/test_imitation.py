@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
@@ -15,7 +16,7 @@ from simcore.registry import make_batched
 from trainers.algorithms import get_algorithm
 from trainers.api import train
 from trainers.config import build_config, parse_overrides
-from trainers.imitation import IMITATION_LOG, ImitationSettings, imitate, make_teacher
+from trainers.imitation import IMITATION_LOG, ImitationSettings, _fit, imitate, make_teacher
 from trainers.models import ActorCritic, build_spec, stage2_from_stage1
 from trainers.policy import load_run
 from trainers.runfolder import read_config
@@ -85,6 +86,64 @@ def test_dagger_fits_the_ma_module_to_the_teacher_and_leaves_the_sa_module_alone
         torch.testing.assert_close(a, b, rtol=0, atol=0)
 
 
+def _rows_each_minibatch_fits(fit: str, rows: int, epoch_rows: int, epochs: int) -> list[list[int]]:
+    """The row numbers of every minibatch ``_fit`` trains on (row ``i``'s first feature is ``i``)."""
+    model = _stage2_model()
+    n, d = model.spec.num_agents, model.spec.obs_dim
+    obs = torch.zeros(rows, n, d)
+    obs[:, :, 0] = torch.arange(rows, dtype=torch.float32).unsqueeze(-1)
+    seen: list[list[int]] = []
+    forward = model.mean_log_std
+
+    def recording(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        seen.append([int(v) for v in x[0, :, 0]])
+        return forward(x)
+
+    setattr(model, "mean_log_std", recording)  # noqa: B010 (an instance attribute shadows the method)
+    settings = ImitationSettings("gap-acceptance", epochs=epochs, minibatch=3, fit=fit)
+    error = _fit(model, obs, torch.zeros(rows, n, 2), torch.ones(rows, n, dtype=torch.bool), settings, epoch_rows,
+                 torch.Generator().manual_seed(0))
+    assert error == error  # a number, not nan
+    return seen
+
+
+def test_an_all_rows_epoch_is_one_pass_over_every_row() -> None:
+    batches = _rows_each_minibatch_fits("all-rows", rows=10, epoch_rows=10, epochs=3)
+    assert [len(b) for b in batches] == [3, 3, 3, 1] * 3
+    for epoch in range(3):
+        assert sorted(itertools.chain.from_iterable(batches[4 * epoch:4 * epoch + 4])) == list(range(10))
+
+
+def test_a_one_round_epoch_draws_that_many_rows_from_all_rows_without_replacement() -> None:
+    # 4 epochs of 5 rows from 10: two permutations of all 10 rows, so every row exactly twice
+    batches = _rows_each_minibatch_fits("one-round", rows=10, epoch_rows=5, epochs=4)
+    assert [len(b) for b in batches] == [3, 2, 3, 2, 3, 2, 3, 2]
+    drawn = list(itertools.chain.from_iterable(batches))
+    assert sorted(drawn[:10]) == list(range(10)) and sorted(drawn[10:]) == list(range(10))
+    assert drawn[:10] != drawn[10:]  # a fresh permutation each time
+
+
+def test_one_round_fits_cost_the_same_every_round() -> None:
+    fitted: list[int] = []
+    model = _stage2_model()
+    forward = model.mean_log_std
+
+    def recording(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        if torch.is_grad_enabled():  # the fit's minibatches, not the policy's rollout
+            fitted.append(x.shape[1])
+        return forward(x)
+
+    setattr(model, "mean_log_std", recording)  # noqa: B010 (an instance attribute shadows the method)
+    settings = ImitationSettings("gap-acceptance", rounds=2, epochs=2, envs=16, steps=60, minibatch=512,
+                                 fit="one-round")
+    records = imitate(model, _make_env, ["light"], settings, seed=3)
+    per_round = settings.steps * settings.envs
+    assert sum(fitted) == 3 * settings.epochs * per_round
+    assert [r["rows"] for r in records] == [per_round, 2 * per_round, 3 * per_round]
+    with pytest.raises(ValueError, match="fit"):
+        imitate(_stage2_model(), _make_env, ["light"], ImitationSettings("gap-acceptance", fit="half"), seed=0)
+
+
 def test_imitation_needs_a_stage2_model() -> None:
     env = make_batched("C2-fixed", 1, seed=0)
     stage1 = ActorCritic(build_spec("iatrpo", 1, env.layout, env.num_agents, hidden=(8,), init_log_std=0.0,
@@ -101,6 +160,9 @@ def test_imitation_needs_a_stage2_model() -> None:
     (["stage2_teacher=gap-acceptance", "stage2_teacher_late_slope=-1"], "stage2_teacher_late_slope"),
     (["stage2_teacher_late_slope=0.45"], "stage2_teacher_late_slope.*needs 'schedule.stage2_teacher'"),
     (["stage2_teacher_hurry_x=12"], "stage2_teacher_hurry_x.*needs 'schedule.stage2_teacher'"),
+    (["stage2_teacher_rounds=12"], "stage2_teacher_rounds.*needs 'schedule.stage2_teacher'"),
+    (["stage2_teacher_fit=one-round"], "stage2_teacher_fit.*needs 'schedule.stage2_teacher'"),
+    (["stage2_teacher=gap-acceptance", "stage2_teacher_fit=some"], "stage2_teacher_fit.*all-rows"),
 ])
 def test_bad_teacher_settings_are_named_errors(overrides: list[str], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
