@@ -94,10 +94,9 @@ class ImitationSettings:
     options: Mapping[str, float] = field(default_factory=dict)
     """The teacher's keyword arguments (:func:`make_teacher`); empty: its defaults."""
 
-
-def _check_fit(fit: str) -> None:
-    if fit not in TEACHER_FITS:
-        raise ValueError(f"ImitationSettings.fit must be one of {list(TEACHER_FITS)}, got {fit!r}")
+    def __post_init__(self) -> None:
+        if self.fit not in TEACHER_FITS:
+            raise ValueError(f"ImitationSettings.fit must be one of {list(TEACHER_FITS)}, got {self.fit!r}")
 
 
 def imitation_seeds(seed: int, round_: int, level: int) -> tuple[int, int]:
@@ -127,7 +126,6 @@ def imitate(
     level (autoreset on). Returns one record per round (also written to ``log_path``)."""
     if model.base is None:
         raise ValueError("imitation trains the MA module of an IATRPO stage-2 model (one with a frozen SA base)")
-    _check_fit(settings.fit)
     n, d = model.spec.num_agents, model.spec.obs_dim  # the envs' agents and observation size
     per_round = len(levels) * settings.steps * settings.envs
     total = (settings.rounds + 1) * per_round
