@@ -33,7 +33,10 @@ the phase's first checkpoint) imitates exactly again. Each round's numbers (the 
 per level, the squared error) go to ``<phase dir>/imitation.json``, written atomically.
 Memory: the rows are kept in preallocated float32 tensors,
 ``(rounds + 1) * levels * steps * envs`` rows of all agents' observations (about 470 MB at the
-defaults on C2-fixed with 3 levels; 310 MB with 2).
+defaults on C2-fixed with 3 levels; 310 MB with 2). They are stored as the fit reads them: the
+MA actor's normalised inputs and the frozen SA module's mean (:func:`_fit_inputs`), so a
+minibatch runs the MA actor alone (about 1.5x faster a fit than running the whole policy,
+bit for bit the same fit).
 """
 
 from __future__ import annotations
@@ -55,6 +58,9 @@ from trainers.models import ActorCritic
 
 IMITATION_LOG = "imitation.json"
 """The file of each round's numbers, in the phase folder that imitated."""
+
+INPUT_CHUNK = 16384
+"""Rows per forward pass of :func:`_fit_inputs`."""
 
 IMITATION_SEED_STREAM = 0x1417
 """Seed stream of the imitation's envs and minibatch order (beside the phases' own streams)."""
@@ -129,7 +135,11 @@ def imitate(
     n, d = model.spec.num_agents, model.spec.obs_dim  # the envs' agents and observation size
     per_round = len(levels) * settings.steps * settings.envs
     total = (settings.rounds + 1) * per_round
-    obs_rows = torch.zeros(total, n, d)
+    round_obs = torch.zeros(per_round, n, d)  # the round's raw observations, then fitted as inputs_rows
+    with torch.no_grad():
+        input_dim = model.actor_inputs(round_obs[:1].transpose(0, 1)).shape[-1]
+    inputs_rows = torch.zeros(total, n, input_dim)
+    base_rows = torch.zeros(total, n, ACTION_DIM)
     label_rows = torch.zeros(total, n, ACTION_DIM)
     active_rows = torch.zeros(total, n, dtype=torch.bool)
     filled = 0
@@ -137,6 +147,7 @@ def imitate(
     started = time.perf_counter()
     for round_ in range(settings.rounds + 1):
         record: dict[str, Any] = {"round": round_, "driver": "teacher" if round_ == 0 else "policy", "success": {}}
+        start = filled
         for k, level in enumerate(levels):
             env_seed, _ = imitation_seeds(seed, round_, k)
             env = make_env(level, env_seed)
@@ -146,7 +157,7 @@ def imitate(
             for _ in range(settings.steps):
                 label = teacher.act()
                 rows = slice(filled, filled + settings.envs)
-                obs_rows[rows] = torch.from_numpy(obs.astype(np.float32))
+                round_obs[filled - start : filled - start + settings.envs] = torch.from_numpy(obs.astype(np.float32))
                 label_rows[rows] = torch.from_numpy(label.astype(np.float32))
                 active_rows[rows] = torch.from_numpy(env.active)
                 filled += settings.envs
@@ -159,11 +170,13 @@ def imitate(
                     ended.append(info["success"][restarted])
             record["success"][str(level)] = float(np.concatenate(ended).mean()) if ended else None
         if round_ == 0:
-            model.update_normalizers(obs_rows[:filled].transpose(0, 1), None, active_rows[:filled].transpose(0, 1))
+            model.update_normalizers(round_obs.transpose(0, 1), None, active_rows[:filled].transpose(0, 1))
+        _fit_inputs(model, round_obs, inputs_rows[start:filled], base_rows[start:filled])
         _, fit_seed = imitation_seeds(seed, round_, len(levels))
         epoch_rows = filled if settings.fit == "all-rows" else per_round
-        record["squared_error"] = _fit(model, obs_rows[:filled], label_rows[:filled], active_rows[:filled],
-                                       settings, epoch_rows, torch.Generator().manual_seed(fit_seed))
+        record["squared_error"] = _fit(model, inputs_rows[:filled], base_rows[:filled], label_rows[:filled],
+                                       active_rows[:filled], settings, epoch_rows,
+                                       torch.Generator().manual_seed(fit_seed))
         record["rows"] = filled
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)
@@ -173,15 +186,31 @@ def imitate(
     return records
 
 
-def _fit(model: ActorCritic, obs: torch.Tensor, labels: torch.Tensor, active: torch.Tensor,
-         settings: ImitationSettings, epoch_rows: int, generator: torch.Generator) -> float:
-    """``settings.epochs`` epochs of ``epoch_rows`` rows each of Adam on the squared error of the policy mean.
+def _fit_inputs(model: ActorCritic, obs: torch.Tensor, inputs: torch.Tensor, base_mean: torch.Tensor) -> None:
+    """The fit's fixed parts of rows ``obs [B, N, D]``, into ``inputs`` (the MA actor's normalised
+    inputs) and ``base_mean`` (the frozen SA module's mean), both ``[B, N, ...]``: neither changes
+    during the imitation (the normaliser takes round 0's rows before the first fit, the SA module
+    is frozen), so the fit's minibatches run the MA actor only."""
+    assert model.base is not None
+    with torch.no_grad():
+        for begin in range(0, obs.shape[0], INPUT_CHUNK):  # chunks bound the SA forward's temporaries
+            rows = slice(begin, begin + INPUT_CHUNK)
+            agent_major = obs[rows].transpose(0, 1)
+            inputs[rows] = model.actor_inputs(agent_major).transpose(0, 1)
+            base_mean[rows] = model.base.mean_log_std(agent_major)[0].transpose(0, 1)
 
-    The rows come in minibatches from a stream of random permutations of all ``obs.shape[0]``
+
+def _fit(model: ActorCritic, inputs: torch.Tensor, base_mean: torch.Tensor, labels: torch.Tensor,
+         active: torch.Tensor, settings: ImitationSettings, epoch_rows: int, generator: torch.Generator) -> float:
+    """``settings.epochs`` epochs of ``epoch_rows`` rows each of Adam on the squared error of the
+    policy mean: the MA actor's output on the rows' normalised ``inputs`` plus their frozen SA
+    ``base_mean`` (:func:`_fit_inputs`).
+
+    The rows come in minibatches from a stream of random permutations of all ``inputs.shape[0]``
     rows (a minibatch does not straddle two permutations); with ``epoch_rows`` = all rows an epoch
     is exactly one permutation. Returns the last epoch's mean error."""
     optimizer = torch.optim.Adam(list(model.actor.parameters()), lr=settings.lr)
-    rows = obs.shape[0]
+    rows = inputs.shape[0]
     order, used = torch.empty(0, dtype=torch.long), 0
     error = float("nan")
     for _ in range(settings.epochs):
@@ -193,7 +222,7 @@ def _fit(model: ActorCritic, obs: torch.Tensor, labels: torch.Tensor, active: to
             idx = order[used:used + size]
             used += size
             taken += size
-            mean, _ = model.mean_log_std(obs[idx].transpose(0, 1))
+            mean = model.head(inputs[idx].transpose(0, 1)) + base_mean[idx].transpose(0, 1)
             w = active[idx].transpose(0, 1).unsqueeze(-1).to(mean.dtype)
             count = w.sum()
             if count == 0:

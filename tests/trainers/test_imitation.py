@@ -16,7 +16,7 @@ from simcore.registry import make_batched
 from trainers.algorithms import get_algorithm
 from trainers.api import train
 from trainers.config import build_config, parse_overrides
-from trainers.imitation import IMITATION_LOG, ImitationSettings, _fit, imitate, make_teacher
+from trainers.imitation import IMITATION_LOG, ImitationSettings, _fit, _fit_inputs, imitate, make_teacher
 from trainers.models import ActorCritic, build_spec, stage2_from_stage1
 from trainers.policy import load_run
 from trainers.runfolder import read_config
@@ -89,20 +89,20 @@ def test_dagger_fits_the_ma_module_to_the_teacher_and_leaves_the_sa_module_alone
 def _rows_each_minibatch_fits(fit: str, rows: int, epoch_rows: int, epochs: int) -> list[list[int]]:
     """The row numbers of every minibatch ``_fit`` trains on (row ``i``'s first feature is ``i``)."""
     model = _stage2_model()
-    n, d = model.spec.num_agents, model.spec.obs_dim
-    obs = torch.zeros(rows, n, d)
-    obs[:, :, 0] = torch.arange(rows, dtype=torch.float32).unsqueeze(-1)
+    n = model.spec.num_agents
+    inputs = torch.zeros(rows, n, model.actor_inputs(torch.zeros(n, 1, model.spec.obs_dim)).shape[-1])
+    inputs[:, :, 0] = torch.arange(rows, dtype=torch.float32).unsqueeze(-1)
     seen: list[list[int]] = []
-    forward = model.mean_log_std
+    forward = model.head
 
-    def recording(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def recording(x: torch.Tensor) -> torch.Tensor:
         seen.append([int(v) for v in x[0, :, 0]])
         return forward(x)
 
-    setattr(model, "mean_log_std", recording)  # noqa: B010 (an instance attribute shadows the method)
+    setattr(model, "head", recording)  # noqa: B010 (an instance attribute shadows the method)
     settings = ImitationSettings("gap-acceptance", epochs=epochs, minibatch=3, fit=fit)
-    error = _fit(model, obs, torch.zeros(rows, n, 2), torch.ones(rows, n, dtype=torch.bool), settings, epoch_rows,
-                 torch.Generator().manual_seed(0))
+    error = _fit(model, inputs, torch.zeros(rows, n, 2), torch.zeros(rows, n, 2), torch.ones(rows, n, dtype=torch.bool),
+                 settings, epoch_rows, torch.Generator().manual_seed(0))
     assert error == error  # a number, not nan
     return seen
 
@@ -126,14 +126,14 @@ def test_a_one_round_epoch_draws_that_many_rows_from_all_rows_without_replacemen
 def test_one_round_fits_cost_the_same_every_round() -> None:
     fitted: list[int] = []
     model = _stage2_model()
-    forward = model.mean_log_std
+    forward = model.head
 
-    def recording(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def recording(x: torch.Tensor) -> torch.Tensor:
         if torch.is_grad_enabled():  # the fit's minibatches, not the policy's rollout
             fitted.append(x.shape[1])
         return forward(x)
 
-    setattr(model, "mean_log_std", recording)  # noqa: B010 (an instance attribute shadows the method)
+    setattr(model, "head", recording)  # noqa: B010 (an instance attribute shadows the method)
     settings = ImitationSettings("gap-acceptance", rounds=2, epochs=2, envs=16, steps=60, minibatch=512,
                                  fit="one-round")
     records = imitate(model, _make_env, ["light"], settings, seed=3)
@@ -142,6 +142,24 @@ def test_one_round_fits_cost_the_same_every_round() -> None:
     assert [r["rows"] for r in records] == [per_round, 2 * per_round, 3 * per_round]
     with pytest.raises(ValueError, match="fit"):
         imitate(_stage2_model(), _make_env, ["light"], ImitationSettings("gap-acceptance", fit="half"), seed=0)
+
+
+def test_the_fit_sees_exactly_the_policy_mean_of_its_rows() -> None:
+    # the fit runs the MA actor on stored normalised inputs plus the stored SA mean (_fit_inputs);
+    # that must be the policy's own mean of those rows, bit for bit, so the fit fits the policy
+    model = _stage2_model()
+    assert model.base is not None
+    obs, _, active = _teacher_rollout()
+    model.update_normalizers(obs.transpose(0, 1), None, active.transpose(0, 1))
+    with torch.no_grad():
+        n = model.spec.num_agents
+        inputs = torch.zeros(obs.shape[0], n, model.actor_inputs(obs[:1].transpose(0, 1)).shape[-1])
+        base = torch.zeros(obs.shape[0], n, 2)
+        _fit_inputs(model, obs, inputs, base)
+        model.actor.out.bias.add_(0.25)  # a nonzero MA residual, so both parts count
+        fitted = model.head(inputs.transpose(0, 1)) + base.transpose(0, 1)
+        policy, _ = model.mean_log_std(obs.transpose(0, 1))
+    torch.testing.assert_close(fitted, policy, rtol=0, atol=0)
 
 
 def test_imitation_needs_a_stage2_model() -> None:
