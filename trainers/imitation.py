@@ -125,11 +125,14 @@ def imitate(
     settings: ImitationSettings,
     seed: int,
     log_path: Path | None = None,
+    fit_threads: int | None = None,
 ) -> list[dict[str, Any]]:
     """Fit ``model``'s MA actor to the teacher by DAgger (module docstring), in place.
 
     ``make_env(level, env_seed)`` builds a batched env of ``settings.envs`` envs at a traffic
-    level (autoreset on). Returns one record per round (also written to ``log_path``)."""
+    level (autoreset on). ``fit_threads``: torch's intra-op threads during the fits (None: as
+    set); a run with the critic thread gives them its second core, idle while it imitates.
+    Returns one record per round (also written to ``log_path``)."""
     if model.base is None:
         raise ValueError("imitation trains the MA module of an IATRPO stage-2 model (one with a frozen SA base)")
     n, d = model.spec.num_agents, model.spec.obs_dim  # the envs' agents and observation size
@@ -174,9 +177,14 @@ def imitate(
         _fit_inputs(model, round_obs, inputs_rows[start:filled], base_rows[start:filled])
         _, fit_seed = imitation_seeds(seed, round_, len(levels))
         epoch_rows = filled if settings.fit == "all-rows" else per_round
-        record["squared_error"] = _fit(model, inputs_rows[:filled], base_rows[:filled], label_rows[:filled],
-                                       active_rows[:filled], settings, epoch_rows,
-                                       torch.Generator().manual_seed(fit_seed))
+        threads = torch.get_num_threads()
+        torch.set_num_threads(fit_threads or threads)
+        try:
+            record["squared_error"] = _fit(model, inputs_rows[:filled], base_rows[:filled], label_rows[:filled],
+                                           active_rows[:filled], settings, epoch_rows,
+                                           torch.Generator().manual_seed(fit_seed))
+        finally:
+            torch.set_num_threads(threads)
         record["rows"] = filled
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)

@@ -212,7 +212,7 @@ def train_phase(
                                   steps=cfg.stage2_teacher_steps,
                                   options={"hurry_x": cfg.stage2_teacher_hurry_x,
                                            "late_slope": cfg.stage2_teacher_late_slope}),
-                cfg.seed, phase.directory / IMITATION_LOG)
+                cfg.seed, phase.directory / IMITATION_LOG, fit_threads=cfg.threads + int(cfg.critic_thread))
     if metrics is not None:
         metrics.truncate(phase.offset + start)
 

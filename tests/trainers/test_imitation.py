@@ -162,6 +162,24 @@ def test_the_fit_sees_exactly_the_policy_mean_of_its_rows() -> None:
     torch.testing.assert_close(fitted, policy, rtol=0, atol=0)
 
 
+def test_the_fits_run_on_fit_threads_and_the_thread_count_comes_back() -> None:
+    model = _stage2_model()
+    during: set[int] = set()
+    forward = model.head
+
+    def recording(x: torch.Tensor) -> torch.Tensor:
+        if torch.is_grad_enabled():  # the fit's minibatches
+            during.add(torch.get_num_threads())
+        return forward(x)
+
+    setattr(model, "head", recording)  # noqa: B010 (an instance attribute shadows the method)
+    before = torch.get_num_threads()
+    settings = ImitationSettings("gap-acceptance", rounds=1, epochs=1, envs=SETTINGS.envs, steps=20, minibatch=64)
+    imitate(model, _make_env, ["light"], settings, seed=0, fit_threads=before + 1)
+    assert during == {before + 1}
+    assert torch.get_num_threads() == before
+
+
 def test_imitation_needs_a_stage2_model() -> None:
     env = make_batched("C2-fixed", 1, seed=0)
     stage1 = ActorCritic(build_spec("iatrpo", 1, env.layout, env.num_agents, hidden=(8,), init_log_std=0.0,
