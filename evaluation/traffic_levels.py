@@ -78,9 +78,17 @@ def sumo_level_rows(run: Run, results: Sequence[Any]) -> list[dict[str, Any]]:
             "trained": trained_in(run), "world": "sumo", "level": r.level, "episodes": r.episodes,
             "success": r.success, "collision_any": r.collision_any, "collision_road": r.collision_course,
             "collision_traffic": r.collision_traffic, "collision_car": r.collision_agent,
-            "timeout": max(0.0, 1.0 - r.success - r.collision_any),
+            "timeout": _timeout_share(r.success, r.collision_any, r.episodes),
         })
     return rows
+
+
+def _timeout_share(success: float, collision_any: float, episodes: int) -> float:
+    """The share of ``episodes`` with neither a success nor a collision, from the other two shares,
+    counted in whole episodes (a float difference such as ``1 - 0.94 - 0.06`` leaves ``5.6e-17``)."""
+    if episodes == 0:
+        return 0.0
+    return max(0, episodes - round(success * episodes) - round(collision_any * episodes)) / episodes
 
 
 def _groups(rows: Sequence[dict[str, Any]]) -> dict[tuple[str, str, str, str], dict[str, list[float]]]:

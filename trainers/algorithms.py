@@ -190,6 +190,16 @@ def stage1_home(run_dir: Path, depth: int = 0) -> Path:
     return run_dir
 
 
+def stage2_lineage(cfg: TrainConfig, depth: int = 0) -> list[TrainConfig]:
+    """``cfg`` and the configs of the runs whose stage 2 it continues (``stage2_init``, followed
+    back while the folders are there)."""
+    from trainers.runfolder import is_run_folder, read_config
+
+    if depth > 16 or not cfg.stage2_init or not is_run_folder(cfg.stage2_init):
+        return [cfg]
+    return [cfg, *stage2_lineage(read_config(cfg.stage2_init), depth + 1)]
+
+
 class IATRPO(Algorithm):
     """The interaction-aware curriculum: stage 1 trains a single-agent (SA) module alone, stage 2 an MA residual."""
 
@@ -229,8 +239,12 @@ class IATRPO(Algorithm):
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
     def label(self, cfg: TrainConfig) -> str:
-        """``iatrpo``, ``iatrpo+partners`` (stage2_partners), ``iatrpo+teacher`` (stage2_teacher) or both."""
-        return self.name + ("+partners" if cfg.stage2_partners else "") + ("+teacher" if cfg.stage2_teacher else "")
+        """``iatrpo``, ``iatrpo+partners`` (stage2_partners), ``iatrpo+teacher`` (stage2_teacher) or both;
+        a run that continues another's stage 2 (``stage2_init``) also carries what that run did."""
+        lineage = stage2_lineage(cfg)
+        partners = any(c.stage2_partners for c in lineage)
+        teacher = any(c.stage2_teacher for c in lineage)
+        return self.name + ("+partners" if partners else "") + ("+teacher" if teacher else "")
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:

@@ -94,6 +94,10 @@ def test_sumo_rows_sit_beside_the_batched_ones_with_the_gap(tmp_path: Path) -> N
     sumo += sumo_level_rows(run(None, 1), [result("light", 0.2)])
     assert [r["trained"] for r in sumo] == ["medium", "empty road"] and sumo[0]["world"] == "sumo"
     assert sumo[0]["timeout"] == pytest.approx(0.2)  # neither success nor collision
+    # counted in episodes: 1 - 0.94 - 0.06 is 5.6e-17 in floats, no episode timed out
+    exact = SimpleNamespace(level="light", episodes=200, success=0.94, collision_any=0.06, collision_course=0.0,
+                            collision_traffic=0.0, collision_agent=0.06)
+    assert sumo_level_rows(run("medium", 0), [exact])[0]["timeout"] == 0.0
     table = "\n".join(summary_table(batched + sumo, ["light"]))
     assert "| C2-fixed | iatrpo | medium | gap (batched - SUMO, points) | +30.0 |" in table
     assert "| C2-fixed | iatrpo | empty road | sumo | 20.0 ± 0.0 (1) |" in table

@@ -19,7 +19,7 @@ from trainers.config import build_config, parse_overrides
 from trainers.imitation import IMITATION_LOG, ImitationSettings, _fit, _fit_inputs, imitate, make_teacher
 from trainers.models import ActorCritic, build_spec, stage2_from_stage1
 from trainers.policy import load_run
-from trainers.runfolder import read_config
+from trainers.runfolder import read_config, write_config
 
 SETTINGS = ImitationSettings("gap-acceptance", rounds=2, epochs=3, envs=16, steps=60, minibatch=512)
 
@@ -210,6 +210,20 @@ def test_a_teacher_for_an_algorithm_without_stage_2_is_a_named_error(tmp_path: P
     cfg = build_config(parse_overrides([f"algo={algo}", "stage2_teacher=gap-acceptance"]))
     with pytest.raises(ConfigError, match="stage2_teacher"):
         get_algorithm(algo).phases(cfg, tmp_path)
+
+
+def test_a_run_continuing_a_teacher_run_is_labelled_with_the_teacher(tmp_path: Path) -> None:
+    taught = tmp_path / "taught"
+    taught.mkdir()
+    write_config(taught, build_config(parse_overrides(["stage2_teacher=gap-acceptance"])))
+    continued = build_config(parse_overrides([f"stage2_init={taught}", "env_config.traffic=heavy"]))
+    assert get_algorithm("iatrpo").label(continued) == "iatrpo+teacher"
+    again = tmp_path / "again"  # and further back
+    again.mkdir()
+    write_config(again, continued)
+    assert get_algorithm("iatrpo").label(build_config(parse_overrides([f"stage2_init={again}"]))) == "iatrpo+teacher"
+    # a stage2_init that is not (or no longer) a run folder: the run's own label
+    assert get_algorithm("iatrpo").label(build_config(parse_overrides([f"stage2_init={tmp_path}"]))) == "iatrpo"
 
 
 def test_teacher_levels_are_the_curriculum_then_the_run_level() -> None:
