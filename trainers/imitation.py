@@ -35,7 +35,7 @@ Memory: the rows are kept in preallocated float32 tensors,
 ``(rounds + 1) * levels * steps * envs`` rows of all agents' observations (about 470 MB at the
 defaults on C2-fixed with 3 levels; 310 MB with 2). They are stored as the fit reads them: the
 MA actor's normalised inputs and the frozen SA module's mean (:func:`_fit_inputs`), so a
-minibatch runs the MA actor alone (about 1.5x faster a fit than running the whole policy,
+minibatch runs the MA actor alone (1.6-1.8x faster a fit than running the whole policy,
 bit for bit the same fit).
 """
 
