@@ -9,9 +9,7 @@ the two scripts compare against the same thing. sb3-contrib is benchmark-only (t
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Iterator
 from typing import Any
 
 import torch
@@ -56,17 +54,6 @@ def make_sb3_trpo(env: Any, matched: bool, seed: int, samples_per_update: int = 
     kwargs = sb3_matched_kwargs(samples_per_update, getattr(env, "num_envs", 1)) if matched else {}
     return TRPO("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
                 policy_kwargs={**SB3_POLICY_KWARGS, "activation_fn": torch.nn.ReLU}, **kwargs)
-
-
-@contextlib.contextmanager
-def torch_threads(threads: int) -> Iterator[None]:
-    """Run the block with ``threads`` torch intra-op threads, then restore the previous count."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def load_average() -> str:

@@ -28,11 +28,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 import torch
-from _shared import load_average, torch_threads
+from _shared import load_average
 
 from trainers.checkpoints import load_model_file
 from trainers.models import ActorCritic
 from trainers.runfolder import final_model_path
+from trainers.threads import torch_threads
 
 
 def _step_timer(model: ActorCritic, mean_of: Callable[[ActorCritic], torch.Tensor], target: torch.Tensor,

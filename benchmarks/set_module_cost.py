@@ -28,12 +28,13 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-from _shared import load_average, torch_threads
+from _shared import load_average
 
 from simcore.observation import OTHER_DIM, PRESENT, ObservationLayout
 from trainers.algorithms import get_algorithm
 from trainers.model_spec import ModelSettings
 from trainers.models import ActorCritic, stage2_from_stage1
+from trainers.threads import torch_threads
 from trainers.update import UpdateSettings, critic_optimizer, fit_critic, trpo_step
 
 MODULES = ("mlp", "deepsets", "attention")

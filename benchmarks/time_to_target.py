@@ -47,13 +47,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _shared import load_average, make_sb3_env, make_sb3_trpo, torch_threads
+from _shared import load_average, make_sb3_env, make_sb3_trpo
 
 import lanechange  # noqa: F401  (registers the Gymnasium ids)
 import robotnav  # noqa: F401  (registers the Gymnasium ids)
 from simcore.atomic import atomic_write_text
 from simcore.registry import make_scenario
 from trainers.api import resolve_config, train
+from trainers.threads import torch_threads
 
 #: task -> the Gymnasium id of its solo single-agent view (the env x "iatrpo" config gives the rest).
 SOLO_IDS = {"R2": "robotnav/R2-solo-v0", "C2-fixed": "lanechange/C2-fixed-solo-v0", "C2": "lanechange/C2-solo-v0"}

@@ -31,13 +31,14 @@ import time
 
 import numpy as np
 import torch
-from _shared import load_average, make_sb3_env, make_sb3_trpo, torch_threads
+from _shared import load_average, make_sb3_env, make_sb3_trpo
 
 import robotnav  # noqa: F401  (registers the Gymnasium ids)
 from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.registry import make_scenario
 from trainers.models import ActorCritic, build_spec
 from trainers.rollout import Collector
+from trainers.threads import torch_threads
 from trainers.update import CriticWorker, Iterations, UpdateSettings, critic_optimizer
 
 ENV_ID = "robotnav/R2-solo-v0"

@@ -175,19 +175,20 @@ class MATRPO(SinglePhase):
                          central_critic=num_agents > 1, central_extra=extra, **settings.spec_fields())
 
 
-def stage1_home(run_dir: Path, depth: int = 0) -> Path:
+def stage1_home(run_dir: Path) -> Path:
     """Where the stage 1 of the finished IATRPO run ``run_dir`` lives: its own folder, or the
     ``stage1_dir`` / ``stage2_init`` run it took stage 1 from (followed back)."""
     from trainers.runfolder import is_run_folder, read_config
 
-    if depth > 16 or not is_run_folder(run_dir):
+    if not is_run_folder(run_dir):
         return run_dir
-    cfg = read_config(run_dir)
-    if cfg.stage1_dir:
-        return Path(cfg.stage1_dir)
-    if cfg.stage2_init:
-        return stage1_home(Path(cfg.stage2_init), depth + 1)
-    return run_dir
+    home = run_dir
+    for cfg in stage2_lineage(read_config(run_dir)):
+        if cfg.stage1_dir:
+            return Path(cfg.stage1_dir)
+        if cfg.stage2_init:
+            home = Path(cfg.stage2_init)
+    return home
 
 
 def stage2_lineage(cfg: TrainConfig, depth: int = 0) -> list[TrainConfig]:

@@ -55,6 +55,7 @@ from simcore.atomic import atomic_write_bytes
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
 from trainers.config import TEACHER_FITS, TEACHERS
 from trainers.models import ActorCritic
+from trainers.threads import torch_threads
 
 IMITATION_LOG = "imitation.json"
 """The file of each round's numbers, in the phase folder that imitated."""
@@ -177,14 +178,10 @@ def imitate(
         _fit_inputs(model, round_obs, inputs_rows[start:filled], base_rows[start:filled])
         _, fit_seed = imitation_seeds(seed, round_, len(levels))
         epoch_rows = filled if settings.fit == "all-rows" else per_round
-        threads = torch.get_num_threads()
-        torch.set_num_threads(fit_threads or threads)
-        try:
+        with torch_threads(fit_threads or torch.get_num_threads()):
             record["squared_error"] = _fit(model, inputs_rows[:filled], base_rows[:filled], label_rows[:filled],
                                            active_rows[:filled], settings, epoch_rows,
                                            torch.Generator().manual_seed(fit_seed))
-        finally:
-            torch.set_num_threads(threads)
         record["rows"] = filled
         record["seconds"] = round(time.perf_counter() - started, 1)
         records.append(record)
