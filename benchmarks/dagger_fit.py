@@ -67,10 +67,10 @@ def main() -> None:
     target = torch.randn(n, args.rows, 2, generator=generator)
     with torch.no_grad():
         inputs = model.actor_inputs(obs)
-        base_mean = model.base.mean_log_std(obs)[0]
+        base_mean = model.base.framed_mean(obs)
 
     def whole(m: ActorCritic) -> torch.Tensor:
-        return m.mean_log_std(obs)[0]
+        return m.framed_mean(obs)
 
     def ma_only(m: ActorCritic) -> torch.Tensor:
         return m.head(inputs) + base_mean

@@ -53,6 +53,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 from simcore.batched_env import ACTION_DIM
 from simcore.config import ConfigError
 from simcore.observation import ObservationLayout
+from trainers.frames import is_identity
 from trainers.model_spec import AGENT_ELEMENT_DIM, ModelSettings, ModelSpec
 
 if TYPE_CHECKING:
@@ -240,12 +241,15 @@ class IATRPO(Algorithm):
         return Pretrained(1, (root, root / "stage1"), f"{self.title} stage 1")
 
     def label(self, cfg: TrainConfig) -> str:
-        """``iatrpo``, ``iatrpo+partners`` (stage2_partners), ``iatrpo+teacher`` (stage2_teacher) or both;
+        """``iatrpo``, ``iatrpo+symmetric`` (agent_frames), ``iatrpo+partners`` (stage2_partners),
+        ``iatrpo+teacher`` (stage2_teacher) or a combination;
         a run that continues another's stage 2 (``stage2_init``) also carries what that run did."""
         lineage = stage2_lineage(cfg)
         partners = any(c.stage2_partners for c in lineage)
         teacher = any(c.stage2_teacher for c in lineage)
-        return self.name + ("+partners" if partners else "") + ("+teacher" if teacher else "")
+        symmetric = any(not is_identity(c.agent_frames) for c in lineage)
+        return (self.name + ("+symmetric" if symmetric else "") + ("+partners" if partners else "")
+                + ("+teacher" if teacher else ""))
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:

@@ -30,7 +30,7 @@ def default_config_file(env_name: str, algo: str) -> Path | None:
     return path if path.is_file() else None
 
 
-CONFIG_VARIANTS = ("traffic", "traffic-teacher", "partners", "partners-gen2")
+CONFIG_VARIANTS = ("traffic", "traffic-teacher", "partners", "partners-gen2", "symmetric")
 """The training variants with tuned configs of their own, ``trainers/configs/<env>-<variant>-<algo>.toml``."""
 
 
@@ -46,7 +46,7 @@ def config_file_parts(path: str | Path) -> tuple[str, str | None, str]:
 
 def variant_config_file(env_name: str, algo: str, variant: str) -> Path:
     """``trainers/configs/<env>-<variant>-<algo>.toml``, a tuned config of a training variant
-    (``traffic``, ``traffic-teacher``, ``partners``); a :class:`ConfigError` naming the tuned ones of
+    (``traffic``, ``traffic-teacher``, ``partners``, ``symmetric``); a :class:`ConfigError` naming the tuned ones of
     that variant if the env x algo has none."""
     path = CONFIG_DIR / f"{env_name}-{variant}-{algo}.toml"
     if not path.is_file():

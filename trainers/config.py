@@ -20,7 +20,8 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
                           #   gamma, lam, entropy_coef, normalize_advantages, vf_*
     [model]               # the networks: hidden, init_log_std, stage2_min_log_std, normalize_obs,
                           #   squash_mean, obs_clip, normalize_present_only, ma_module, set_hidden,
-                          #   set_heads, set_pool, share_agents, exploration_correlation
+                          #   set_heads, set_pool, share_agents, agent_frames, frame_centre,
+                          #   exploration_correlation
     [runtime]             # what may change when a run resumes: threads, critic_thread,
                           #   checkpoint_every, tensorboard
 
@@ -39,6 +40,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -50,6 +52,7 @@ import tomli_w
 from simcore.config import ConfigError, bounded, choice, deep_merge, from_dict, to_dict, tomllib
 from simcore.registry import ENVIRONMENTS, make_scenario
 from trainers.algorithms import ALGORITHMS
+from trainers.frames import check_frames
 from trainers.model_spec import MA_MODULES, SET_POOLS
 
 TEACHERS = ("gap-acceptance",)  # schedule.stage2_teacher (trainers/imitation.py); "" for none
@@ -191,6 +194,13 @@ class TrainConfig:
     share_agents: bool = _in("model", field(default=False, metadata={
         "doc": "one set of weights (normaliser, log-std) for every agent, trained on all agents' samples; with a "
                "set module the model runs for any number of agents and others (ActorCritic.for_agents)"}))
+    agent_frames: tuple[str, ...] = _in("model", field(default=(), metadata={
+        "doc": "one frame per agent (identity, mirror-y, mirror-x, rotate-180) in which that agent reads its "
+               "observation and acts; with share_agents and frames that map the agents' tasks onto each other the "
+               "agents cannot tell their slots apart (trainers/frames.py, docs/cross-play.md); empty: none"}))
+    frame_centre: tuple[float, ...] = _in("model", field(default=(0.0, 0.0), metadata={
+        "doc": "the agent frames' line or point of symmetry (x, y): mirror-y about y = frame_centre[1], mirror-x "
+               "about x = frame_centre[0], rotate-180 about the point"}))
     threads: int = _in("runtime", bounded(1, 1, 64, doc="torch intra-op threads"))
     critic_thread: bool = _in("runtime", field(
         default=True,
@@ -218,9 +228,10 @@ class TrainConfig:
             raise ConfigError("config fields 'TrainConfig.stage2_init' and 'stage1_dir' exclude each other "
                               f"(stage2_init brings its own stage 1); got stage1_dir = {self.stage1_dir!r}")
         try:  # the env's own checks, now: a bad env config must fail before a run folder is made
-            make_scenario(self.env, **self.env_config)
+            scenario = make_scenario(self.env, **self.env_config)
         except ConfigError as error:
             raise ConfigError(f"env.config (the {self.env} env's config): {error}") from None
+        self._check_frames(len(scenario.agent_names))
         self._check_curriculum()
         if self.ma_module == "attention" and self.set_hidden % self.set_heads:
             raise ConfigError(f"config field 'model.set_hidden' = {self.set_hidden} must be a multiple of "
@@ -243,6 +254,18 @@ class TrainConfig:
         if self.share_agents and self.stage2_partners:
             raise ConfigError("config field 'model.share_agents' = true does not combine with "
                               "'schedule.stage2_partners' (partner stacks have per-agent weights)")
+
+    def _check_frames(self, num_agents: int) -> None:
+        try:
+            check_frames(self.agent_frames, num_agents, f"config field 'model.agent_frames' ({self.env})")
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+        if len(self.frame_centre) != 2 or not all(math.isfinite(float(c)) for c in self.frame_centre):
+            raise ConfigError(f"config field 'model.frame_centre' = {list(self.frame_centre)} must be two finite "
+                              "numbers (x, y)")
+        if self.agent_frames and self.stage2_partners:
+            raise ConfigError("config field 'model.agent_frames' does not combine with 'schedule.stage2_partners' "
+                              "(partner envs train the learner's slot only)")
 
     def _check_teacher(self) -> None:  # (the algorithm's own check: trainers.algorithms, its phases)
         from lanechange.gap_acceptance import GapAcceptanceDriver

@@ -162,7 +162,8 @@ def imitate(
                 label = teacher.act()
                 rows = slice(filled, filled + settings.envs)
                 round_obs[filled - start : filled - start + settings.envs] = torch.from_numpy(obs.astype(np.float32))
-                label_rows[rows] = torch.from_numpy(label.astype(np.float32))
+                framed = model.frame_actions(torch.from_numpy(label.astype(np.float32)).transpose(0, 1))
+                label_rows[rows] = framed.transpose(0, 1)  # in each agent's frame, as the fit's means
                 active_rows[rows] = torch.from_numpy(env.active)
                 filled += settings.envs
                 action = label if round_ == 0 else _policy_actions(model, obs)
@@ -202,7 +203,7 @@ def _fit_inputs(model: ActorCritic, obs: torch.Tensor, inputs: torch.Tensor, bas
             rows = slice(begin, begin + INPUT_CHUNK)
             agent_major = obs[rows].transpose(0, 1)
             inputs[rows] = model.actor_inputs(agent_major).transpose(0, 1)
-            base_mean[rows] = model.base.mean_log_std(agent_major)[0].transpose(0, 1)
+            base_mean[rows] = model.base.framed_mean(agent_major).transpose(0, 1)
 
 
 def _fit(model: ActorCritic, inputs: torch.Tensor, base_mean: torch.Tensor, labels: torch.Tensor,

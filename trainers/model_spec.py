@@ -25,6 +25,8 @@ import sys
 from dataclasses import dataclass
 from typing import Any
 
+from trainers.frames import check_frames, is_identity
+
 OWN_GOAL_DIM = 10  # own (6) + goal (4): simcore.observation's OWN_DIM + GOAL_DIM (kept torch- and numpy-free here)
 SLOT_DIM = 7  # simcore.observation.OTHER_DIM: one others slot, its present flag last
 AGENT_ELEMENT_DIM = OWN_GOAL_DIM + 2 + 1  # the set critic's element per other agent: own + goal, action, active
@@ -91,6 +93,8 @@ class ModelSpec:
     set_heads: int = 4  # attention: heads (set_hidden must be a multiple)
     set_pool: str = "max"  # deepsets: pooling over the present others ("max", "mean", "sum")
     share_agents: bool = False  # one set of weights (and normaliser, log-std) for every agent
+    agent_frames: tuple[str, ...] = ()  # one frame per agent (trainers.frames), or () for none
+    frame_centre: tuple[float, float] = (0.0, 0.0)  # the frames' line or centre of symmetry
     base: ModelSpec | None = None
 
     def __post_init__(self) -> None:
@@ -107,6 +111,12 @@ class ModelSpec:
         if self.ma_module == "attention" and self.set_hidden % self.set_heads:
             raise ValueError(f"ModelSpec.set_hidden = {self.set_hidden} must be a multiple of set_heads = "
                              f"{self.set_heads} (each head gets set_hidden / set_heads columns)")
+        check_frames(self.agent_frames, self.num_agents, "ModelSpec.agent_frames")
+
+    @property
+    def framed(self) -> bool:
+        """Whether some agent reads its observation in a frame of its own (:mod:`trainers.frames`)."""
+        return not is_identity(self.agent_frames)
 
     @property
     def is_set(self) -> bool:
@@ -128,6 +138,9 @@ class ModelSpec:
         weights across agents and reads no fixed-size others input (a set module, or none)."""
         if num_agents < 1 or num_others < 0:
             raise ResizeError(f"num_agents = {num_agents} must be >= 1 and num_others = {num_others} >= 0")
+        if self.framed:
+            raise ResizeError(f"a model with agent frames {list(self.agent_frames)} has exactly {self.num_agents} "
+                              "agents (one frame each)")
         if not self.share_agents:
             raise ResizeError(f"a model with per-agent weights (share_agents = false) has exactly {self.num_agents} "
                               "agents; only a model trained with share_agents = true runs for another number")
@@ -152,20 +165,33 @@ class ModelSpec:
                                    critic_cols=remap(self.critic_cols), central_extra=extra, base=base)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The spec as plain data; the frame fields only where set, so that the model files of
+        a spec without frames keep the bytes they had before frames existed."""
+        data = dataclasses.asdict(self)
+
+        def drop_unset(d: dict[str, Any]) -> None:
+            if not d["agent_frames"]:
+                del d["agent_frames"], d["frame_centre"]
+            if d["base"] is not None:
+                drop_unset(d["base"])
+
+        drop_unset(data)
+        return data
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ModelSpec:
         data = dict(data)
         base = data.pop("base", None)
-        for key in ("actor_cols", "critic_cols", "hidden"):
-            data[key] = tuple(data[key])
+        for key in ("actor_cols", "critic_cols", "hidden", "agent_frames", "frame_centre"):
+            if key in data:
+                data[key] = tuple(data[key])
         return cls(**data, base=None if base is None else cls.from_dict(base))
 
-    def single_agent(self) -> ModelSpec:
-        """The same model for one agent (one agent's slice of a stacked model; the base too)."""
-        base = None if self.base is None else self.base.single_agent()
-        return dataclasses.replace(self, num_agents=1, base=base)
+    def single_agent(self, index: int = 0) -> ModelSpec:
+        """The same model for agent ``index`` alone (its slice of a stacked model, with its frame; the base too)."""
+        base = None if self.base is None else self.base.single_agent(index)
+        frames = self.agent_frames[index:index + 1] if self.agent_frames else ()
+        return dataclasses.replace(self, num_agents=1, agent_frames=frames, base=base)
 
 
 @dataclass(frozen=True)
@@ -183,10 +209,13 @@ class ModelSettings:
     set_heads: int = 4
     set_pool: str = "max"
     share_agents: bool = False
+    agent_frames: tuple[str, ...] = ()
+    frame_centre: tuple[float, float] = (0.0, 0.0)
 
     def spec_fields(self) -> dict[str, Any]:
         """These settings as :class:`ModelSpec` keyword arguments."""
         return {"hidden": self.hidden, "init_log_std": self.init_log_std, "obs_clip": self.obs_clip,
                 "normalize": self.normalize, "squash_mean": self.squash_mean, "present_only": self.present_only,
                 "ma_module": self.ma_module, "set_hidden": self.set_hidden, "set_heads": self.set_heads,
-                "set_pool": self.set_pool, "share_agents": self.share_agents}
+                "set_pool": self.set_pool, "share_agents": self.share_agents, "agent_frames": self.agent_frames,
+                "frame_centre": self.frame_centre}

@@ -36,6 +36,13 @@ agent as one element (its own + goal columns, its masked action, its active flag
 axis of 1, shared by every agent (one policy trained on all agents' samples:
 :meth:`ActorCritic.pool_agents`), and :meth:`ActorCritic.for_agents` rebuilds such a model
 for another number of agents and others with the same weights.
+
+With ``spec.agent_frames`` (:mod:`trainers.frames`) each agent reads its observation in a
+frame of its own (:meth:`ActorCritic.to_frame`: a mirror or a half turn, column signs and
+offsets) and its action mean is mapped back (:meth:`ActorCritic.frame_actions`);
+:meth:`ActorCritic.framed_mean` is the mean in the agents' frames, which the TRPO step and
+DAgger's fit work in (with the actions and labels mapped into the frames too). Without
+frames both maps return their input, so nothing changes by a bit.
 """
 
 from __future__ import annotations
@@ -46,6 +53,7 @@ from torch import Tensor, nn
 from simcore.batched_env import ACTION_DIM
 from simcore.observation import GOAL_DIM, OTHER_DIM, OWN_DIM, PRESENT, ObservationLayout
 from trainers.algorithms import get_algorithm
+from trainers.frames import frame_transform
 from trainers.model_spec import AGENT_ELEMENT_DIM, ModelSettings, ModelSpec, ResizeError, set_layout
 from trainers.networks import RunningNorm, StackedMLP
 from trainers.set_networks import SetNetwork, SetNorm
@@ -67,6 +75,9 @@ class ActorCritic(nn.Module):
     actor_cols: Tensor
     critic_cols: Tensor
     others_idx: Tensor
+    frame_sign: Tensor  # (with agent frames only)
+    frame_offset: Tensor
+    action_sign: Tensor
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
@@ -88,6 +99,11 @@ class ActorCritic(nn.Module):
         # registered in this order (normalisers, then networks): the state dict's order of the MLP models
         self.actor_norm, self.critic_norm, self.actor, self.critic = actor_norm, critic_norm, actor, critic
         self.log_std = nn.Parameter(torch.full((g, 1, ACTION_DIM), float(spec.init_log_std)))
+        if spec.framed:  # per agent (shared weights or not): [N, 1, D] and [N, 1, 2]
+            transforms = [frame_transform(name, spec.frame_centre, spec.obs_dim) for name in spec.agent_frames]
+            self.register_buffer("frame_sign", torch.tensor([[t.obs_sign] for t in transforms]), persistent=False)
+            self.register_buffer("frame_offset", torch.tensor([[t.obs_offset] for t in transforms]), persistent=False)
+            self.register_buffer("action_sign", torch.tensor([[t.action_sign] for t in transforms]), persistent=False)
         self.base: ActorCritic | None = None
         if spec.base is not None:
             self.base = ActorCritic(spec.base)
@@ -109,10 +125,26 @@ class ActorCritic(nn.Module):
     def critic_parameters(self) -> list[nn.Parameter]:
         return list(self.critic.parameters())
 
+    # ------------------------------------------------------------------ frames
+    def to_frame(self, obs: Tensor) -> Tensor:
+        """Agent-major ``obs [N, B, D]`` in each agent's own frame (:mod:`trainers.frames`; ``obs``
+        itself without frames)."""
+        if not self.spec.framed:
+            return obs
+        return obs * self.frame_sign + self.frame_offset
+
+    def frame_actions(self, actions: Tensor) -> Tensor:
+        """Agent-major actions ``[N, B, 2]`` between the env's and each agent's frame (both ways:
+        the map is its own inverse; ``actions`` itself without frames)."""
+        if not self.spec.framed:
+            return actions
+        return actions * self.action_sign
+
     # ------------------------------------------------------------------ inputs
     def critic_features(self, obs: Tensor, actions: Tensor | None, active: Tensor | None) -> Tensor:
         """Critic input ``[N, B, C]`` from agent-major ``obs [N, B, D]``; the centralised critic
         appends every other agent's observation and (masked) action ``[N, B, 2]``."""
+        obs = self.to_frame(obs)
         own = obs[..., self.critic_cols]
         if not self.spec.central_critic:
             return own
@@ -120,7 +152,7 @@ class ActorCritic(nn.Module):
             raise ValueError("the centralised critic needs the agents' actions and active masks")
         n, b = obs.shape[0], obs.shape[1]
         idx = self.others_idx
-        acts = actions * active.unsqueeze(-1).to(actions.dtype)
+        acts = self.frame_actions(actions) * active.unsqueeze(-1).to(actions.dtype)
         if self.spec.is_set:  # one element per other agent: own + goal, action, active flag
             element = torch.cat([obs[..., : AGENT_ELEMENT_DIM - ACTION_DIM - 1], acts,
                                  active.unsqueeze(-1).to(obs.dtype)], dim=-1)
@@ -153,13 +185,13 @@ class ActorCritic(nn.Module):
     def update_normalizers(self, obs: Tensor, actions: Tensor | None, active: Tensor) -> None:
         """Fold a batch (agent-major, rows where ``active``) into the running statistics
         (with ``spec.present_only``, an others slot's columns only where the slot is present)."""
-        self.actor_norm.update(obs[..., self.actor_cols], active)
+        self.actor_norm.update(self.to_frame(obs)[..., self.actor_cols], active)
         self.critic_norm.update(self.critic_features(obs, actions, active), active)
 
     # ------------------------------------------------------------------ heads
     def actor_inputs(self, obs: Tensor) -> Tensor:
-        """The normalised actor input of agent-major ``obs``."""
-        out: Tensor = self.actor_norm(obs[..., self.actor_cols])
+        """The normalised actor input of agent-major ``obs`` (in each agent's frame)."""
+        out: Tensor = self.actor_norm(self.to_frame(obs)[..., self.actor_cols])
         return out
 
     @property
@@ -172,14 +204,19 @@ class ActorCritic(nn.Module):
         out: Tensor = self.actor(x)
         return torch.tanh(out) if self.squashed else out
 
-    def mean_log_std(self, obs: Tensor) -> tuple[Tensor, Tensor]:
-        """Action mean ``[N, B, 2]`` and log-std ``[N, 1, 2]`` for agent-major ``obs [N, B, D]``."""
+    def framed_mean(self, obs: Tensor) -> Tensor:
+        """Action mean ``[N, B, 2]`` in each agent's frame (the frozen SA mean included)."""
         mean = self.head(self.actor_inputs(obs))
         if self.base is not None:
             with torch.no_grad():
-                base_mean, _ = self.base.mean_log_std(obs)
+                base_mean = self.base.framed_mean(obs)
             mean = mean + base_mean
-        return mean, self.log_std
+        return mean
+
+    def mean_log_std(self, obs: Tensor) -> tuple[Tensor, Tensor]:
+        """Action mean ``[N, B, 2]`` (in the env's frame) and log-std ``[N, 1, 2]`` for agent-major
+        ``obs [N, B, D]``."""
+        return self.frame_actions(self.framed_mean(obs)), self.log_std
 
     def value(self, obs: Tensor, actions: Tensor | None = None, active: Tensor | None = None) -> Tensor:
         """State value ``[N, B]`` (plus the frozen SA value in stage 2)."""
@@ -249,6 +286,9 @@ def stage2_from_stage1(stage1: ActorCritic, spec: ModelSpec, min_log_std: float 
     Its log-std starts at the SA log-std, raised to ``min_log_std`` where it is lower (None:
     the SA log-std as it is). The mean, and so the deterministic policy, equals the SA one
     at the start either way."""
+    if (spec.agent_frames, spec.frame_centre) != (stage1.spec.agent_frames, stage1.spec.frame_centre):
+        raise ResizeError(f"the stage-2 agent frames {list(spec.agent_frames)} about {spec.frame_centre} differ from "
+                          f"its stage 1's {list(stage1.spec.agent_frames)} about {stage1.spec.frame_centre}")
     if spec.share_agents and not stage1.spec.share_agents:
         raise ResizeError("share_agents = true needs a stage 1 trained with share_agents = true (one SA module "
                           f"for every agent); this stage 1 has per-agent weights for {stage1.spec.num_agents} agents")

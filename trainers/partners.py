@@ -195,7 +195,8 @@ class PartnerPool:
 
 def _with_agents(spec: ModelSpec, num_agents: int) -> ModelSpec:
     base = None if spec.base is None else _with_agents(spec.base, num_agents)
-    return dataclasses.replace(spec, num_agents=num_agents, base=base)
+    frames = spec.agent_frames * (num_agents // spec.num_agents)  # stacked copies keep their agents' frames
+    return dataclasses.replace(spec, num_agents=num_agents, agent_frames=frames, base=base)
 
 
 def stack_partners(models: Sequence[ActorCritic]) -> list[tuple[list[int], ActorCritic]]:

@@ -40,7 +40,7 @@ class AgentPolicy:
 
     def __init__(self, model: ActorCritic, index: int, agent_name: str, algo: str, seed: int = 0) -> None:
         spec = model.spec
-        single = ActorCritic(spec.single_agent())
+        single = ActorCritic(spec.single_agent(index))
         single.load_state_dict(slice_agents(model.state_dict(), index))
         single.eval()
         self.model = single

@@ -159,7 +159,8 @@ def train_phase(
                                    normalize=cfg.normalize_obs, squash_mean=cfg.squash_mean,
                                    present_only=cfg.normalize_present_only, ma_module=cfg.ma_module,
                                    set_hidden=cfg.set_hidden, set_heads=cfg.set_heads, set_pool=cfg.set_pool,
-                                   share_agents=cfg.share_agents)
+                                   share_agents=cfg.share_agents, agent_frames=cfg.agent_frames,
+                                   frame_centre=(float(cfg.frame_centre[0]), float(cfg.frame_centre[1])))
     if phase.continues:
         if previous is None:
             raise RunError(f"a curriculum phase of {cfg.algo} continues the previous phase's model, which is missing")

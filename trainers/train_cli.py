@@ -38,6 +38,9 @@ with the tuned file trainers/configs/<env>-traffic-teacher-iatrpo.toml.
 --partners (IATRPO) trains the partner-robust stage 2 of trainers/configs/<env>-partners-iatrpo.toml:
 the multi-agent module learns with frozen partners drawn from a population of finished runs
 (docs/cross-play.md); run it from the repository root, where the population's folders are.
+--symmetric (IATRPO) trains one policy for every agent, each agent in its own frame (a mirror
+or a half turn), with trainers/configs/<env>-symmetric-iatrpo.toml: the agents cannot tell their
+slots apart, so no seed can settle on "the bottom car goes first" (docs/cross-play.md).
 --set key=value (repeatable) overrides single fields, by their flat name (max_kl=0.02)
 or their section (trpo.max_kl=0.02); dotted keys reach into tables, e.g.
 env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
@@ -48,6 +51,7 @@ examples:
   iamarl train --env C2 --algo iatrpo --traffic medium        # -> runs/C2-traffic-iatrpo-s0
   iamarl train --env C2-fixed --algo iatrpo --traffic medium --teacher  # -> runs/C2-fixed-traffic-iatrpo+teacher-s0
   iamarl train --env C2-fixed --algo iatrpo --partners --seed 10  # -> runs/C2-fixed-iatrpo+partners-s10
+  iamarl train --env C2-fixed --algo iatrpo --symmetric --seed 10  # -> runs/C2-fixed-iatrpo+symmetric-s10
   iamarl train --run-dir runs/R2-iatrpo-s0 --resume          # continue a stopped run
 """
 
@@ -71,9 +75,13 @@ def register(subparsers: Any) -> None:
     p.add_argument("--partners", action="store_true",
                    help="IATRPO's partner-robust stage 2 with trainers/configs/<env>-partners-iatrpo.toml "
                         "(its population of partners; docs/cross-play.md)")
+    p.add_argument("--symmetric", action="store_true",
+                   help="IATRPO: one policy for every agent, each in its own frame, with "
+                        "trainers/configs/<env>-symmetric-iatrpo.toml (docs/cross-play.md)")
     p.add_argument("--run-dir", type=Path,
                    help="run folder (default: runs/<env>-<algo>-s<seed>, runs/<env>-traffic-<algo>-s<seed>, "
-                        "runs/<env>-traffic-iatrpo+teacher-s<seed> or runs/<env>-iatrpo+partners-s<seed>)")
+                        "runs/<env>-traffic-iatrpo+teacher-s<seed>, runs/<env>-iatrpo+partners-s<seed> or "
+                        "runs/<env>-iatrpo+symmetric-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the stopped run in --run-dir")
     p.add_argument("--threads", type=int, help="torch threads (overrides the config's 'threads')")
     p.add_argument("--no-progress", action="store_true",
@@ -124,10 +132,20 @@ def run(args: argparse.Namespace) -> int:
                 raise RunError("--partners and --traffic are separate tuned configs; combine them with --config FILE")
             if config_file is None:
                 config_file = partners_config_file(env, algo)
+        if args.symmetric:
+            if args.resume:
+                raise RunError("--symmetric cannot change on --resume (the run folder's config has its frames)")
+            if args.traffic is not None or args.partners:
+                raise RunError("--symmetric, --partners and --traffic are separate tuned configs; combine them with "
+                               "--config FILE")
+            if config_file is None:
+                config_file = variant_config_file(env, algo, "symmetric")
         if args.traffic is not None:
             name = f"{env}-traffic-{algo}{'+teacher' if args.teacher else ''}-s{seed}"
         elif args.partners:
             name = f"{env}-{algo}+partners-s{seed}"
+        elif args.symmetric:
+            name = f"{env}-{algo}+symmetric-s{seed}"
         else:
             name = f"{env}-{algo}-s{seed}"
         run_dir = args.run_dir if args.run_dir is not None else Path("runs") / name

@@ -117,7 +117,8 @@ def trpo_step(
     with torch.no_grad():
         # the inputs and the frozen SA mean do not change during the update: compute them once
         x = model.actor_inputs(obs)
-        base_mean = model.base.mean_log_std(obs)[0] if model.base is not None else None
+        base_mean = model.base.framed_mean(obs) if model.base is not None else None
+    actions = model.frame_actions(actions)  # the step works in each agent's frame (trainers.frames)
     n = obs.shape[0]  # an actor shared by every agent takes one step on all their samples (pool_agents)
     x, actions, adv, mask = (model.pool_agents(t) for t in (x, actions, adv, mask))
     base_mean = None if base_mean is None else model.pool_agents(base_mean)
