@@ -30,7 +30,7 @@ def default_config_file(env_name: str, algo: str) -> Path | None:
     return path if path.is_file() else None
 
 
-CONFIG_VARIANTS = ("traffic", "traffic-teacher", "partners", "partners-gen2", "symmetric")
+CONFIG_VARIANTS = ("traffic", "traffic-teacher", "partners", "partners-gen2", "symmetric", "symmetric-partners")
 """The training variants with tuned configs of their own, ``trainers/configs/<env>-<variant>-<algo>.toml``."""
 
 
@@ -50,7 +50,7 @@ def variant_config_file(env_name: str, algo: str, variant: str) -> Path:
     that variant if the env x algo has none."""
     path = CONFIG_DIR / f"{env_name}-{variant}-{algo}.toml"
     if not path.is_file():
-        have = sorted(p.name for p in CONFIG_DIR.glob(f"*-{variant}-*.toml"))
+        have = sorted(p.name for p in CONFIG_DIR.glob(f"*-{variant}-*.toml") if config_file_parts(p)[1] == variant)
         raise ConfigError(f"no tuned {variant} config for {env_name} x {algo} ({str(path)!r}); tuned ones: {have}; "
                           "give --config FILE")
     return path

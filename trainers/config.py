@@ -251,9 +251,6 @@ class TrainConfig:
                     raise ConfigError(f"config field 'schedule.{name}' = {getattr(self, name)!r} needs "
                                       "'schedule.stage2_teacher' (it is a setting of the teacher's DAgger or "
                                       "driver)")
-        if self.share_agents and self.stage2_partners:
-            raise ConfigError("config field 'model.share_agents' = true does not combine with "
-                              "'schedule.stage2_partners' (partner stacks have per-agent weights)")
 
     def _check_frames(self, num_agents: int) -> None:
         try:
@@ -263,9 +260,6 @@ class TrainConfig:
         if len(self.frame_centre) != 2 or not all(math.isfinite(float(c)) for c in self.frame_centre):
             raise ConfigError(f"config field 'model.frame_centre' = {list(self.frame_centre)} must be two finite "
                               "numbers (x, y)")
-        if self.agent_frames and self.stage2_partners:
-            raise ConfigError("config field 'model.agent_frames' does not combine with 'schedule.stage2_partners' "
-                              "(partner envs train the learner's slot only)")
 
     def _check_teacher(self) -> None:  # (the algorithm's own check: trainers.algorithms, its phases)
         from lanechange.gap_acceptance import GapAcceptanceDriver

@@ -194,9 +194,21 @@ class PartnerPool:
 
 
 def _with_agents(spec: ModelSpec, num_agents: int) -> ModelSpec:
+    """``spec`` stacked to ``num_agents`` agents with per-agent weights (a shared-weights partner
+    becomes one copy of its weights per agent: :func:`_per_agent_state`)."""
     base = None if spec.base is None else _with_agents(spec.base, num_agents)
     frames = spec.agent_frames * (num_agents // spec.num_agents)  # stacked copies keep their agents' frames
-    return dataclasses.replace(spec, num_agents=num_agents, agent_frames=frames, base=base)
+    return dataclasses.replace(spec, num_agents=num_agents, agent_frames=frames, share_agents=False, base=base)
+
+
+def _per_agent_state(model: ActorCritic) -> dict[str, Tensor]:
+    """``model``'s state with a leading axis of one entry per agent (shared weights repeated)."""
+    state = model.state_dict()
+    if not model.spec.share_agents:
+        return state
+    n = model.spec.num_agents
+    return {key: value.expand(n, *value.shape[1:]) if value.dim() and value.shape[0] == 1 else value
+            for key, value in state.items()}
 
 
 def stack_partners(models: Sequence[ActorCritic]) -> list[tuple[list[int], ActorCritic]]:
@@ -210,7 +222,7 @@ def stack_partners(models: Sequence[ActorCritic]) -> list[tuple[list[int], Actor
     stacks = []
     for spec, ids in groups.items():
         stacked = ActorCritic(_with_agents(spec, spec.num_agents * len(ids)))
-        states = [models[k].state_dict() for k in ids]
+        states = [_per_agent_state(models[k]) for k in ids]
         stacked.load_state_dict({key: torch.cat([st[key] for st in states]) for key in states[0]})
         stacked.freeze()
         stacked.eval()

@@ -40,7 +40,8 @@ the multi-agent module learns with frozen partners drawn from a population of fi
 (docs/cross-play.md); run it from the repository root, where the population's folders are.
 --symmetric (IATRPO) trains one policy for every agent, each agent in its own frame (a mirror
 or a half turn), with trainers/configs/<env>-symmetric-iatrpo.toml: the agents cannot tell their
-slots apart, so no seed can settle on "the bottom car goes first" (docs/cross-play.md).
+slots apart, so no seed can settle on "the bottom car goes first" (docs/cross-play.md);
+with --partners too, trainers/configs/<env>-symmetric-partners-iatrpo.toml (symmetric partners).
 --set key=value (repeatable) overrides single fields, by their flat name (max_kl=0.02)
 or their section (trpo.max_kl=0.02); dotted keys reach into tables, e.g.
 env_config.max_steps=300 or env.config.max_steps=300; unknown keys are errors.
@@ -125,27 +126,21 @@ def run(args: argparse.Namespace) -> int:
                                else traffic_config_file(env, algo))
         elif args.teacher:
             raise RunError("--teacher needs --traffic LEVEL (the teacher drives in traffic)")
-        if args.partners:
+        if args.partners or args.symmetric:
+            flags = "--symmetric --partners" if args.partners and args.symmetric else (
+                "--partners" if args.partners else "--symmetric")
             if args.resume:
-                raise RunError("--partners cannot change on --resume (the run folder's config has its partners)")
+                raise RunError(f"{flags} cannot change on --resume (the run folder's config has its settings)")
             if args.traffic is not None:
-                raise RunError("--partners and --traffic are separate tuned configs; combine them with --config FILE")
+                raise RunError(f"{flags} and --traffic are separate tuned configs; combine them with --config FILE")
+            variant = "-".join(v for v, given in (("symmetric", args.symmetric), ("partners", args.partners)) if given)
             if config_file is None:
-                config_file = partners_config_file(env, algo)
-        if args.symmetric:
-            if args.resume:
-                raise RunError("--symmetric cannot change on --resume (the run folder's config has its frames)")
-            if args.traffic is not None or args.partners:
-                raise RunError("--symmetric, --partners and --traffic are separate tuned configs; combine them with "
-                               "--config FILE")
-            if config_file is None:
-                config_file = variant_config_file(env, algo, "symmetric")
+                config_file = partners_config_file(env, algo) if variant == "partners" else variant_config_file(
+                    env, algo, variant)
         if args.traffic is not None:
             name = f"{env}-traffic-{algo}{'+teacher' if args.teacher else ''}-s{seed}"
-        elif args.partners:
-            name = f"{env}-{algo}+partners-s{seed}"
-        elif args.symmetric:
-            name = f"{env}-{algo}+symmetric-s{seed}"
+        elif args.partners or args.symmetric:
+            name = f"{env}-{algo}{'+symmetric' if args.symmetric else ''}{'+partners' if args.partners else ''}-s{seed}"
         else:
             name = f"{env}-{algo}-s{seed}"
         run_dir = args.run_dir if args.run_dir is not None else Path("runs") / name

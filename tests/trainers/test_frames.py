@@ -12,9 +12,11 @@ import torch
 from simcore.config import ConfigError
 from simcore.kinematics import HEADING, W, X, Y
 from simcore.observation import ObservationLayout, assemble_observations
+from simcore.registry import make_batched
 from trainers.algorithms import get_algorithm
+from trainers.api import CONFIG_DIR, config_file_parts, resolve_config
 from trainers.config import build_config
-from trainers.frames import FRAMES, frame_transform
+from trainers.frames import FRAMES, frame_transform, is_identity
 from trainers.model_spec import ModelSpec, ResizeError
 from trainers.models import ActorCritic
 from trainers.policy import load_run
@@ -157,6 +159,29 @@ def test_the_symmetric_flag_trains_one_mirrored_policy_whose_cars_act_as_mirror_
     assert main(["train", "--env", "C2-fixed", "--algo", "matrpo", "--symmetric", "--run-dir", str(tmp_path / "m"),
                  *TINY]) == 2
     assert "no tuned symmetric config for C2-fixed x matrpo" in capsys.readouterr().err
-    assert main(["train", "--env", "C2-fixed", "--algo", "iatrpo", "--symmetric", "--partners",
+    assert main(["train", "--env", "C2-fixed", "--algo", "iatrpo", "--symmetric", "--traffic", "light",
                  "--run-dir", str(tmp_path / "p"), *TINY]) == 2
-    assert "--symmetric, --partners and --traffic are separate tuned configs" in capsys.readouterr().err
+    assert "--symmetric and --traffic are separate tuned configs" in capsys.readouterr().err
+    assert main(["train", "--env", "R4", "--algo", "iatrpo", "--symmetric", "--partners",
+                 "--run-dir", str(tmp_path / "q"), *TINY]) == 2
+    assert "no tuned symmetric-partners config for R4 x iatrpo" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*-symmetric-iatrpo.toml")), ids=lambda p: p.name)
+@pytest.mark.parametrize("solo", [False, True])
+def test_each_symmetric_config_maps_its_envs_starts_onto_themselves(path: Path, solo: bool) -> None:
+    """The frames of a tuned symmetric config map each framed agent's start observations onto
+    agent 0's, in distribution (20 000 noisy starts; means and stds of every column)."""
+    env_name, _, algo = config_file_parts(path)
+    cfg = resolve_config(env_name, algo, 0, None, path)
+    env = make_batched(cfg.env, 20000, solo=solo, seed=0, **cfg.env_config)
+    obs, _ = env.reset(seed=0)
+    reference = obs[:, 0]
+    for agent, name in enumerate(cfg.agent_frames):
+        if name == "identity":
+            continue
+        t = frame_transform(name, (cfg.frame_centre[0], cfg.frame_centre[1]), obs.shape[-1])
+        framed = obs[:, agent] * t.obs_sign + t.obs_offset
+        np.testing.assert_allclose(framed.mean(0), reference.mean(0), atol=0.03)
+        np.testing.assert_allclose(framed.std(0), reference.std(0), atol=0.03)
+    assert cfg.share_agents and not is_identity(cfg.agent_frames)

@@ -90,7 +90,7 @@ def test_misuse_of_the_partners_flag_is_named(tmp_path: Path, capsys: pytest.Cap
     assert main([*base, "--algo", "iatrpo", "--traffic", "light"]) == 2
     assert "--partners and --traffic are separate tuned configs" in capsys.readouterr().err
     with pytest.raises(ConfigError, match=r"no tuned partners config for R4 x iatrpo .* tuned ones: "
-                                          r"\['C2-fixed-partners-gen2-iatrpo.toml', 'C2-fixed-partners-iatrpo.toml', "
+                                          r"\['C2-fixed-partners-iatrpo.toml', "
                                           r"'C2-partners-iatrpo.toml', 'R2-partners-iatrpo.toml', "
                                           r"'R3-partners-iatrpo.toml'\]"):
         partners_config_file("R4", "iatrpo")

@@ -23,7 +23,7 @@ from trainers.partner_records import PARTNERS_FILE
 from trainers.partners import PartnerPool, partner_noise_generator, partner_rng
 from trainers.policy import load_run
 from trainers.rollout import Collector
-from trainers.runfolder import TIMING_COLUMNS, RunError, final_model_path
+from trainers.runfolder import TIMING_COLUMNS, RunError, final_model_path, read_config
 from trainers.update import UpdateSettings, critic_optimizer, update
 
 TINY = {"num_envs": 8, "rollout_steps": 8, "stage1_iterations": 2, "stage2_iterations": 4, "hidden": [16, 16],
@@ -311,3 +311,35 @@ def test_only_iatrpos_stage_2_trains_with_partners() -> None:
     assert get_algorithm("matrpo").label(build_config({"algo": "matrpo"})) == "matrpo"
     with pytest.raises(ConfigError, match="must be a list of run folders"):
         build_config({"stage2_partners": [""]})
+
+
+def test_a_shared_weights_partner_with_frames_acts_in_a_stack_as_it_does_alone(population: list[Path]) -> None:
+    """Partners trained with share_agents (and agent frames) stack beside per-agent partners:
+    each partner's action in the stack is its own model's mean."""
+    _, partners = _learner_and_partners(population)
+    env = make_batched(ENV, 6, seed=2)
+    settings = ModelSettings(hidden=(16, 16), init_log_std=0.0, obs_clip=10.0, normalize=True, share_agents=True,
+                             agent_frames=("identity", "mirror-y"), frame_centre=(0.0, 1.5))
+    spec = get_algorithm("iatrpo").model_spec(1, env.layout, env.num_agents, settings)
+    torch.manual_seed(4)
+    shared = ActorCritic(spec)
+    with torch.no_grad():
+        for param in shared.actor.parameters():
+            param.add_(0.3 * torch.randn_like(param))
+    shared.freeze()
+    models = [partners[0], shared, copy.deepcopy(shared)]
+    pool = PartnerPool(models, 6, 2, 1.0, partner_rng(0, 2))
+    obs = torch.from_numpy(env.reset(seed=2)[0].astype(np.float32))
+    pool.current[:] = [1, 1, 2, 0, 1, 2]
+    out = pool.overlay(obs, torch.zeros(6, 2, 2)).numpy()
+    plays = pool.partner_slots.numpy()
+    for row, k in enumerate(pool.current):
+        want = models[k].mean_log_std(obs[row : row + 1].transpose(0, 1))[0].detach().transpose(0, 1)[0]
+        np.testing.assert_allclose(out[row][plays[row]], want.clamp(-1, 1).numpy()[plays[row]], atol=1e-6)
+
+
+def test_a_shared_weights_learner_trains_with_partners(tmp_path: Path, population: list[Path]) -> None:
+    run = train(ENV, "iatrpo", 3, tmp_path / "sym", _with(population, share_agents=True,
+                agent_frames=["identity", "mirror-y"], frame_centre=[0.0, 1.5]), progress=False)
+    assert (run / "DONE").is_file() and (run / PARTNERS_FILE).is_file()
+    assert get_algorithm("iatrpo").label(read_config(run)) == "iatrpo+symmetric+partners"

@@ -106,4 +106,5 @@ def test_shipped_configs_load_in_both_forms(path: Path, tmp_path: Path) -> None:
     text = "".join(f"{k} = {v!r}\n" for k, v in flat.items()).replace("True", "true").replace("False", "false")
     text += "[env_config]\n" + "".join(f"{k} = {json.dumps(v)}\n" for k, v in env_config.items())
     (tmp_path / "flat.toml").write_text(text)
-    assert build_config(load_toml(tmp_path / "flat.toml")) == build_config(sectioned)
+    env = {"env": config_file_parts(path)[0]}  # the env the file is for (its frames, if any, are per agent)
+    assert build_config(load_toml(tmp_path / "flat.toml"), env) == build_config(sectioned, env)
