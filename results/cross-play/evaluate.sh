@@ -4,6 +4,8 @@
 #   bash results/cross-play/evaluate.sh C2-fixed gen2    # the second generation (seeds 20-24): gen2/, gen2-vs-held-out/
 #   bash results/cross-play/evaluate.sh C2-fixed population  # seeds 10-14 with their own training partners
 #                                                    (population A of the tuned config): partners-vs-population/
+#   bash results/cross-play/evaluate.sh C2-fixed symmetric  # the symmetric seeds 10-14 alone (symmetric/) and
+#                                                    with the fresh population (symmetric-vs-fresh/, 200 episodes)
 #   bash results/cross-play/evaluate.sh C2-fixed fresh   # seeds 10-14 and the plain IATRPO seeds 0-4 with the
 #                                                    fresh population (fresh/runs/, never a training partner):
 #                                                    vs-fresh/, 200 episodes per cell
@@ -21,6 +23,13 @@ if [ "${2:-}" = gen2 ]; then
   gen2=("$X/$env-iatrpo+partners-gen2-s"2{0,1,2,3,4})
   run "${gen2[@]}" "$P/$env-iatrpo-s3" "$P/$env-iatrpo-s4" --out "$out/gen2-vs-held-out"
   run "${gen2[@]}" --out "$out/gen2"
+  exit 0
+fi
+if [ "${2:-}" = symmetric ]; then
+  symmetric=("$X/$env-iatrpo+symmetric-s"1{0,1,2,3,4})
+  run "${symmetric[@]}" --out "$out/symmetric"
+  iamarl evaluate "${symmetric[@]}" --population fresh results/cross-play/fresh/runs/"$env"-{iatrpo,matrpo,independent}-s*-r2 \
+      --cross-play --episodes 200 --seed 0 --no-progress --threads 1 --out "$out/symmetric-vs-fresh"
   exit 0
 fi
 robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
