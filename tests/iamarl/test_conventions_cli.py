@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import iamarl.conventions as cli
-from evaluation.conventions import ArrivalOrder
+from evaluation.conventions import ArrivalOrder, TeamOutcomes
 
 
 def _order(both: list[int], share: list[float]) -> ArrivalOrder:
@@ -38,3 +38,26 @@ def test_agents_out_of_range_are_a_named_error(monkeypatch: pytest.MonkeyPatch) 
         cli.main(["run", "--agents", "0", "2"])
     with pytest.raises(SystemExit, match="two different indices"):
         cli.main(["run", "--agents", "1", "1"])
+
+
+def test_partner_prints_a_table_per_team_with_a_row_per_bin(monkeypatch: pytest.MonkeyPatch,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    order = _order([4, 0], [0.75, np.nan])
+    team = TeamOutcomes(order=order, agent_names=("bottom", "top"), success=np.array([0.4, np.nan]),
+                        broken_course=np.array([[0.5, 0.0], [np.nan, np.nan]]), broken_agent=np.array([0.1, np.nan]),
+                        timeout=np.array([0.0, np.nan]))
+    calls: list[tuple[str, str]] = []
+    monkeypatch.setattr("trainers.policy.load_run", lambda path: SimpleNamespace(name=Path(path).name,
+                                                                                 policies=[None, None]))
+
+    def fake_team(run: SimpleNamespace, partner: SimpleNamespace, *args: object) -> TeamOutcomes:
+        calls.append((run.name, partner.name))
+        return team
+
+    monkeypatch.setattr(cli, "run_team_outcomes", fake_team)
+    assert cli.main(["s10", "s11", "--partner", "s13", "--edges", "-1", "0", "1"]) == 0
+    out = capsys.readouterr().out
+    assert calls == [("s10", "s13"), ("s11", "s13")]
+    assert "| start bin | episodes | success | bottom first (both arrived) | bottom broke on the course |" in out
+    assert "| [-inf, 0) | 10 | 40 % | 75 % (4) | 50 % | 0 % | 10 % | 0 % |" in out
+    assert "| [0, inf) | 10 | – | – (0) | – | – | – | – |" in out and "nan" not in out
