@@ -1,7 +1,8 @@
 """Behaviour kept: the recorded trajectories of every env and host replay on today's code.
 
 ``tests/fixtures/trajectories.npz`` was recorded by the code named in its ``meta/revision``
-(see :mod:`tests.fixtures.trajectories`). On the same kind of CPU with the same numpy
+(see :mod:`tests.fixtures.trajectories`) on the CPU kind in its ``meta/cpu``
+(:func:`~tests.fixtures.trajectories.cpu_kind`). On the same kind of CPU with the same numpy
 (and SUMO) release every array must come back bit for bit. Elsewhere float rounding of
 numpy's (and SUMO's) maths may differ in the last bits, so there the floats are compared
 to 1e-6 and the episode events exactly, except the batched traffic cases: there a last-bit

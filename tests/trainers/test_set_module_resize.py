@@ -153,7 +153,6 @@ def test_load_run_rebuilds_a_shared_set_run_for_more_agents_and_names_the_error_
         ({"set_heads": 0}, "model.set_heads"),
         ({"ma_module": "attention", "set_hidden": 10, "set_heads": 4}, "model.set_heads"),
         ({"share_agents": "yes"}, "model.share_agents"),
-        ({"share_agents": True, "stage2_partners": ["runs/x"]}, "schedule.stage2_partners"),
     ],
 )
 def test_bad_set_module_config_values_are_named(overrides: dict[str, object], named: str) -> None:

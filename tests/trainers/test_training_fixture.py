@@ -1,9 +1,10 @@
 """Training behaviour is pinned: tiny fixed-seed runs match metrics and final models recorded from the old code.
 
 The fixtures (``tests/fixtures/training_metrics_<algo>.csv`` and ``training_runs.json``,
-written by ``tests/fixtures/training_runs.py``) were recorded with the trainer as it was
-before the algorithm interface, the run-folder module and the sectioned config. On a
-machine whose CPU model (``/proc/cpuinfo`` "model name") equals the recorded one, every
+written by ``tests/fixtures/training_runs.py``, whose docstring tells their history) pin the
+trainer's behaviour since before the algorithm interface, the run-folder module and the
+sectioned config. On a machine whose CPU kind (:func:`tests.fixtures.trajectories.cpu_kind`:
+model name, family, model, stepping and numpy's SIMD extensions) equals the recorded one, every
 metrics column except the wall-clock and throughput ones must match bit for bit (as
 written, ``%.6g``), and the final model tensors must have the recorded SHA-256. On another
 CPU kind float rounding differs (vectorised kernels differ), so only a loose relative
