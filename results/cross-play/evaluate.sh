@@ -6,6 +6,8 @@
 #                                                    (population A of the tuned config): partners-vs-population/
 #   bash results/cross-play/evaluate.sh C2-fixed symmetric  # the symmetric seeds 10-14 alone (symmetric/) and
 #                                                    with the fresh population (symmetric-vs-fresh/, 200 episodes)
+#   bash results/cross-play/evaluate.sh R3 symmetric-long   # the same for R3's symmetric seeds continued 1000
+#                                                    stage-2 iterations (symmetric-long/, symmetric-long-vs-fresh/)
 #   bash results/cross-play/evaluate.sh C2-fixed fresh   # seeds 10-14 and the plain IATRPO seeds 0-4 with the
 #                                                    fresh population (fresh/runs/, never a training partner):
 #                                                    vs-fresh/, 200 episodes per cell
@@ -25,11 +27,11 @@ if [ "${2:-}" = gen2 ]; then
   run "${gen2[@]}" --out "$out/gen2"
   exit 0
 fi
-if [ "${2:-}" = symmetric ]; then
-  symmetric=("$X/$env-iatrpo+symmetric-s"1{0,1,2,3,4})
-  run "${symmetric[@]}" --out "$out/symmetric"
+if [ "${2:-}" = symmetric ] || [ "${2:-}" = symmetric-long ]; then
+  symmetric=("$X/$env-iatrpo+$2-s"1{0,1,2,3,4})
+  run "${symmetric[@]}" --out "$out/$2"
   iamarl evaluate "${symmetric[@]}" --population fresh results/cross-play/fresh/runs/"$env"-{iatrpo,matrpo,independent}-s*-r2 \
-      --cross-play --episodes 200 --seed 0 --no-progress --threads 1 --out "$out/symmetric-vs-fresh"
+      --cross-play --episodes 200 --seed 0 --no-progress --threads 1 --out "$out/$2-vs-fresh"
   exit 0
 fi
 robust=("$X/$env-iatrpo+partners-s"1{0,1,2,3,4})
