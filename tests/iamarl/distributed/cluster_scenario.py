@@ -38,7 +38,7 @@ PORT = 6390
 DASHBOARD = 8265
 ADDRESS = f"127.0.0.1:{PORT}"
 ROOT = Path(__file__).resolve().parents[3]
-STEP_TIMEOUT = 150.0
+STEP_TIMEOUT = 300.0  # reproduce ~30 s, sweep ~60 s idle; a loaded machine (a training run beside the tests) is slower
 
 
 def sh(*cmd: str, timeout: float = 60.0, check: bool = True) -> subprocess.CompletedProcess[str]:

@@ -31,6 +31,7 @@ SCENARIO = Path(__file__).with_name("cluster_scenario.py")
 ITERATIONS = 40
 TINY = {"num_envs": 16, "rollout_steps": 16, "hidden": [8], "tensorboard": False, "critic_thread": False}
 REPRODUCE_ITERATIONS = 30
+HARD_TIMEOUT = 600.0  # seconds for the whole scenario (~130 s idle); its steps have their own bounds
 REPRODUCE_SET = {**TINY, "iterations": REPRODUCE_ITERATIONS, "checkpoint_every": 5}
 SWEEP = f"""
 [sweep]
@@ -66,11 +67,11 @@ def scenario(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, 
     (work / "reproduce.set").write_text(" ".join(f"{k}={_toml_value(v)}" for k, v in REPRODUCE_SET.items()))
     cmd = ["unshare", "--net", "--pid", "--fork", "--kill-child", "--mount-proc",
            sys.executable, str(SCENARIO), str(work)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    try:  # the hard bound of the whole scenario; ~130 s idle, more than 300 s beside two training runs on 2 cores
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=HARD_TIMEOUT, check=False)
         said = f"rc {proc.returncode}: {proc.stderr[-3000:]}"
     except subprocess.TimeoutExpired:  # --kill-child: the namespace and all of its processes end with unshare
-        said = "timed out after 300 s"
+        said = f"timed out after {HARD_TIMEOUT:g} s"
     found = work / "scenario.json"
     assert found.is_file(), f"the scenario wrote no result ({said})"
     result = json.loads(found.read_text())
@@ -87,8 +88,8 @@ def test_the_cluster_stays_on_loopback_and_is_stopped(scenario: tuple[Path, dict
     _, result = scenario
     assert len(result["interfaces"]) == 1 and ": lo:" in result["interfaces"][0], result["interfaces"]
     assert result["ray_stop_rc"] == 0, result
-    # the scenario ends on its own before the hard timeout (300 s) would end the namespace; ~130 s on an idle machine
-    assert result["total_s"] < 280, {k: v for k, v in result.items() if k.endswith("_s")}
+    # the scenario ends on its own before the hard timeout would end the namespace; ~130 s on an idle machine
+    assert result["total_s"] < HARD_TIMEOUT - 20, {k: v for k, v in result.items() if k.endswith("_s")}
 
 
 def test_reproduce_on_the_cluster_uses_both_nodes_and_matches_one_process(

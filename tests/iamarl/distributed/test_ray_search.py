@@ -55,8 +55,9 @@ def test_optuna_draws_the_trials_and_asha_stops_some_early(tmp_path: Path) -> No
     out = tmp_path / "out"
     script = f"ip link set lo up && exec {sys.executable} -m iamarl sweep {tmp_path / 'search.toml'} --out {out}"
     env = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_AUTH_MODE": "disabled", "RAY_USAGE_STATS_ENABLED": "0"}
+    # a bound against a hang: the sweep ends in about a minute on an idle machine, minutes beside training runs
     proc = subprocess.run(["unshare", "--net", "--pid", "--fork", "--kill-child", "--mount-proc", "sh", "-c", script],
-                          capture_output=True, text=True, timeout=240, env=env, check=False)
+                          capture_output=True, text=True, timeout=480, env=env, check=False)
     assert proc.returncode == 0, proc.stderr[-4000:]
     runs = sorted((out / "runs").iterdir())
     assert len(runs) == 4 and all(r.name.startswith("o") for r in runs)
