@@ -152,7 +152,7 @@ class SinglePhase(Algorithm, ABC):
     """An algorithm that trains one model in one phase (stage 0) for ``iterations`` in the run folder."""
 
     def phases(self, cfg: TrainConfig, run_dir: Path) -> list[Phase]:
-        for name in ("stage2_init", "stage2_partners", "stage2_teacher"):
+        for name in ("stage2_init", "stage2_partners", "stage2_teacher", "stage2_action_gain_spread"):
             if getattr(cfg, name):
                 raise ConfigError(f"config field {name!r} is for a curriculum's stage 2; {self.name} has one phase "
                                   "(iatrpo has a stage 2)")
@@ -242,14 +242,15 @@ class IATRPO(Algorithm):
 
     def label(self, cfg: TrainConfig) -> str:
         """``iatrpo``, ``iatrpo+symmetric`` (agent_frames), ``iatrpo+partners`` (stage2_partners),
-        ``iatrpo+teacher`` (stage2_teacher) or a combination;
+        ``iatrpo+teacher`` (stage2_teacher), ``iatrpo+action-gains`` (stage2_action_gain_spread) or a combination;
         a run that continues another's stage 2 (``stage2_init``) also carries what that run did."""
         lineage = stage2_lineage(cfg)
         partners = any(c.stage2_partners for c in lineage)
         teacher = any(c.stage2_teacher for c in lineage)
         symmetric = any(not is_identity(c.agent_frames) for c in lineage)
+        gains = any(c.stage2_action_gain_spread for c in lineage)
         return (self.name + ("+symmetric" if symmetric else "") + ("+partners" if partners else "")
-                + ("+teacher" if teacher else ""))
+                + ("+teacher" if teacher else "") + ("+action-gains" if gains else ""))
 
     def policy_view(self, model: ActorCritic, *, sa_only: bool = False) -> ActorCritic:
         if not sa_only:

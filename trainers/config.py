@@ -14,6 +14,7 @@ In TOML the fields sit in sections (:func:`config_to_toml` writes them so)::
     [schedule]            # batch and iteration counts: num_envs, rollout_steps, iterations,
                           #   stage1_iterations, stage2_iterations, stage1_dir, stage2_init,
                           #   stage2_partners, stage2_partner_share, stage2_partner_noise, stage2_partner_reward,
+                          #   stage2_action_gain_spread,
                           #   stage2_teacher (+ _rounds, _epochs, _fit, _envs, _steps, _levels, _hurry_x, _late_slope),
                           #   traffic_curriculum, ...
     [trpo]                # the learning step: max_kl, stage2_max_kl, cg_*, fvp_subsample, backtracks,
@@ -110,6 +111,11 @@ class TrainConfig:
         0.0, 0.0, 2.0, doc="iatrpo with stage2_partners: the partners act with their mean plus this times their "
                            "own policy's std of Gaussian noise (0: deterministic, as in the evaluation; 1: their "
                            "trained policy's sampling), a wider population of behaviours"))
+    stage2_action_gain_spread: float = _in("schedule", bounded(
+        0.0, 0.0, 1.0, hi_open=True,
+        doc="iatrpo: in stage 2 every agent's command is scaled by gains drawn per episode, agent and control "
+            "from U(1 - s, 1 + s) (trainers/action_gains.py): each car, the learner's own copies included, "
+            "drives a little differently in every episode; 0: none, the paper's stage 2. Never in evaluation"))
     stage2_partner_reward: str = _in("schedule", choice("own", PARTNER_REWARDS, doc=(
         "iatrpo with stage2_partners: the learner's reward in a partner env; own: its own (the paper's "
         "per-agent reward, as in self-play); team: its own plus the partners' rewards of that step, so a "

@@ -30,6 +30,10 @@ per-step Gaussian log-probability is still its marginal (the approximation gSDE 
 PPO), while a brake or a swerve that was sampled lasts about ``1 / (1 - rho)`` steps: a
 command that only matters when held (braking from top speed) gets explored. rho = 0 draws
 exactly what it always did.
+
+With ``gains`` (a :class:`trainers.action_gains.ActionGains`, ``stage2_action_gain_spread``)
+every command sent to the env is scaled by its agent's gains of the episode, redrawn where an
+episode starts; the buffer keeps the policy's own sample.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ import torch
 from torch import Tensor
 
 from simcore.batched_env import ACTION_DIM, BatchedMultiAgentEnv
+from trainers.action_gains import ActionGains
 from trainers.models import ActorCritic
 from trainers.partners import PartnerPool
 
@@ -114,12 +119,14 @@ class Collector:
     """Steps ``env`` with ``model``'s stochastic policy (see the module docstring)."""
 
     def __init__(self, env: BatchedMultiAgentEnv, steps: int, generator: torch.Generator,
-                 partners: PartnerPool | None = None, noise_correlation: float = 0.0) -> None:
+                 partners: PartnerPool | None = None, noise_correlation: float = 0.0,
+                 gains: ActionGains | None = None) -> None:
         if not 0.0 <= noise_correlation < 1.0:
             raise ValueError(f"noise_correlation must lie in [0, 1), got {noise_correlation!r}")
         self.env = env
         self.noise_correlation = noise_correlation
         self.partners = partners
+        self.gains = gains
         self.steps = steps
         self.generator = generator
         e, n = env.num_envs, env.num_agents
@@ -163,7 +170,10 @@ class Collector:
                 if self.partners is not None:
                     action = self.partners.overlay(self.obs, action)
                 buf.actions[t] = action
-                obs, rewards, terminated, truncated, info = env.step(action.clamp(-1.0, 1.0).numpy())
+                commands = action.clamp(-1.0, 1.0).numpy()
+                if self.gains is not None:
+                    commands = self.gains.apply(commands.astype(np.float64))
+                obs, rewards, terminated, truncated, info = env.step(commands)
                 active = info["active"]
                 self.agent_steps += active
                 learned = rewards if self.partners is None else self.partners.learner_rewards(rewards)
@@ -183,6 +193,8 @@ class Collector:
                     self.noise_restarts[torch.from_numpy(rows)] = True
                     if self.partners is not None:  # autoreset started new episodes there: new partners
                         self.partners.new_episodes(rows)
+                    if self.gains is not None:
+                        self.gains.new_episodes(rows)
                 self.obs = torch.from_numpy(obs.astype(np.float32))
                 self.active = torch.from_numpy(env.active.copy())
         buf.obs[self.steps] = self.obs
@@ -211,6 +223,8 @@ class Collector:
         if self.noise_correlation > 0.0:
             state["noise"] = self.noise.clone()
             state["noise_restarts"] = self.noise_restarts.clone()
+        if self.gains is not None:
+            state["gains"] = self.gains.state_dict()
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -229,3 +243,8 @@ class Collector:
                                  f"exploration_correlation = {self.noise_correlation}")
             self.noise = state["noise"].clone()
             self.noise_restarts = state["noise_restarts"].clone()
+        if self.gains is not None:
+            if "gains" not in state:
+                raise ValueError("this checkpoint has no action-gain state, but the run trains with "
+                                 f"stage2_action_gain_spread = {self.gains.spread}")
+            self.gains.load_state_dict(state["gains"])

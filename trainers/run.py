@@ -37,6 +37,7 @@ from simcore.batched_env import BatchedMultiAgentEnv
 from simcore.domain import domain_of
 from simcore.progress import Progress as SharedProgress
 from simcore.registry import make_batched
+from trainers.action_gains import ActionGains, gain_generator
 from trainers.algorithms import Phase, get_algorithm
 from trainers.checkpoints import (
     atomic_torch_save,
@@ -188,8 +189,12 @@ def train_phase(
                            partner_rng(cfg.seed, phase.stream), reward=cfg.stage2_partner_reward,
                            noise=cfg.stage2_partner_noise,
                            noise_generator=partner_noise_generator(cfg.seed, phase.stream))
+    gains = None
+    if phase.on_previous and cfg.stage2_action_gain_spread > 0.0:
+        gains = ActionGains(cfg.num_envs, env.num_agents, cfg.stage2_action_gain_spread,
+                            gain_generator(cfg.seed, phase.stream))
     collector = Collector(env, cfg.rollout_steps, torch.Generator().manual_seed(sample_seed), pool,
-                          noise_correlation=cfg.exploration_correlation)
+                          noise_correlation=cfg.exploration_correlation, gains=gains)
     rng = np.random.default_rng(rng_seed)
     settings = _settings(cfg, phase.max_kl)
     meta = model_meta(cfg, phase.stage, agents)
